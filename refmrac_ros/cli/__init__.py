@@ -1,0 +1,20 @@
+"""Command-line entry points."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+
+from refmrac_ros.errors import RefmracError
+
+
+def run_cli(prog: str, main: Callable[[list[str] | None], int], argv: list[str] | None = None) -> int:
+    """Run ``main``; a user mistake becomes one line on stderr and exit status 2."""
+    try:
+        return int(main(argv) or 0)
+    except RefmracError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,95 @@
+"""``refmrac-sim``: run a scenario in the offline simulator (no ROS).
+
+Writes ``summary.json``, ``summary.txt``, ``trajectories.npz`` and the
+Figure-style plots into ``--out`` and prints the summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from refmrac_ros.cli import run_cli
+from refmrac_ros.config import load_scenario
+from refmrac_ros.core.simulate import SimResult, simulate
+from refmrac_ros.errors import ConfigError
+from refmrac_ros.report.metrics import tracking_metrics
+from refmrac_ros.report.plots import plot_estimates, plot_tracking
+
+
+def summarize(sc, r: SimResult) -> dict:
+    """Summary of an offline run: metrics, final estimates and speed."""
+    return {
+        "scenario": sc.name,
+        "scheme": sc.scheme,
+        "rate_hz": sc.rate,
+        "duration_s": sc.duration,
+        "steps": r.steps,
+        "y_m_final": float(r.y_m[-1]),
+        "metrics": tracking_metrics(r.t, r.e),
+        "theta_final": r.theta[-1].tolist(),
+        "theta_names": r.theta_names,
+        "rho_final": float(r.rho[-1]),
+        "theta_star": sc.design.theta.tolist(),
+        "rho_star": sc.design.rho,
+        "steps_per_s": r.steps / r.wall_time if r.wall_time > 0 else None,
+    }
+
+
+def summary_text(s: dict) -> str:
+    m = s["metrics"]
+    lines = [
+        f"scenario {s['scenario']} ({s['scheme']}), {s['steps']} samples at {s['rate_hz']:g} Hz",
+        f"  y_m at end          {s['y_m_final']:+.6f} rad",
+        f"  max |e| overall     {m['max_abs_e']:.3e} rad",
+        f"  max |e| first {m['window_s']:g} s  {m['max_abs_e_first_window']:.3e} rad",
+        f"  max |e| last {m['window_s']:g} s   {m['max_abs_e_last_window']:.3e} rad",
+        f"  RMS e               {m['rms_e']:.3e} rad",
+        f"  settling to 1e-4    {m['settling_time_1e-4']:.2f} s",
+        f"  rho final           {s['rho_final']:+.6f} (rho* = {s['rho_star']:+.6f})",
+    ]
+    if s.get("steps_per_s"):
+        lines.append(f"  simulator speed     {s['steps_per_s']:,.0f} steps/s")
+    return "\n".join(lines)
+
+
+def write_outputs(out: Path, sc, r: SimResult) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    s = summarize(sc, r)
+    (out / "summary.json").write_text(json.dumps(s, indent=2) + "\n")
+    (out / "summary.txt").write_text(summary_text(s) + "\n")
+    np.savez_compressed(out / "trajectories.npz", t=r.t, y=r.y, y_m=r.y_m, u=r.u, u_m=r.u_m, e=r.e,
+                        epsilon=r.epsilon, theta=r.theta, rho=r.rho)
+    title = f"{sc.name}: {sc.description or sc.scheme}"
+    plot_tracking(out / "tracking.png", r.t, r.e, r.y, r.y_m, title)
+    plot_estimates(out / "estimates.png", r.t, r.theta, r.theta_names, r.u, r.u_m, title)
+    return s
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="refmrac-sim", description=__doc__.splitlines()[0])
+    ap.add_argument("config", help="scenario YAML (see config/fig1.yaml)")
+    ap.add_argument("--out", type=Path, default=None, help="output folder (default runs/<name>-sim)")
+    ap.add_argument("--duration", type=float, default=None, help="override the duration (s)")
+    ap.add_argument("--rate", type=float, default=None, help="override the sample rate (Hz)")
+    ap.add_argument("--scheme", default=None, help="override the scheme")
+    args = ap.parse_args(argv)
+    sc = load_scenario(args.config)
+    if args.duration is not None or args.rate is not None or args.scheme is not None:
+        sc = sc.with_overrides(rate=args.rate, duration=args.duration, scheme=args.scheme)
+    r = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
+    if not np.all(np.isfinite(r.u)):
+        raise ConfigError("controller", "the simulated loop diverged (non-finite u); check gains and sign_kp")
+    out = args.out or Path("runs") / f"{sc.name}-sim"
+    s = write_outputs(out, sc, r)
+    print(summary_text(s))
+    print(f"wrote {out}/summary.txt, summary.json, trajectories.npz, tracking.png, estimates.png")
+    return 0
+
+
+def entry() -> None:
+    sys.exit(run_cli("refmrac-sim", main))

@@ -1,0 +1,353 @@
+"""Scenario configs: one YAML file per scenario, validated with clear errors.
+
+A scenario names the plant (follower), the leader with its own loop and
+reference input, the scheme, the controller's design choices and gains,
+and the sample rate and duration.  See ``config/fig1.yaml`` for the full
+form; every error names the dotted field and the reason.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from refmrac_ros.core import aircraft as _aircraft
+from refmrac_ros.core.assumptions import check_plant, check_stable_poly
+from refmrac_ros.core.controller import HOLDS, AdaptiveController
+from refmrac_ros.core.design import SCHEMES, NominalDesign, lqr_gain, nominal_design
+from refmrac_ros.core.lti import StateSpace, poly_from_roots
+from refmrac_ros.core.reference import MAX_ABS, Reference, parse_reference
+from refmrac_ros.core.systems import Leader, Plant
+from refmrac_ros.errors import ConfigError, RefmracError
+
+#: Limits that keep a run sane on one machine.
+MAX_RATE = 100_000.0
+MAX_DURATION = 1e6
+MAX_ORDER = 20
+NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+MODELS = {"aircraft": _aircraft.aircraft}
+
+_TOP = {"name": True, "description": False, "scheme": True, "rate": True, "duration": True,
+        "plant": True, "leader": True, "controller": True}
+_PLANT = {"model": False, "A": False, "b": False, "c": False, "x0": False}
+_LEADER = dict(_PLANT, k_1m=True, reference=True)
+_CTRL = {"P_m": True, "Lambda": False, "Lambda_e": False, "Gamma": True, "gamma": True,
+         "sign_kp": True, "theta0": True, "rho0": True, "hold": False}
+
+
+# ---------------------------------------------------------------------------
+# Field readers
+# ---------------------------------------------------------------------------
+
+def check_keys(value, path: str, allowed: dict[str, bool]) -> dict:
+    """``value`` must be a mapping with the required keys and no unknown ones."""
+    if not isinstance(value, dict):
+        raise ConfigError(path or "config", f"must be a mapping, got {type(value).__name__}")
+    for k in value:
+        if not isinstance(k, str):
+            raise ConfigError(path or "config", f"keys must be strings, got {k!r:.40}")
+    unknown = sorted(set(value) - set(allowed))
+    if unknown:
+        raise ConfigError(_join(path, unknown[0]), f"unknown key; expected one of {', '.join(allowed)}")
+    for k, required in allowed.items():
+        if required and k not in value:
+            raise ConfigError(_join(path, k), "missing required key")
+    return value
+
+
+def _join(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
+
+
+def number(value, path: str, *, positive: bool = False, lo: float | None = None, hi: float | None = None) -> float:
+    """A finite real number, optionally positive and within ``[lo, hi]``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(path, f"must be a number, got {_show(value)}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ConfigError(path, f"must be finite, got {v}")
+    if abs(v) > MAX_ABS:
+        raise ConfigError(path, f"magnitude {v:g} is beyond {MAX_ABS:g}")
+    if positive and v <= 0:
+        raise ConfigError(path, f"must be positive, got {v:g}")
+    if lo is not None and v < lo:
+        raise ConfigError(path, f"must be at least {lo:g}, got {v:g}")
+    if hi is not None and v > hi:
+        raise ConfigError(path, f"must be at most {hi:g}, got {v:g}")
+    return v
+
+
+def array(value, path: str, ndim: int) -> np.ndarray:
+    """A finite 1-D or 2-D array of numbers from nested lists."""
+    if ndim == 1:
+        if not isinstance(value, list) or not value:
+            raise ConfigError(path, f"must be a non-empty list of numbers, got {_show(value)}")
+        if len(value) > 4 * MAX_ORDER:
+            raise ConfigError(path, f"has {len(value)} entries, more than {4 * MAX_ORDER}")
+        return np.array([number(v, f"{path}[{i}]") for i, v in enumerate(value)])
+    if not isinstance(value, list) or not value or not all(isinstance(r, list) for r in value):
+        raise ConfigError(path, f"must be a list of rows (a matrix), got {_show(value)}")
+    rows = [array(r, f"{path}[{i}]", 1) for i, r in enumerate(value)]
+    if len({r.size for r in rows}) != 1:
+        raise ConfigError(path, "rows have different lengths")
+    return np.vstack(rows)
+
+
+def polynomial(value, path: str) -> np.ndarray:
+    """Coefficients (highest power first) or ``{roots: [...]}``; complex roots as ``[re, im]`` pairs."""
+    if isinstance(value, dict):
+        check_keys(value, path, {"roots": True})
+        roots = value["roots"]
+        if not isinstance(roots, list) or not roots:
+            raise ConfigError(f"{path}.roots", "must be a non-empty list")
+        rs = []
+        for i, r in enumerate(roots):
+            if isinstance(r, list):
+                if len(r) != 2:
+                    raise ConfigError(f"{path}.roots[{i}]", "a complex root is [real, imag]")
+                re_, im = number(r[0], f"{path}.roots[{i}][0]"), number(r[1], f"{path}.roots[{i}][1]")
+                rs += [complex(re_, im), complex(re_, -im)] if im else [re_]
+            else:
+                rs.append(number(r, f"{path}.roots[{i}]"))
+        return poly_from_roots(rs)
+    p = array(value, path, 1)
+    if p[0] == 0:
+        raise ConfigError(path, "leading coefficient must be non-zero")
+    return p / p[0]
+
+
+def _show(value) -> str:
+    text = repr(value)
+    return f"{type(value).__name__} {text[:40]}{'...' if len(text) > 40 else ''}"
+
+
+def _guard(path: str, fn, *args):
+    """Run a core check, re-labelling its error with the config path."""
+    try:
+        return fn(*args)
+    except ConfigError:
+        raise
+    except RefmracError as exc:
+        raise ConfigError(path, str(exc)) from None
+
+
+# ---------------------------------------------------------------------------
+# Scenario
+# ---------------------------------------------------------------------------
+
+@dataclass
+class Scenario:
+    """A validated scenario (see module docstring)."""
+
+    name: str
+    scheme: str
+    rate: float
+    duration: float
+    plant: StateSpace
+    plant_x0: np.ndarray
+    leader: StateSpace
+    leader_x0: np.ndarray
+    k_1m: np.ndarray
+    reference: Reference
+    reference_desc: object
+    P_m: np.ndarray
+    Lambda: np.ndarray | None
+    Lambda_e: np.ndarray | None
+    Gamma: object
+    gamma: float
+    sign_kp: int
+    theta0: np.ndarray
+    rho0: float
+    hold: str
+    description: str = ""
+    raw: dict = field(default_factory=dict)
+    design: NominalDesign | None = None
+
+    @property
+    def h(self) -> float:
+        return 1.0 / self.rate
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.duration * self.rate))
+
+    def make_leader(self) -> Leader:
+        return Leader(self.leader, self.k_1m, self.reference, self.h, self.leader_x0)
+
+    def make_plant(self) -> Plant:
+        return Plant(self.plant, self.h, self.plant_x0)
+
+    def make_controller(self) -> AdaptiveController:
+        return AdaptiveController(self.scheme, self.plant.n, self.leader.n, self.P_m, self.rate, self.Gamma,
+                                  self.gamma, self.sign_kp, self.theta0, self.rho0, self.Lambda, self.Lambda_e,
+                                  self.hold)
+
+    def with_overrides(self, *, rate: float | None = None, duration: float | None = None,
+                       scheme: str | None = None) -> "Scenario":
+        """The same scenario with a different rate, duration or scheme (re-validated)."""
+        raw = dict(self.raw)
+        if rate is not None:
+            raw["rate"] = rate
+        if duration is not None:
+            raw["duration"] = duration
+        if scheme is not None:
+            raw["scheme"] = scheme
+            raw["controller"] = dict(raw["controller"])
+        return scenario_from_dict(raw)
+
+
+def _model(d: dict, path: str) -> StateSpace:
+    if "model" in d:
+        if any(k in d for k in ("A", "b", "c")):
+            raise ConfigError(f"{path}.model", "give either model or A, b, c, not both")
+        name = d["model"]
+        if not isinstance(name, str) or name not in MODELS:
+            raise ConfigError(f"{path}.model", f"unknown model {_show(name)}; known: {', '.join(MODELS)}")
+        return MODELS[name]()
+    for k in ("A", "b", "c"):
+        if k not in d:
+            raise ConfigError(f"{path}.{k}", "missing required key (or give model)")
+    A = array(d["A"], f"{path}.A", 2)
+    if A.shape[0] > MAX_ORDER:
+        raise ConfigError(f"{path}.A", f"order {A.shape[0]} is above the limit {MAX_ORDER}")
+    b = array(d["b"], f"{path}.b", 1)
+    c = array(d["c"], f"{path}.c", 1)
+    return _guard(path, StateSpace.from_arrays, A, b, c, path)
+
+
+def _x0(d: dict, path: str, n: int) -> np.ndarray:
+    if "x0" not in d:
+        return np.zeros(n)
+    x0 = array(d["x0"], f"{path}.x0", 1)
+    if x0.size != n:
+        raise ConfigError(f"{path}.x0", f"must have {n} entries, got {x0.size}")
+    return x0
+
+
+def _k_1m(value, leader: StateSpace) -> np.ndarray:
+    path = "leader.k_1m"
+    if value == "paper":
+        k = _aircraft.k_1m.copy()
+    elif isinstance(value, dict):
+        check_keys(value, path, {"lqr": True})
+        lq = check_keys(value["lqr"], f"{path}.lqr", {"Q": True, "R": True})
+        Q = array(lq["Q"], f"{path}.lqr.Q", 2)
+        R = number(lq["R"], f"{path}.lqr.R", positive=True)
+        k = _guard(f"{path}.lqr", lqr_gain, leader, Q, R)
+    else:
+        k = array(value, path, 1)
+    if k.size != leader.n:
+        raise ConfigError(path, f"must have n_m = {leader.n} entries, got {k.size}")
+    eig = np.linalg.eigvals(leader.A + np.outer(leader.b, k))
+    if np.max(eig.real) >= 0:
+        raise ConfigError(path, f"leader loop A_m + b_m k_1m^T is not stable (eigenvalues {np.round(eig, 4).tolist()})")
+    return k
+
+
+def _initial(value, path: str, nominal, what: str):
+    if isinstance(value, dict):
+        check_keys(value, path, {"nominal_scale": True})
+        s = number(value["nominal_scale"], f"{path}.nominal_scale")
+        return s * nominal
+    if what == "vector":
+        v = array(value, path, 1)
+        if v.size != nominal.size:
+            raise ConfigError(path, f"must have n_theta = {nominal.size} entries, got {v.size}")
+        return v
+    return number(value, path)
+
+
+def scenario_from_dict(raw) -> Scenario:
+    """Validate a parsed YAML mapping and build a :class:`Scenario`."""
+    check_keys(raw, "", _TOP)
+    name = raw["name"]
+    if not isinstance(name, str) or not NAME_RE.match(name):
+        raise ConfigError("name", "must be 1-64 characters of letters, digits, '_', '.', '-' (it names the run folder)")
+    desc = raw.get("description", "")
+    if not isinstance(desc, str) or len(desc) > 2000:
+        raise ConfigError("description", "must be a string of at most 2000 characters")
+    scheme = raw["scheme"]
+    if not isinstance(scheme, str) or scheme not in SCHEMES:
+        raise ConfigError("scheme", f"must be one of {', '.join(SCHEMES)}, got {_show(scheme)}")
+    rate = number(raw["rate"], "rate", positive=True, hi=MAX_RATE)
+    duration = number(raw["duration"], "duration", positive=True, hi=MAX_DURATION)
+    if duration * rate < 1:
+        raise ConfigError("duration", "is shorter than one sample period")
+
+    p = check_keys(raw["plant"], "plant", _PLANT)
+    plant = _model(p, "plant")
+    plant_x0 = _x0(p, "plant", plant.n)
+    _guard("plant", check_plant, plant)
+    ld = check_keys(raw["leader"], "leader", _LEADER)
+    leader = _model(ld, "leader")
+    leader_x0 = _x0(ld, "leader", leader.n)
+    k_1m = _k_1m(ld["k_1m"], leader)
+    reference = parse_reference(ld["reference"], "leader.reference")
+
+    c = check_keys(raw["controller"], "controller", _CTRL)
+    P_m = polynomial(c["P_m"], "controller.P_m")
+    sf = scheme.startswith("sf")
+    ym = scheme.endswith("ym")
+    Lambda = Lambda_e = None
+    if not sf:
+        if "Lambda" not in c:
+            raise ConfigError("controller.Lambda", f"missing required key for {scheme}")
+        Lambda = polynomial(c["Lambda"], "controller.Lambda")
+        _guard("controller.Lambda", check_stable_poly, Lambda, "Lambda", plant.n - 1)
+    if ym:
+        if "Lambda_e" not in c:
+            raise ConfigError("controller.Lambda_e", f"missing required key for {scheme}")
+        Lambda_e = polynomial(c["Lambda_e"], "controller.Lambda_e")
+        _guard("controller.Lambda_e", check_stable_poly, Lambda_e, "Lambda_e", leader.n - 1)
+    sign = c["sign_kp"]
+    if isinstance(sign, bool) or sign not in (-1, 1):
+        raise ConfigError("controller.sign_kp", f"must be -1 or +1 (the sign of k_p is assumed known), got {_show(sign)}")
+    sign = int(sign)
+    n_star = plant.relative_degree
+    _guard("controller.P_m", check_stable_poly, P_m, "P_m", n_star)
+    _guard("controller.sign_kp", check_plant, plant, sign)
+    Gamma = c["Gamma"]
+    Gamma = number(Gamma, "controller.Gamma", positive=True) if not isinstance(Gamma, list) else \
+        array(Gamma, "controller.Gamma", 2 if Gamma and isinstance(Gamma[0], list) else 1)
+    gamma = number(c["gamma"], "controller.gamma", positive=True)
+    hold = c.get("hold", "foh")
+    if hold not in HOLDS:
+        raise ConfigError("controller.hold", f"must be one of {', '.join(HOLDS)}, got {_show(hold)}")
+
+    design = _guard("design", nominal_design, scheme, plant, leader, P_m, Lambda, Lambda_e)
+    theta0 = _initial(c["theta0"], "controller.theta0", design.theta, "vector")
+    rho0 = _initial(c["rho0"], "controller.rho0", design.rho, "scalar")
+    if sign * rho0 <= 0:
+        raise ConfigError("controller.rho0", f"must have the sign of k_p ({sign:+d}), got {rho0:g}")
+    sc = Scenario(name, scheme, rate, duration, plant, plant_x0, leader, leader_x0, k_1m, reference,
+                  ld["reference"], P_m, Lambda, Lambda_e, Gamma, gamma, sign, np.asarray(theta0, float),
+                  float(rho0), hold, desc, raw, design)
+    _guard("controller", sc.make_controller)  # gains of the right size, positive definite
+    return sc
+
+
+def load_scenario(path) -> Scenario:
+    """Read and validate a scenario YAML file."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(str(path), "no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(str(path), f"cannot be read ({exc.__class__.__name__})") from None
+    if len(text) > 1_000_000:
+        raise ConfigError(str(path), "is larger than 1 MB")
+    try:
+        raw = yaml.safe_load(text)  # safe_load builds plain data only, never objects
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise ConfigError(str(path), f"is not valid YAML{where}") from None
+    if raw is None:
+        raise ConfigError(str(path), "is empty")
+    return scenario_from_dict(raw)

@@ -1,0 +1,68 @@
+"""Checks of the paper's assumptions (A1) and (A2) (Section 2).
+
+Each failed check raises :class:`~refmrac_ros.errors.AssumptionError` whose
+message names the quantity and what is wrong with it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from refmrac_ros.core.lti import StateSpace, as_poly, is_hurwitz_poly
+from refmrac_ros.errors import AssumptionError, DimensionError
+
+
+def check_stable_poly(p, name: str, degree: int) -> np.ndarray:
+    """A monic-normalised Hurwitz polynomial of the given degree, or an error."""
+    p = as_poly(p, name)
+    if len(p) - 1 != degree:
+        raise DimensionError(name, f"must have degree {degree}, got degree {len(p) - 1}")
+    if not is_hurwitz_poly(p):
+        raise AssumptionError(name, f"must be stable (Hurwitz); its roots are {np.round(np.roots(p), 6).tolist()}")
+    return p / p[0]
+
+
+def check_plant(plant: StateSpace, sign_kp: int | None = None, n_star: int | None = None) -> None:
+    """Assumption (A1) for the follower ``(A, b, c)``."""
+    if not plant.is_controllable():
+        raise AssumptionError("plant", "(A, b) is not controllable")
+    if not plant.is_observable():
+        raise AssumptionError("plant", "(A, c) is not observable")
+    tf = plant.transfer_function()
+    z = tf.zeros
+    if z.size and np.max(z.real) >= 0:
+        raise AssumptionError(
+            "plant", f"G(s) is not minimum phase: zeros {np.round(z, 6).tolist()} are not all stable (assumption A1)"
+        )
+    if n_star is not None and tf.relative_degree != n_star:
+        raise AssumptionError("plant", f"relative degree is {tf.relative_degree}, not the stated n* = {n_star}")
+    if sign_kp is not None and np.sign(tf.k_p) != sign_kp:
+        raise AssumptionError("sign_kp", f"stated sign {sign_kp:+d} differs from the plant's k_p = {tf.k_p:.6g}")
+
+
+def check_leader(leader: StateSpace, n_star: int, need_observer: bool) -> None:
+    """Assumption (A2) for the leader ``(A_m, b_m, c_m)``."""
+    nm_star = leader.relative_degree
+    if nm_star < n_star:
+        raise AssumptionError("leader", f"relative degree n_m* = {nm_star} is below n* = {n_star} (assumption A2)")
+    if need_observer and not leader.is_observable():
+        raise AssumptionError("leader", "(A_m, c_m) is not observable, so the y_m schemes cannot estimate x_m")
+
+
+def check_assumptions(scheme: str, plant: StateSpace, leader: StateSpace, P_m, Lambda=None, Lambda_e=None) -> None:
+    """All checks needed before a nominal design or a controller of ``scheme``."""
+    from refmrac_ros.core.design import check_scheme, uses_leader_state, uses_state_feedback
+
+    check_scheme(scheme)
+    check_plant(plant)
+    n_star = plant.relative_degree
+    check_stable_poly(P_m, "P_m", n_star)
+    check_leader(leader, n_star, need_observer=not uses_leader_state(scheme))
+    if not uses_state_feedback(scheme):
+        if plant.n < 2:
+            raise DimensionError("plant", "output feedback needs a plant of order n >= 2")
+        check_stable_poly(Lambda, "Lambda", plant.n - 1)
+    if not uses_leader_state(scheme):
+        if leader.n < 2:
+            raise DimensionError("leader", "the y_m schemes need a leader of order n_m >= 2")
+        check_stable_poly(Lambda_e, "Lambda_e", leader.n - 1)

@@ -1,0 +1,361 @@
+"""Adaptive controllers in the unified form ``u = theta^T omega`` (Section 5).
+
+The controller knows only what the paper allows: the plant's order ``n``,
+relative degree ``n*`` (through ``P_m``) and ``sign[k_p]``, the leader's
+order ``n_m`` (for the size of ``x_m`` or of the observer filters), and
+the design choices ``P_m``, ``Lambda``, ``Lambda_e``, ``Gamma``,
+``gamma``.  It never needs the leader's model ``(A_m, b_m, c_m)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+
+from refmrac_ros.core import kernels
+from refmrac_ros.core.assumptions import check_stable_poly
+from refmrac_ros.core.design import check_scheme, uses_leader_state, uses_state_feedback
+from refmrac_ros.core.lti import a_vector_poly, companion, foh, output_row, zoh
+from refmrac_ros.errors import AssumptionError, DimensionError
+
+#: Channel indices in the controller's signal vector (see :mod:`kernels`).
+CH_U, CH_V, CH_UM, CH_Y, CH_YM = range(5)
+HOLDS = ("zoh", "foh")
+
+
+@dataclass(frozen=True)
+class FilterBank:
+    """Exactly discretised filters generating ``omega``, ``zeta`` and ``W_m[theta^T omega]``.
+
+    Continuous filters ``a(s)/Lambda(s)`` (eq. (2.2)), ``a(s)/Lambda_e(s)``
+    (eq. (3.26)) and ``W_m(s) = 1/P_m(s)`` are realised per input channel
+    in controllable canonical form with the common denominator
+    (``Lambda P_m`` or ``P_m``), so that ``zeta = W_m[omega]`` comes from the
+    same state as ``omega``.  Channels ``u``, ``u_m`` and ``v`` are piecewise
+    constant (exact ZOH); measured channels use ``hold``.
+
+    Attributes
+    ----------
+    Phi : ndarray, shape (N, N)
+    G0, G1 : ndarray, shape (N, n_s)
+        ``z_k = Phi z_{k-1} + G0 s_{k-1} + G1 s_k``.
+    Cw, Dw : ndarray, shape (n_theta, N), (n_theta, n_s)
+        ``omega_k = Cw z_k + Dw s_k``.
+    Cz : ndarray, shape (n_theta, N)
+        ``zeta_k = Cz z_k``.
+    cv : ndarray, shape (N,)
+        ``W_m[theta^T omega]_k = cv z_k``.
+    A, B : ndarray, shapes (N, N), (N, n_s)
+        The continuous-time filters ``dz/dt = A z + B s`` before discretisation.
+    names : list of str
+        Paper names of the entries of ``theta`` (``theta_1.0``, ``k_22`` ...).
+    """
+
+    Phi: np.ndarray
+    G0: np.ndarray
+    G1: np.ndarray
+    Cw: np.ndarray
+    Dw: np.ndarray
+    Cz: np.ndarray
+    cv: np.ndarray
+    names: list[str] = field(default_factory=list)
+    A: np.ndarray | None = None
+    B: np.ndarray | None = None
+
+    @property
+    def n_theta(self) -> int:
+        return self.Cw.shape[0]
+
+
+def regressor_layout(scheme: str, n: int, n_m: int) -> list[tuple[str, str, int, int]]:
+    """Blocks of ``omega`` for a scheme: ``(name, kind, channel, size)``.
+
+    ``kind`` is ``"filt"`` (``a(s)/Lambda[q]`` or ``a(s)/Lambda_e[q]``) or
+    ``"direct"`` (the signal itself).  Orders follow eqs. (3.12), (3.31),
+    (4.5) and (4.17).
+    """
+    check_scheme(scheme)
+    sf = uses_state_feedback(scheme)
+    x_ch, xm_ch = 5, 5 + n
+    if sf:
+        plant = [("k_1", "direct", x_ch, n)]
+        p = "k"
+    else:
+        plant = [("theta_1", "filt", CH_U, n - 1), ("theta_2", "filt", CH_Y, n - 1), ("theta_20", "direct", CH_Y, 1)]
+        p = "theta"
+    if uses_leader_state(scheme):
+        lead = [(f"{p}_21" if sf else "theta_31", "direct", xm_ch, n_m), (f"{p}_22" if sf else "theta_32", "direct", CH_UM, 1)]
+    else:
+        names = ("k_21", "k_22", "k_20", "k_3") if sf else ("theta_31", "theta_32", "theta_33", "theta_34")
+        lead = [(names[0], "filt", CH_UM, n_m - 1), (names[1], "filt", CH_YM, n_m - 1),
+                (names[2], "direct", CH_YM, 1), (names[3], "direct", CH_UM, 1)]
+    return plant + lead
+
+
+def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None, Lambda_e=None,
+                      hold: str = "zoh") -> FilterBank:
+    """Filter bank of ``scheme`` for sample period ``h`` (s).
+
+    Parameters
+    ----------
+    scheme : {"sf_xm", "sf_ym", "of_xm", "of_ym"}
+    n, n_m : int
+        Orders of the plant and of the leader.
+    P_m : array_like
+        Stable polynomial of degree ``n*``.
+    h : float
+        Sample period in seconds.
+    Lambda, Lambda_e : array_like
+        Stable monic polynomials of degrees ``n - 1`` and ``n_m - 1``.
+    hold : {"zoh", "foh"}
+        Hold assumed between samples of the measured signals ``y, y_m, x, x_m``.
+    """
+    if hold not in HOLDS:
+        raise AssumptionError("hold", f"must be one of {', '.join(HOLDS)}, got {hold!r}")
+    if not (np.isfinite(h) and h > 0):
+        raise AssumptionError("rate", "sample period must be positive and finite")
+    n_star = len(np.trim_zeros(np.asarray(P_m, dtype=float), "f")) - 1
+    P_m = check_stable_poly(P_m, "P_m", max(n_star, 1))
+    layout = regressor_layout(scheme, n, n_m)
+    ns = 5 + n + n_m
+    den_of = {}
+    if not uses_state_feedback(scheme):
+        if n < 2:
+            raise DimensionError("plant", "output feedback needs a plant of order n >= 2")
+        Lam = check_stable_poly(Lambda, "Lambda", n - 1)
+        den_of[CH_U] = den_of[CH_Y] = Lam
+    if not uses_leader_state(scheme):
+        if n_m < 2:
+            raise DimensionError("leader", "the y_m schemes need a leader of order n_m >= 2")
+        Lam_e = check_stable_poly(Lambda_e, "Lambda_e", n_m - 1)
+        den_of[CH_UM] = den_of[CH_YM] = Lam_e
+
+    # One block per channel: (channel, filter numerator list for omega rows,
+    # zeta rows), all over the channel's common denominator.
+    rows_w: list[tuple[int, np.ndarray | None, int]] = []   # (channel, numerator or None (direct), row)
+    names: list[str] = []
+    row = 0
+    for name, kind, ch, size in layout:
+        for i in range(size):
+            c = ch + i if kind == "direct" and size > 1 else ch
+            rows_w.append((c, a_vector_poly(size - 1)[i] if kind == "filt" else None, row))
+            names.append(f"{name}.{i}" if size > 1 else name)
+            row += 1
+    n_theta = row
+    channels = sorted({c for c, _, _ in rows_w} | {CH_V})
+    blocks = []  # (channel, A, b, offset)
+    offset = 0
+    for c in channels:
+        den = np.polymul(den_of[c], P_m) if c in den_of else P_m
+        F, g = companion(den)
+        blocks.append((c, F, g, offset, den))
+        offset += F.shape[0]
+    N = offset
+    A = np.zeros((N, N))
+    B = np.zeros((N, ns))
+    Cw = np.zeros((n_theta, N))
+    Dw = np.zeros((n_theta, ns))
+    Cz = np.zeros((n_theta, N))
+    cv = np.zeros(N)
+    where = {}
+    for c, F, g, off, den in blocks:
+        d = F.shape[0]
+        A[off:off + d, off:off + d] = F
+        B[off:off + d, c] = g
+        where[c] = (off, d)
+    for c, num, r in rows_w:
+        off, d = where[c]
+        filtered = c in den_of
+        if num is None:
+            Dw[r, c] = 1.0
+            # zeta = W_m[q] = Lambda/(Lambda P_m) [q] or 1/P_m [q]
+            Cz[r, off:off + d] = output_row(den_of[c] if filtered else np.ones(1), d)
+        else:
+            Cw[r, off:off + d] = output_row(np.polymul(num, P_m), d)
+            Cz[r, off:off + d] = output_row(num, d)
+    off, d = where[CH_V]
+    cv[off:off + d] = output_row(np.ones(1), d)
+
+    Phi, Gz = zoh(A, B, h)
+    if hold == "foh":
+        _, Fa, Fb = foh(A, B, h)
+    G0 = Gz.copy()
+    G1 = np.zeros_like(Gz)
+    if hold == "foh":
+        measured = [c for c in range(ns) if c not in (CH_U, CH_V, CH_UM)]
+        G0[:, measured] = Fa[:, measured]
+        G1[:, measured] = Fb[:, measured]
+    return FilterBank(Phi, G0, G1, Cw, Dw, Cz, cv, names, A, B)
+
+
+def gain_matrix(Gamma, n_theta: int, name: str = "Gamma") -> np.ndarray:
+    """``Gamma`` from a scalar (``Gamma I``), a diagonal list or a full matrix."""
+    G = np.asarray(Gamma, dtype=float)
+    if G.ndim == 0:
+        G = float(G) * np.eye(n_theta)
+    elif G.ndim == 1:
+        if G.size != n_theta:
+            raise DimensionError(name, f"diagonal must have n_theta = {n_theta} entries, got {G.size}")
+        G = np.diag(G)
+    if G.shape != (n_theta, n_theta):
+        raise DimensionError(name, f"must be {n_theta} x {n_theta}, got shape {G.shape}")
+    if not np.all(np.isfinite(G)):
+        raise AssumptionError(name, "entries must be finite")
+    if not np.allclose(G, G.T, rtol=1e-12, atol=0):
+        raise AssumptionError(name, "must be symmetric")
+    if np.min(np.linalg.eigvalsh(G)) <= 0:
+        raise AssumptionError(name, "must be positive definite")
+    return np.ascontiguousarray(G)
+
+
+@dataclass
+class AdaptiveController:
+    """Unified adaptive controller of Section 5 for any of the four schemes.
+
+    Use :meth:`step` once per sample.  State that can be inspected:
+    ``theta``, ``rho``, ``omega``, ``zeta``, ``e``, ``epsilon``, ``xi``, ``m2``.
+
+    Parameters
+    ----------
+    scheme : {"sf_xm", "sf_ym", "of_xm", "of_ym"}
+    n, n_m : int
+        Plant and leader orders.
+    P_m, Lambda, Lambda_e : polynomial coefficients (highest power first).
+    rate : float
+        Sample rate (Hz).
+    Gamma : float, (n_theta,) or (n_theta, n_theta)
+    gamma : float
+    sign_kp : {-1, +1}
+    theta0 : ndarray, shape (n_theta,)
+    rho0 : float
+    hold : {"zoh", "foh"}
+    mods : ndarray, shape (N_MODS,), optional
+        Robust modifications (zeros: the paper's laws).
+    """
+
+    scheme: str
+    n: int
+    n_m: int
+    P_m: np.ndarray
+    rate: float
+    Gamma: object
+    gamma: float
+    sign_kp: int
+    theta0: np.ndarray
+    rho0: float
+    Lambda: np.ndarray | None = None
+    Lambda_e: np.ndarray | None = None
+    hold: str = "zoh"
+    mods: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.rate) and self.rate > 0):
+            raise AssumptionError("rate", f"must be a positive number of Hz, got {self.rate}")
+        self.h = 1.0 / self.rate
+        self.bank = build_filter_bank(self.scheme, self.n, self.n_m, self.P_m, self.h,
+                                      self.Lambda, self.Lambda_e, self.hold)
+        nt = self.bank.n_theta
+        self.Gam = gain_matrix(self.Gamma, nt)
+        if not (np.isfinite(self.gamma) and self.gamma > 0):
+            raise AssumptionError("gamma", f"must be positive, got {self.gamma}")
+        if self.sign_kp not in (-1, 1):
+            raise AssumptionError("sign_kp", f"must be -1 or +1, got {self.sign_kp}")
+        theta0 = np.asarray(self.theta0, dtype=float).reshape(-1)
+        if theta0.size != nt:
+            raise DimensionError("theta0", f"must have n_theta = {nt} entries for {self.scheme}, got {theta0.size}")
+        if not np.all(np.isfinite(theta0)) or not np.isfinite(self.rho0):
+            raise AssumptionError("theta0", "initial estimates must be finite")
+        self.mods = np.zeros(kernels.N_MODS) if self.mods is None else np.asarray(self.mods, dtype=float)
+        self.theta = theta0.copy()
+        self.rho = np.array([float(self.rho0)])
+        N = self.bank.Phi.shape[0]
+        ns = 5 + self.n + self.n_m
+        self.z = np.zeros(N)
+        self.s_prev = np.zeros(ns)
+        self.s_now = np.zeros(ns)
+        self.omega = np.zeros(nt)
+        self.zeta = np.zeros(nt)
+        self.diag = np.zeros(kernels.N_DIAG)
+        self.meas = np.zeros(3 + self.n + self.n_m)
+        self.k = 0
+
+    @property
+    def n_theta(self) -> int:
+        return self.bank.n_theta
+
+    @property
+    def theta_names(self) -> list[str]:
+        return self.bank.names
+
+    @property
+    def needs_x(self) -> bool:
+        return uses_state_feedback(self.scheme)
+
+    @property
+    def needs_x_m(self) -> bool:
+        return uses_leader_state(self.scheme)
+
+    @property
+    def e(self) -> float:
+        return float(self.diag[kernels.D_E])
+
+    @property
+    def epsilon(self) -> float:
+        return float(self.diag[kernels.D_EPS])
+
+    @property
+    def xi(self) -> float:
+        return float(self.diag[kernels.D_XI])
+
+    @property
+    def m2(self) -> float:
+        return float(self.diag[kernels.D_M2])
+
+    def step(self, y: float, y_m: float, u_m: float, x=None, x_m=None, adapt: bool = True) -> float:
+        """Compute ``u`` for one sample and advance the adaptive laws.
+
+        Parameters
+        ----------
+        y : float
+            Plant output at this sample (rad for the aircraft).
+        y_m, u_m : float
+            Leader output and input at this sample.
+        x : array_like, shape (n,), optional
+            Plant state (state-feedback schemes).
+        x_m : array_like, shape (n_m,), optional
+            Leader state (``x_m`` schemes).
+        adapt : bool
+            False freezes ``theta`` and ``rho`` for this sample.
+
+        Returns
+        -------
+        float
+            The control ``u = theta^T omega``.
+        """
+        meas = self.meas
+        meas[0] = u_m
+        meas[1] = y
+        meas[2] = y_m
+        if x is not None:
+            meas[3:3 + self.n] = x
+        if x_m is not None:
+            meas[3 + self.n:] = x_m
+        return self.step_raw(meas, adapt)
+
+    def step_raw(self, meas: np.ndarray, adapt: bool = True, override: float | None = None) -> float:
+        """:meth:`step` with the measurement vector ``[u_m, y, y_m, x, x_m]`` already packed.
+
+        ``override``, when given, is the control actually applied instead of
+        ``theta^T omega`` (a safe value); the filters of ``u`` then see it.
+        Returns the computed ``theta^T omega``.
+        """
+        u = kernels.controller_step(meas, self.z, self.s_prev, self.s_now, self.theta, self.rho,
+                                    self.bank.Phi, self.bank.G0, self.bank.G1, self.bank.Cw, self.bank.Dw,
+                                    self.bank.Cz, self.bank.cv, self.Gam, float(self.gamma),
+                                    float(self.sign_kp), self.h, 1 if adapt else 0, self.mods,
+                                    self.omega, self.zeta, self.diag,
+                                    0 if override is None else 1, 0.0 if override is None else float(override))
+        self.k += 1
+        return u

@@ -1,0 +1,393 @@
+"""Nominal-parameter design for the paper's four schemes.
+
+These numbers (``alpha_1``, ``alpha_2``, ``L_r``, ``Theta_1*``, ``Theta_2*``,
+``beta``, ``theta*``, ``k*``) need the leader's and the plant's models.  They
+are for simulation set-up (``theta(0) = 1.1 theta*``) and for checks; the
+adaptive controller in :mod:`refmrac_ros.core.controller` never uses them.
+
+Equation numbers refer to ``adaptive_tracking_uncertain_reference.tex``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from refmrac_ros.core.lti import (
+    StateSpace,
+    TransferFunction,
+    a_vector_poly,
+    adjugate_coeffs,
+    as_poly,
+    is_hurwitz_poly,
+    poly_add,
+    poly_of_matrix,
+)
+from refmrac_ros.errors import AssumptionError, DimensionError
+
+#: The four schemes of Sections 3 and 4: (feedback, leader signal).
+SCHEMES = ("sf_xm", "sf_ym", "of_xm", "of_ym")
+SCHEME_TITLES = {
+    "sf_xm": "state feedback using x_m (Section 3.1)",
+    "sf_ym": "state feedback using y_m (Section 3.2)",
+    "of_xm": "output feedback using x_m (Section 4.1)",
+    "of_ym": "output feedback using y_m (Section 4.2)",
+}
+
+
+def check_scheme(scheme: str) -> str:
+    if scheme not in SCHEMES:
+        raise AssumptionError("scheme", f"unknown scheme {scheme!r}; choose one of {', '.join(SCHEMES)}")
+    return scheme
+
+
+def uses_state_feedback(scheme: str) -> bool:
+    return check_scheme(scheme).startswith("sf")
+
+
+def uses_leader_state(scheme: str) -> bool:
+    return check_scheme(scheme).endswith("xm")
+
+
+# ---------------------------------------------------------------------------
+# Leader closed loop (Section 6, eq. (6.5))
+# ---------------------------------------------------------------------------
+
+def lqr_gain(model: StateSpace, Q, R: float) -> np.ndarray:
+    """LQR gain ``k_1m`` of ``u_m = k_1m^T x_m + v_m`` (note the sign: ``k = -K``).
+
+    Parameters
+    ----------
+    model : StateSpace
+        Leader open-loop model ``(A_m, b_m, c_m)``.
+    Q : array_like, shape (n, n)
+        State weight, symmetric positive semidefinite.
+    R : float
+        Input weight, positive.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    Q = np.asarray(Q, dtype=float)
+    n = model.n
+    if Q.shape != (n, n):
+        raise DimensionError("leader.lqr.Q", f"must be {n} x {n}, got shape {Q.shape}")
+    if not np.allclose(Q, Q.T) or np.min(np.linalg.eigvalsh((Q + Q.T) / 2)) < -1e-12:
+        raise AssumptionError("leader.lqr.Q", "must be symmetric positive semidefinite")
+    if not (np.isfinite(R) and R > 0):
+        raise AssumptionError("leader.lqr.R", "must be a positive number")
+    B = model.b.reshape(-1, 1)
+    try:
+        X = scipy.linalg.solve_continuous_are(model.A, B, Q, np.array([[R]]))
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise AssumptionError("leader.lqr", f"Riccati equation has no stabilising solution ({exc})") from None
+    return -(B.T @ X).ravel() / R
+
+
+def closed_loop(model: StateSpace, k_1m: np.ndarray) -> np.ndarray:
+    """``A_mc = A_m + b_m k_1m^T`` (Section 6)."""
+    return model.A + np.outer(model.b, k_1m)
+
+
+# ---------------------------------------------------------------------------
+# Parametrisation of r_m(t) = P_m(s)[y_m](t) (Section 3.1, eqs. (3.4)-(3.8))
+# ---------------------------------------------------------------------------
+
+def alpha(leader: StateSpace, P_m, n_star: int) -> tuple[np.ndarray, float]:
+    """``alpha_1`` and ``alpha_2`` with ``r_m = alpha_1^T x_m + alpha_2 u_m``.
+
+    ``alpha_1^T = c_m A_m^{n*} + p_{n*-1} c_m A_m^{n*-1} + ... + p_0 c_m``
+    (eq. (3.5)) and ``alpha_2 = c_m A_m^{n*-1} b_m`` (eq. (3.6)), which is
+    zero when ``n_m* > n*`` (eq. (3.7)).
+
+    Returns
+    -------
+    alpha_1 : ndarray, shape (n_m,)
+    alpha_2 : float
+    """
+    P_m = as_poly(P_m, "P_m")
+    if len(P_m) - 1 != n_star:
+        raise DimensionError("P_m", f"must have degree n* = {n_star}, got {len(P_m) - 1}")
+    if leader.relative_degree < n_star:
+        raise AssumptionError(
+            "leader", f"relative degree n_m* = {leader.relative_degree} < n* = {n_star} (assumption A2)"
+        )
+    P_m = P_m / P_m[0]
+    alpha_1 = leader.c @ poly_of_matrix(P_m, leader.A)
+    alpha_2 = leader.markov(n_star - 1) if leader.relative_degree == n_star else 0.0
+    return alpha_1, float(alpha_2)
+
+
+@dataclass(frozen=True)
+class ReducedObserver:
+    """Reduced-order observer of the leader state (Section 3.2, eqs. (3.24)-(3.25), Section 6).
+
+    ``x_hat_m = Q_m [y_m; w_m + L_r y_m]`` with
+    ``w_m' = F w_m + g_u u_m + g_y y_m``, ``F = A22 - L_r A12``,
+    ``g_u = B2 - L_r B1`` and ``g_y = F L_r + A21 - L_r A11``, so that
+    ``w_m = Theta_1*^T a(s)/Lambda_e(s) [u_m] + Theta_2*^T a(s)/Lambda_e(s) [y_m]``.
+
+    Attributes
+    ----------
+    T : ndarray, shape (n_m, n_m)
+        ``[c_m; P_2]`` (called ``P_m`` in Section 6); ``Q_m = T^-1``.
+    L_r : ndarray, shape (n_m - 1,)
+    Theta_1, Theta_2 : ndarray, shape (n_m - 1, n_m - 1)
+        Row ``j`` of ``Theta^T`` holds the coefficients of ``1, s, s^2, ...``
+        of the j-th entry of ``G_um(s)`` (resp. ``G_ym(s)``).
+    """
+
+    T: np.ndarray
+    A_bar: np.ndarray
+    B_bar: np.ndarray
+    L_r: np.ndarray
+    F: np.ndarray
+    g_u: np.ndarray
+    g_y: np.ndarray
+    Theta_1: np.ndarray
+    Theta_2: np.ndarray
+
+    @property
+    def Q_m(self) -> np.ndarray:
+        return np.linalg.inv(self.T)
+
+
+def reduced_observer(leader: StateSpace, Lambda_e) -> ReducedObserver:
+    """Design the reduced-order observer with ``det(sI - F) = Lambda_e(s)``.
+
+    ``P_2`` is the identity with the row of the largest ``|c_m|`` entry
+    removed, which gives the paper's ``P_2 = [I_3, 0]`` for ``c_m = [0,0,0,1]``.
+    ``L_r`` follows from Ackermann's formula on the pair ``(A22, A12)``.
+    """
+    n = leader.n
+    Lambda_e = as_poly(Lambda_e, "Lambda_e")
+    if n < 2:
+        raise DimensionError("leader", "the y_m schemes need a leader of order n_m >= 2")
+    if len(Lambda_e) - 1 != n - 1:
+        raise DimensionError("Lambda_e", f"must have degree n_m - 1 = {n - 1}, got {len(Lambda_e) - 1}")
+    if not is_hurwitz_poly(Lambda_e):
+        raise AssumptionError("Lambda_e", "must be a stable (Hurwitz) polynomial")
+    if not leader.is_observable():
+        raise AssumptionError("leader", "(A_m, c_m) is not observable, so no reduced-order observer exists")
+    Lambda_e = Lambda_e / Lambda_e[0]
+    j = int(np.argmax(np.abs(leader.c)))
+    P_2 = np.delete(np.eye(n), j, axis=0)
+    T = np.vstack([leader.c, P_2])
+    Ti = np.linalg.inv(T)
+    A_bar = T @ leader.A @ Ti
+    B_bar = T @ leader.b
+    A11, A12 = A_bar[0, 0], A_bar[0, 1:]
+    A21, A22 = A_bar[1:, 0], A_bar[1:, 1:]
+    B1, B2 = B_bar[0], B_bar[1:]
+    d = n - 1
+    # Ackermann for the observer pair (A22, A12): L = Lambda_e(A22) O^-1 e_d.
+    O = np.vstack([A12 @ np.linalg.matrix_power(A22, i) for i in range(d)])
+    e_d = np.zeros(d)
+    e_d[-1] = 1.0
+    L_r = poly_of_matrix(Lambda_e, A22) @ np.linalg.solve(O, e_d)
+    F = A22 - np.outer(L_r, A12)
+    g_u = B2 - L_r * B1
+    g_y = F @ L_r + A21 - L_r * A11
+    Badj = adjugate_coeffs(F, Lambda_e)  # (sI - F)^-1 = sum_k Badj[k] s^k / Lambda_e(s)
+    Theta_1 = np.column_stack([Badj[k] @ g_u for k in range(d)]).T
+    Theta_2 = np.column_stack([Badj[k] @ g_y for k in range(d)]).T
+    return ReducedObserver(T, A_bar, B_bar, L_r, F, g_u, g_y, Theta_1, Theta_2)
+
+
+def beta(alpha_1: np.ndarray, obs: ReducedObserver) -> tuple[np.ndarray, np.ndarray, float]:
+    """``beta_1``, ``beta_2``, ``beta_20`` of eq. (3.27) from ``r_m = alpha_1^T x_hat_m + alpha_2 u_m``.
+
+    With ``[a1, a2^T] = alpha_1^T Q_m``: ``beta_1 = Theta_1* a2``,
+    ``beta_2 = Theta_2* a2`` and ``beta_20 = a1 + a2^T L_r`` (Section 6).
+    """
+    ap = alpha_1 @ obs.Q_m
+    a1, a2 = ap[0], ap[1:]
+    return obs.Theta_1 @ a2, obs.Theta_2 @ a2, float(a1 + a2 @ obs.L_r)
+
+
+# ---------------------------------------------------------------------------
+# Plant-model matching
+# ---------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class OutputMatching:
+    """Solution of the matching equation (2.3): ``theta_1*, theta_2*, theta_20*, theta_3*``."""
+
+    theta_1: np.ndarray
+    theta_2: np.ndarray
+    theta_20: float
+    theta_3: float
+
+
+def output_matching(tf: TransferFunction, Lambda, P_m) -> OutputMatching:
+    """Solve ``theta_1^T a P + (theta_2^T a + theta_20 Lambda) k_p Z = Lambda (P - k_p theta_3 Z P_m)``.
+
+    ``theta_3* = 1/k_p``; the remaining ``2n - 1`` unknowns come from the
+    ``2n - 1`` coefficients of the polynomial identity (eq. (2.3)).
+    """
+    n = tf.n
+    Lambda = as_poly(Lambda, "Lambda") / as_poly(Lambda)[0]
+    P_m = as_poly(P_m, "P_m") / as_poly(P_m)[0]
+    if len(Lambda) - 1 != n - 1:
+        raise DimensionError("Lambda", f"must have degree n - 1 = {n - 1}, got {len(Lambda) - 1}")
+    theta_3 = 1.0 / tf.k_p
+    rhs = np.polymul(Lambda, poly_add(tf.P, -np.polymul(tf.Z, P_m)))
+    N = 2 * n - 1  # coefficients s^0 .. s^(2n-2)
+
+    def col(p):
+        out = np.zeros(N)
+        p = p[::-1]
+        m = min(len(p), N)
+        if np.any(np.abs(p[N:]) > 1e-9 * max(1.0, np.max(np.abs(p)))):
+            raise AssumptionError("plant", "matching equation has no solution of the expected degree")
+        out[:m] = p[:m]
+        return out
+
+    a = a_vector_poly(n - 2)
+    cols = [col(np.polymul(ai, tf.P)) for ai in a]           # theta_1
+    cols += [col(tf.k_p * np.polymul(ai, tf.Z)) for ai in a]  # theta_2
+    cols.append(col(tf.k_p * np.polymul(Lambda, tf.Z)))       # theta_20
+    M = np.column_stack(cols)
+    r = col(rhs)
+    if np.linalg.cond(M) > 1e13:
+        raise AssumptionError("plant", "Z(s) and P(s) have a common factor, so the matching equation is singular")
+    sol = np.linalg.solve(M, r)
+    return OutputMatching(sol[: n - 1], sol[n - 1: 2 * n - 2], float(sol[-1]), float(theta_3))
+
+
+def state_matching(plant: StateSpace, P_m) -> tuple[np.ndarray, float]:
+    """``k_1*``, ``k_2*`` of eq. (2.6): ``c (sI - A - b k_1^T)^-1 b k_2 = 1/P_m(s)``.
+
+    ``det(sI - A - b k_1^T) = Z(s) P_m(s)`` (Ackermann) and ``k_2* = 1/k_p``.
+    """
+    tf = plant.transfer_function()
+    P_m = as_poly(P_m, "P_m") / as_poly(P_m)[0]
+    desired = np.polymul(tf.Z, P_m)
+    Cm = plant.controllability()
+    e_n = np.zeros(plant.n)
+    e_n[-1] = 1.0
+    K = np.linalg.solve(Cm.T, e_n) @ poly_of_matrix(desired, plant.A)
+    return -K, 1.0 / tf.k_p
+
+
+# ---------------------------------------------------------------------------
+# theta* for each scheme
+# ---------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class NominalDesign:
+    """``theta*`` and ``rho*`` of one scheme, with the intermediate quantities.
+
+    Attributes
+    ----------
+    scheme : str
+    theta : ndarray, shape (n_theta,)
+        ``theta*`` in the order of the scheme's regressor ``omega``.
+    rho : float
+        ``rho* = k_p`` (all four schemes: ``rho* = 1/k_2* = 1/theta_3*``).
+    alpha_1, alpha_2 : parametrisation of ``r_m`` (eqs. (3.5), (3.6)).
+    observer : ReducedObserver or None (y_m schemes only).
+    beta : (beta_1, beta_2, beta_20) or None.
+    matching : OutputMatching or None (output feedback).
+    k_1, k_2 : state-feedback matching gains or None.
+    """
+
+    scheme: str
+    theta: np.ndarray
+    rho: float
+    alpha_1: np.ndarray
+    alpha_2: float
+    observer: ReducedObserver | None = None
+    beta: tuple[np.ndarray, np.ndarray, float] | None = None
+    matching: OutputMatching | None = None
+    k_1: np.ndarray | None = None
+    k_2: float | None = None
+
+
+def nominal_design(scheme: str, plant: StateSpace, leader: StateSpace, P_m, Lambda=None, Lambda_e=None) -> NominalDesign:
+    """Nominal parameters ``theta*`` of eqs. (3.9), (3.28), (4.3), (4.15).
+
+    Parameters
+    ----------
+    scheme : {"sf_xm", "sf_ym", "of_xm", "of_ym"}
+    plant, leader : StateSpace
+        Follower ``(A, b, c)`` and leader open loop ``(A_m, b_m, c_m)``;
+        ``u_m`` is the leader's total input (with its own feedback).
+    P_m : array_like
+        Stable monic polynomial of degree ``n*`` (``W_m = 1/P_m``).
+    Lambda : array_like, degree n - 1 (output feedback only)
+    Lambda_e : array_like, degree n_m - 1 (y_m schemes only)
+    """
+    from refmrac_ros.core.assumptions import check_assumptions
+
+    check_assumptions(scheme, plant, leader, P_m, Lambda, Lambda_e)
+    tf = plant.transfer_function()
+    n_star = tf.relative_degree
+    a1, a2 = alpha(leader, P_m, n_star)
+    obs = bet = match = k1 = k2 = None
+    if uses_leader_state(scheme):
+        leader_part = np.r_[a1, a2]
+    else:
+        obs = reduced_observer(leader, Lambda_e)
+        bet = beta(a1, obs)
+        leader_part = np.r_[bet[0], bet[1], bet[2], a2]
+    if uses_state_feedback(scheme):
+        k1, k2 = state_matching(plant, P_m)
+        theta = np.r_[k1, k2 * leader_part]
+    else:
+        match = output_matching(tf, Lambda, P_m)
+        theta = np.r_[match.theta_1, match.theta_2, match.theta_20, match.theta_3 * leader_part]
+    return NominalDesign(scheme, theta, float(tf.k_p), a1, a2, obs, bet, match, k1, k2)
+
+
+def nominal_closed_loop(scheme: str, plant: StateSpace, leader: StateSpace, theta: np.ndarray, P_m,
+                        Lambda=None, Lambda_e=None):
+    """Continuous closed loop of the plant and the controller ``u = theta^T omega``.
+
+    The leader is open loop with ``u_m`` as the input, so that the transfer
+    function from ``u_m`` to ``e = y - y_m`` is zero exactly when the
+    controller with ``theta = theta*`` gives ``y = W_m[r_m] = y_m``.
+
+    Returns
+    -------
+    (A, B, C) : ndarrays
+        ``dX/dt = A X + B u_m``, ``[y, y_m] = C X`` with ``X = [x, x_m, z]``.
+    """
+    from refmrac_ros.core.controller import CH_U, CH_UM, CH_V, CH_Y, CH_YM, build_filter_bank
+
+    n, n_m = plant.n, leader.n
+    bank = build_filter_bank(scheme, n, n_m, P_m, 1.0, Lambda, Lambda_e)
+    N = bank.A.shape[0]
+    ns = 5 + n + n_m
+    nx = n + n_m + N
+    # s = S X + s_um u_m + s_u u, with u = theta^T (Cw z + Dw s) (Dw has no u, v columns)
+    S = np.zeros((ns, nx))
+    S[CH_Y, :n] = plant.c
+    S[CH_YM, n:n + n_m] = leader.c
+    S[5:5 + n, :n] = np.eye(n)
+    S[5 + n:, n:n + n_m] = np.eye(n_m)
+    s_um = np.zeros(ns)
+    s_um[CH_UM] = 1.0
+    Kx = theta @ bank.Dw @ S
+    Kx[n + n_m:] += theta @ bank.Cw
+    ku = float(theta @ bank.Dw @ s_um)       # u = Kx X + ku u_m
+    s_u = np.zeros(ns)
+    s_u[CH_U] = s_u[CH_V] = 1.0
+    A = np.zeros((nx, nx))
+    B = np.zeros(nx)
+    A[:n, :n] = plant.A
+    A[:n] += np.outer(plant.b, Kx)
+    B[:n] = plant.b * ku
+    A[n:n + n_m, n:n + n_m] = leader.A
+    B[n:n + n_m] = leader.b
+    Sfull = S + np.outer(s_u, Kx)
+    A[n + n_m:, n + n_m:] = bank.A
+    A[n + n_m:] += bank.B @ Sfull
+    B[n + n_m:] = bank.B @ (s_um + s_u * ku)
+    C = np.zeros((2, nx))
+    C[0, :n] = plant.c
+    C[1, n:n + n_m] = leader.c
+    return A, B, C

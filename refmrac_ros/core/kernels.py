@@ -1,0 +1,199 @@
+"""Compiled per-sample step functions: the one implementation of the maths.
+
+The offline simulator calls these from a compiled loop; the ROS nodes call
+them once per received sample through the thin wrappers in
+:mod:`refmrac_ros.core.controller` and :mod:`refmrac_ros.core.systems`.
+All arrays are float64 and are updated in place.
+
+Signal vector layout of the controller (``s``, length ``5 + n + n_m``)::
+
+    s = [u, v, u_m, y, y_m, x (n), x_m (n_m)]
+
+``u`` is the control applied, ``v = theta^T omega`` the value fed to
+``W_m(s)[theta^T omega]`` (the same as ``u`` unless the output is overridden).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+#: Indices into the controller's diagnostics vector.
+D_E, D_EPS, D_XI, D_M2, D_U, D_V, D_WV = range(7)
+N_DIAG = 7
+#: Indices into the robust-modification vector ``mods`` (all zero = the paper's laws).
+M_PROJ, M_THETA_MAX, M_RHO_MIN, M_SIGMA, M_SIGMA_M0, M_DEADZONE = range(6)
+N_MODS = 6
+
+
+@njit(cache=True)
+def lti_output(x, c):
+    """``y = c x``."""
+    acc = 0.0
+    for i in range(x.shape[0]):
+        acc += c[i] * x[i]
+    return acc
+
+
+@njit(cache=True)
+def lti_advance(x, Phi, Gam, u):
+    """Exact ZOH step ``x <- Phi x + Gamma u`` (in place)."""
+    n = x.shape[0]
+    tmp = np.empty(n)
+    for i in range(n):
+        acc = Gam[i] * u
+        for j in range(n):
+            acc += Phi[i, j] * x[j]
+        tmp[i] = acc
+    x[:] = tmp
+
+
+@njit(cache=True)
+def leader_input(x_m, k_1m, v_m):
+    """Leader's own loop ``u_m = k_1m^T x_m + v_m`` (eq. (6.5))."""
+    return lti_output(x_m, k_1m) + v_m
+
+
+@njit(cache=True)
+def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz, cv,
+                    Gam, gam, sgn, h, adapt, mods, omega, zeta, diag, override, u_safe):
+    """One sample of the unified adaptive controller (Section 5).
+
+    Parameters
+    ----------
+    meas : ndarray, shape (3 + n + n_m,)
+        ``[u_m, y, y_m, x, x_m]`` at this sample (rad, rad, ...).
+    z : ndarray, shape (N,)
+        Filter-bank state (``omega`` filters, ``zeta = W_m[omega]``,
+        ``W_m[theta^T omega]``), advanced to this sample in place.
+    s_prev, s_now : ndarray, shape (5 + n + n_m,)
+        Signal vectors of the previous and this sample.
+    theta : ndarray, shape (n_theta,)
+        Parameter estimate, updated in place by eq. (4.19) (forward Euler).
+    rho : ndarray, shape (1,)
+        Estimate of ``rho* = k_p``, updated by eq. (4.20).
+    Phi, G0, G1 : exact discretisation of the filter bank (G1 = 0 for ZOH).
+    Cw, Dw, Cz, cv : output maps to ``omega``, ``zeta`` and ``W_m[theta^T omega]``.
+    Gam : ndarray, shape (n_theta, n_theta)
+        Adaptation gain ``Gamma = Gamma^T > 0``.
+    gam : float
+        Adaptation gain ``gamma > 0``.
+    sgn : float
+        ``sign[k_p]``.
+    h : float
+        Sample period (s).
+    adapt : int
+        1 to run the adaptive laws, 0 to freeze ``theta`` and ``rho``.
+    mods : ndarray, shape (N_MODS,)
+        Robust modifications; all zero gives the paper's laws exactly.
+    omega, zeta, diag : outputs, filled in place.
+    override : int
+        1 to apply ``u_safe`` instead of ``theta^T omega`` (the filters of
+        ``u`` then see the applied value, ``W_m[theta^T omega]`` the computed one).
+    u_safe : float
+
+    Returns
+    -------
+    float
+        ``u = theta^T omega`` (eq. (4.16)), computed with ``theta`` of this sample.
+    """
+    ns = s_now.shape[0]
+    for i in range(meas.shape[0]):
+        s_now[2 + i] = meas[i]
+    s_now[0] = 0.0
+    s_now[1] = 0.0
+    N = z.shape[0]
+    tmp = np.empty(N)
+    for i in range(N):
+        acc = 0.0
+        for j in range(N):
+            acc += Phi[i, j] * z[j]
+        for j in range(ns):
+            acc += G0[i, j] * s_prev[j] + G1[i, j] * s_now[j]
+        tmp[i] = acc
+    z[:] = tmp
+    nt = theta.shape[0]
+    u = 0.0
+    tz = 0.0
+    zz = 0.0
+    for i in range(nt):
+        acc = 0.0
+        accz = 0.0
+        for j in range(N):
+            acc += Cw[i, j] * z[j]
+            accz += Cz[i, j] * z[j]
+        for j in range(ns):
+            acc += Dw[i, j] * s_now[j]
+        omega[i] = acc
+        zeta[i] = accz
+        u += theta[i] * acc
+        tz += theta[i] * accz
+        zz += accz * accz
+    wv = 0.0
+    for j in range(N):
+        wv += cv[j] * z[j]
+    e = s_now[3] - s_now[4]
+    xi = tz - wv                      # xi = theta^T zeta - W_m[theta^T omega]
+    eps = e + rho[0] * xi             # eq. (4.17)
+    m2 = 1.0 + zz + xi * xi
+    diag[D_E] = e
+    diag[D_EPS] = eps
+    diag[D_XI] = xi
+    diag[D_M2] = m2
+    applied = u_safe if override else u
+    diag[D_U] = applied
+    diag[D_V] = u
+    diag[D_WV] = wv
+    if adapt:
+        _adapt(theta, rho, zeta, eps, xi, m2, Gam, gam, sgn, h, mods)
+    s_now[0] = applied
+    s_now[1] = u
+    s_prev[:] = s_now
+    return u
+
+
+@njit(cache=True)
+def _adapt(theta, rho, zeta, eps, xi, m2, Gam, gam, sgn, h, mods):
+    """Adaptive laws (4.19)-(4.20), with the optional robust modifications."""
+    nt = theta.shape[0]
+    f = eps / m2
+    dz = mods[M_DEADZONE]
+    if dz > 0.0:
+        # Relative dead zone: no adaptation while |eps|/m is below the bound.
+        en = abs(eps) / np.sqrt(m2)
+        if en <= dz:
+            return
+        f = (eps - dz * np.sqrt(m2) * np.sign(eps)) / m2
+    sig = 0.0
+    if mods[M_SIGMA] > 0.0:
+        nrm = 0.0
+        for i in range(nt):
+            nrm += theta[i] * theta[i]
+        nrm = np.sqrt(nrm)
+        M0 = mods[M_SIGMA_M0]
+        if nrm > 2.0 * M0:
+            sig = mods[M_SIGMA]
+        elif nrm > M0:
+            sig = mods[M_SIGMA] * (nrm / M0 - 1.0)
+    dth = np.empty(nt)
+    for i in range(nt):
+        acc = 0.0
+        for j in range(nt):
+            acc += Gam[i, j] * (sgn * zeta[j] * f + sig * theta[j])
+        dth[i] = -h * acc
+    for i in range(nt):
+        theta[i] += dth[i]
+    rho[0] += -h * gam * (xi * f + sig * rho[0])
+    if mods[M_PROJ] > 0.0:
+        # Projection onto ||theta|| <= theta_max and sgn*rho >= rho_min.
+        nrm = 0.0
+        for i in range(nt):
+            nrm += theta[i] * theta[i]
+        nrm = np.sqrt(nrm)
+        tmax = mods[M_THETA_MAX]
+        if tmax > 0.0 and nrm > tmax:
+            for i in range(nt):
+                theta[i] *= tmax / nrm
+        rmin = mods[M_RHO_MIN]
+        if sgn * rho[0] < rmin:
+            rho[0] = sgn * rmin

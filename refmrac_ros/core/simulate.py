@@ -1,0 +1,133 @@
+"""Offline closed-loop simulator: leader + follower + adaptive controller.
+
+The loop is compiled, and every sample calls the same step functions
+(:mod:`refmrac_ros.core.kernels`) as the ROS nodes, in the same order:
+
+1. the leader samples ``y_m``, ``u_m = k_1m^T x_m + v_m`` and ``x_m``;
+2. the follower samples ``y = c x`` (and ``x``);
+3. the controller computes ``u`` from these samples and adapts;
+4. leader and follower hold their inputs over one period.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from refmrac_ros.core import kernels
+from refmrac_ros.core.controller import AdaptiveController
+from refmrac_ros.core.systems import Leader, Plant
+
+
+@dataclass
+class SimResult:
+    """Sampled trajectories of one run (``N`` samples at period ``h``).
+
+    Attributes
+    ----------
+    t : (N,) s
+    y, y_m : (N,) follower and leader outputs (rad for the aircraft)
+    u, u_m, v_m : (N,) follower input, leader input, leader reference input
+    e, epsilon, xi, m2 : (N,) tracking and estimation errors, normaliser
+    theta : (N, n_theta) estimates used at each sample
+    rho : (N,)
+    theta_names : list of str
+    wall_time : float, s spent in the loop
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    y_m: np.ndarray
+    u: np.ndarray
+    u_m: np.ndarray
+    v_m: np.ndarray
+    e: np.ndarray
+    epsilon: np.ndarray
+    xi: np.ndarray
+    m2: np.ndarray
+    theta: np.ndarray
+    rho: np.ndarray
+    theta_names: list
+    wall_time: float = 0.0
+
+    @property
+    def steps(self) -> int:
+        return self.t.size
+
+    def max_abs_e(self, t_from: float = 0.0, t_to: float | None = None) -> float:
+        """``max |e(t)|`` over ``t_from <= t <= t_to``."""
+        sel = self.t >= t_from - 1e-12
+        if t_to is not None:
+            sel &= self.t <= t_to + 1e-12
+        return float(np.max(np.abs(self.e[sel])))
+
+
+@njit(cache=True)
+def _loop(N, vm, xp, Php, Gp, cp, xm, Phm, Gm, cm, k1m, n, n_m,
+          meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz, cv, Gam, gam, sgn, h, mods,
+          omega, zeta, diag, out, th_out):
+    for k in range(N):
+        y_m = kernels.lti_output(xm, cm)
+        u_m = kernels.leader_input(xm, k1m, vm[k])
+        y = kernels.lti_output(xp, cp)
+        meas[0] = u_m
+        meas[1] = y
+        meas[2] = y_m
+        for i in range(n):
+            meas[3 + i] = xp[i]
+        for i in range(n_m):
+            meas[3 + n + i] = xm[i]
+        for i in range(theta.shape[0]):
+            th_out[k, i] = theta[i]
+        out[k, 7] = rho[0]
+        kernels.controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz, cv,
+                                Gam, gam, sgn, h, 1, mods, omega, zeta, diag, 0, 0.0)
+        u = diag[kernels.D_U]
+        out[k, 0] = y
+        out[k, 1] = y_m
+        out[k, 2] = u
+        out[k, 3] = u_m
+        out[k, 4] = diag[kernels.D_E]
+        out[k, 5] = diag[kernels.D_EPS]
+        out[k, 6] = diag[kernels.D_XI]
+        out[k, 8] = diag[kernels.D_M2]
+        kernels.lti_advance(xp, Php, Gp, u)
+        kernels.lti_advance(xm, Phm, Gm, u_m)
+
+
+def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps: int) -> SimResult:
+    """Run ``steps`` samples of the closed loop; the three objects are advanced in place.
+
+    Parameters
+    ----------
+    leader : Leader
+    plant : Plant
+    controller : AdaptiveController
+        Must have the same sample period as ``leader`` and ``plant``.
+    steps : int
+        Number of samples ``N``; the result covers ``t = k0 h .. (k0 + N - 1) h``.
+    """
+    h = controller.h
+    if not (np.isclose(leader.h, h, rtol=1e-12) and np.isclose(plant.h, h, rtol=1e-12)):
+        raise ValueError("leader, plant and controller must share one sample period")
+    k0 = plant.k
+    t = (k0 + np.arange(steps)) * h
+    vm = leader.reference(t)
+    out = np.zeros((steps, 9))
+    th = np.zeros((steps, controller.n_theta))
+    b = controller.bank
+    c = controller
+    start = time.perf_counter()
+    _loop(steps, vm, plant.x, plant.Phi, plant.Gam, plant.c, leader.x, leader.Phi, leader.Gam, leader.c,
+          leader.k_1m, c.n, c.n_m, c.meas, c.z, c.s_prev, c.s_now, c.theta, c.rho, b.Phi, b.G0, b.G1,
+          b.Cw, b.Dw, b.Cz, b.cv, c.Gam, float(c.gamma), float(c.sign_kp), h, c.mods,
+          c.omega, c.zeta, c.diag, out, th)
+    wall = time.perf_counter() - start
+    plant.k += steps
+    leader.k += steps
+    c.k += steps
+    return SimResult(t, out[:, 0], out[:, 1], out[:, 2], out[:, 3], vm, out[:, 4], out[:, 5], out[:, 6],
+                     out[:, 8], th, out[:, 7], list(b.names), wall)

@@ -1,0 +1,1 @@
+"""Metrics and plots of runs, offline or recorded."""

@@ -1,0 +1,43 @@
+"""Run metrics: windows of max |e|, RMS error, settling time, final estimates."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def window_max(t: np.ndarray, e: np.ndarray, t0: float, t1: float) -> float:
+    """``max |e|`` over ``t0 <= t <= t1`` (NaN for an empty window)."""
+    sel = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
+    return float(np.max(np.abs(e[sel]))) if np.any(sel) else float("nan")
+
+
+def settling_time(t: np.ndarray, e: np.ndarray, tol: float) -> float:
+    """First time after which ``|e|`` stays below ``tol`` (NaN if never)."""
+    above = np.flatnonzero(np.abs(e) >= tol)
+    if above.size == 0:
+        return float(t[0])
+    if above[-1] == e.size - 1:
+        return float("nan")
+    return float(t[above[-1] + 1])
+
+
+def tracking_metrics(t: np.ndarray, e: np.ndarray, window: float = 10.0) -> dict:
+    """Metrics of a tracking-error trajectory ``e(t) = y(t) - y_m(t)``.
+
+    Returns max |e| overall, over the first and the last ``window`` seconds
+    and over consecutive windows, RMS e, and settling times to 1e-3 and 1e-4.
+    """
+    t = np.asarray(t, float)
+    e = np.asarray(e, float)
+    T0, T1 = float(t[0]), float(t[-1])
+    edges = np.arange(T0, T1, window)
+    return {
+        "max_abs_e": float(np.max(np.abs(e))),
+        "max_abs_e_first_window": window_max(t, e, T0, T0 + window),
+        "max_abs_e_last_window": window_max(t, e, T1 - window, T1),
+        "window_s": window,
+        "max_abs_e_windows": [[float(a), window_max(t, e, a, min(a + window, T1))] for a in edges],
+        "rms_e": float(np.sqrt(np.mean(e**2))),
+        "settling_time_1e-3": settling_time(t, e, 1e-3),
+        "settling_time_1e-4": settling_time(t, e, 1e-4),
+    }

@@ -1,0 +1,31 @@
+"""ament_python package refmrac_ros (also installable with pip)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "refmrac_ros"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", sorted(glob("config/*.yaml"))),
+    ],
+    python_requires=">=3.10",
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="refmrac_ros developers",
+    maintainer_email="refmrac@example.com",
+    description="Adaptive leader-follower tracking (MRAC with an unknown reference system) in ROS 2",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "refmrac-sim = refmrac_ros.cli.sim:entry",
+        ],
+    },
+)

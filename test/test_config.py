@@ -1,0 +1,120 @@
+"""Scenario configs and reference-input descriptions."""
+
+import copy
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from refmrac_ros.config import load_scenario, scenario_from_dict
+from refmrac_ros.core.reference import parse_reference
+from refmrac_ros.errors import ConfigError
+
+CONFIGS = sorted(Path("config").glob("fig*.yaml"))
+
+
+def base():
+    return yaml.safe_load(Path("config/fig1.yaml").read_text())
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.name)
+def test_shipped_configs_load(path):
+    sc = load_scenario(path)
+    assert sc.scheme == "of_ym" and sc.rate == 100.0 and sc.steps == 10_000
+    assert np.allclose(sc.theta0, 1.1 * sc.design.theta)
+    assert sc.rho0 == pytest.approx(1.1 * -0.022966)
+
+
+def test_reference_inputs_of_section6():
+    t = np.linspace(0, 20, 7)
+    assert np.allclose(parse_reference({"preset": "fig1"})(t), 300.0)
+    assert np.allclose(parse_reference({"preset": "fig2"})(t), 300 * np.sin(0.3 * t))
+    f4 = 300 * np.sin(0.3 * t) + 250 * np.sin(0.5 * t) + 200 * np.sin(0.7 * t)
+    assert np.allclose(parse_reference({"preset": "fig4"})(t), f4)
+    desc = {"sum": [{"constant": 10}, {"step": {"time": 5, "value": 2}}, {"sine": {"amplitude": 1, "frequency": 2, "phase": 0.5}}]}
+    assert np.allclose(parse_reference(desc)(t), 10 + np.where(t >= 5, 2, 0) + np.sin(2 * t + 0.5))
+    assert parse_reference(desc).at(6.0) == pytest.approx(12 + np.sin(12.5))
+
+
+@pytest.mark.parametrize("desc,field", [
+    ({"sine": {"amplitude": 1}}, "leader.reference.sine.frequency"),
+    ({"cosine": 1}, "leader.reference.cosine"),
+    ({"sum": []}, "leader.reference.sum"),
+    ("__import__('os').system('true')", "leader.reference"),
+    ({"constant": "1+1"}, "leader.reference.constant"),
+    ({"preset": "fig9"}, "leader.reference.preset"),
+])
+def test_bad_reference_inputs_name_the_field(desc, field):
+    with pytest.raises(ConfigError) as exc:
+        parse_reference(desc)
+    assert exc.value.field == field
+
+
+def mutate(path, value):
+    raw = base()
+    d = raw
+    keys = path.split(".")
+    for k in keys[:-1]:
+        d = d[k]
+    if value is KeyError:
+        del d[keys[-1]]
+    else:
+        d[keys[-1]] = value
+    return raw
+
+
+@pytest.mark.parametrize("path,value,field,reason", [
+    ("rate", 0, "rate", "positive"),
+    ("rate", "fast", "rate", "number"),
+    ("scheme", "pid", "scheme", "one of"),
+    ("controller.Gamma", -5, "controller.Gamma", "positive"),
+    ("controller.sign_kp", 1, "controller.sign_kp", "differs"),
+    ("controller.P_m", [1, -2, 1], "controller.P_m", "stable"),
+    ("controller.P_m", [1, 1], "controller.P_m", "degree"),
+    ("controller.Lambda", {"roots": [-2, -2]}, "controller.Lambda", "degree"),
+    ("controller.bogus", 1, "controller.bogus", "unknown key"),
+    ("plant.model", KeyError, "plant.A", "missing"),
+    ("name", "../../etc", "name", "letters"),
+])
+def test_bad_scenarios_name_the_field(path, value, field, reason):
+    with pytest.raises(ConfigError) as exc:
+        scenario_from_dict(mutate(path, value))
+    assert exc.value.field == field, str(exc.value)
+    assert reason in str(exc.value)
+
+
+def test_explicit_matrices_and_lqr_leader():
+    raw = base()
+    from refmrac_ros.core.aircraft import A_a, b_a, c_a
+
+    raw["plant"] = {"A": A_a.tolist(), "b": b_a.tolist(), "c": c_a.tolist()}
+    raw["leader"]["k_1m"] = {"lqr": {"Q": np.diag([0, 0, 0, 1.0]).tolist(), "R": 1e-6}}
+    sc = scenario_from_dict(raw)
+    assert np.allclose(sc.k_1m, [0.011282, -0.30691, 262.0565, 999.9435], atol=1e-3)
+    assert np.max(np.linalg.eigvals(sc.leader.A + np.outer(sc.leader.b, sc.k_1m)).real) < 0
+
+
+def test_non_minimum_phase_plant_is_rejected():
+    raw = base()
+    A = np.array([[0, 1.0], [-2, -3]])
+    raw["plant"] = {"A": A.tolist(), "b": [0, 1], "c": [-1, 1]}  # zero at s = +1
+    with pytest.raises(ConfigError) as exc:
+        scenario_from_dict(raw)
+    assert exc.value.field == "plant" and "minimum phase" in str(exc.value)
+
+
+def test_yaml_tags_cannot_build_objects(tmp_path):
+    p = tmp_path / "evil.yaml"
+    p.write_text("name: !!python/object/apply:os.system ['echo hacked']\n")
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(p)
+    assert "not valid YAML" in str(exc.value)
+
+
+def test_overrides_revalidate():
+    sc = load_scenario("config/fig1.yaml")
+    assert sc.with_overrides(rate=200.0).steps == 20_000
+    with pytest.raises(ConfigError):
+        sc.with_overrides(rate=-1.0)
+    assert copy.deepcopy(sc.raw) == sc.raw

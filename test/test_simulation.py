@@ -1,0 +1,102 @@
+"""Offline closed-loop simulation of the Section 6 study and of all four schemes."""
+
+import numpy as np
+import pytest
+
+from refmrac_ros.config import load_scenario
+from refmrac_ros.core.design import SCHEMES
+from refmrac_ros.core.simulate import simulate
+
+FIGS = ("fig1", "fig2", "fig3", "fig4")
+
+
+def run(fig, **over):
+    sc = load_scenario(f"config/{fig}.yaml")
+    if over:
+        sc = sc.with_overrides(**over)
+    return sc, simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
+
+
+@pytest.fixture(scope="module")
+def section6():
+    return {fig: run(fig)[1] for fig in FIGS}
+
+
+def test_leader_settles_near_minus_0p2985_rad(section6):
+    r = section6["fig1"]
+    assert r.y_m[-1] == pytest.approx(-0.2985, abs=2e-4)
+    assert np.ptp(r.y_m[-1000:]) < 1e-4  # settled
+
+
+@pytest.mark.parametrize("fig", FIGS)
+def test_section6_tracking(section6, fig):
+    r = section6[fig]
+    assert r.steps == 10_000 and r.t[-1] == pytest.approx(99.99)
+    first, last = r.max_abs_e(0, 10), r.max_abs_e(90)
+    assert np.all(np.isfinite(r.u))
+    assert first > 5e-3           # a real transient from theta(0) = 1.1 theta*
+    assert last < first / 100     # and it is adapted away
+    # Measured (100 Hz, FOH of sampled signals): fig1 2.4e-5, fig2 5.6e-5,
+    # fig3 4.3e-5, fig4 1.38e-4 rad.  Figure 4's three-sine input excites
+    # the slowest directions of theta, and its error is still falling at
+    # 100 s (3.6e-5 at 300 s); the 1e-4 bound holds for Figures 1-3.
+    bound = 1.5e-4 if fig == "fig4" else 1e-4
+    assert last < bound
+
+
+def test_figure4_error_keeps_falling():
+    # Over whole periods of the three-sine input (2 pi / 0.1 = 62.8 s) the
+    # peak error falls every period (measured 3.3e-2, 3.0e-4, 1.05e-4, 6.3e-5)
+    # and is below 1e-4 from the fourth period on.
+    _, r = run("fig4", duration=260.0)
+    P = 2 * np.pi / 0.1
+    w = [r.max_abs_e(k * P, (k + 1) * P) for k in range(4)]
+    assert w[0] > w[1] > w[2] > w[3]
+    assert w[3] < 1e-4
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_every_scheme_tracks_on_the_aircraft(scheme):
+    for fig in FIGS:
+        _, r = run(fig, scheme=scheme)
+        first, last = r.max_abs_e(0, 10), r.max_abs_e(90)
+        assert np.all(np.isfinite(r.u)) and np.all(np.isfinite(r.theta))
+        assert last < 0.5 * first, (fig, first, last)
+        if fig == "fig1":
+            assert last < 1e-4, (fig, last)
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_nominal_theta_tracks_with_discretised_filters(scheme):
+    # With theta = theta* frozen, the only error left is the discretisation.
+    sc = load_scenario("config/fig2.yaml").with_overrides(scheme=scheme, duration=50.0)
+    for hold, bound in (("foh", 1e-5), ("zoh", 1e-2)):
+        sc.hold = hold
+        sc.theta0, sc.rho0 = sc.design.theta, sc.design.rho
+        c = sc.make_controller()
+        c.Gam[:] = 0.0
+        c.gamma = 1e-300
+        r = simulate(sc.make_leader(), sc.make_plant(), c, sc.steps)
+        assert r.max_abs_e(10) < bound, (hold, r.max_abs_e(10))
+        assert np.array_equal(r.theta[-1], sc.design.theta)
+
+
+def test_python_step_path_equals_compiled_loop():
+    # The ROS nodes use Leader.step / Plant / AdaptiveController.step one
+    # sample at a time; the simulator's compiled loop must give the same numbers.
+    sc = load_scenario("config/fig3.yaml").with_overrides(duration=20.0)
+    ref_ctrl = sc.make_controller()
+    ref = simulate(sc.make_leader(), sc.make_plant(), ref_ctrl, sc.steps)
+    leader, plant, ctrl = sc.make_leader(), sc.make_plant(), sc.make_controller()
+    ys, us = [], []
+    for _ in range(sc.steps):
+        y_m, u_m, x_m = leader.step()
+        y = plant.output()
+        u = ctrl.step(y, y_m, u_m, plant.x.copy(), x_m)
+        plant.advance(u)
+        ys.append(y)
+        us.append(u)
+    assert np.max(np.abs(np.array(ys) - ref.y)) <= 1e-12
+    assert np.max(np.abs(np.array(us) - ref.u)) <= 1e-12
+    assert np.max(np.abs(ctrl.theta - ref_ctrl.theta)) <= 1e-12 * np.max(np.abs(ctrl.theta))
+    assert ctrl.rho[0] == pytest.approx(ref_ctrl.rho[0], rel=1e-12)
