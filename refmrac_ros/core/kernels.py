@@ -166,10 +166,7 @@ def _adapt(theta, rho, zeta, eps, xi, m2, Gam, gam, sgn, h, mods):
         f = (eps - dz * np.sqrt(m2) * np.sign(eps)) / m2
     sig = 0.0
     if mods[M_SIGMA] > 0.0:
-        nrm = 0.0
-        for i in range(nt):
-            nrm += theta[i] * theta[i]
-        nrm = np.sqrt(nrm)
+        nrm = np.sqrt(np.dot(theta, theta))
         M0 = mods[M_SIGMA_M0]
         if nrm > 2.0 * M0:
             sig = mods[M_SIGMA]
@@ -186,10 +183,7 @@ def _adapt(theta, rho, zeta, eps, xi, m2, Gam, gam, sgn, h, mods):
     rho[0] += -h * gam * (xi * f + sig * rho[0])
     if mods[M_PROJ] > 0.0:
         # Projection onto ||theta|| <= theta_max and sgn*rho >= rho_min.
-        nrm = 0.0
-        for i in range(nt):
-            nrm += theta[i] * theta[i]
-        nrm = np.sqrt(nrm)
+        nrm = np.sqrt(np.dot(theta, theta))
         tmax = mods[M_THETA_MAX]
         if tmax > 0.0 and nrm > tmax:
             for i in range(nt):

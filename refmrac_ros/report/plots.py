@@ -16,46 +16,47 @@ def _pyplot():
     return plt
 
 
-def plot_tracking(path: Path, t, e, y, y_m, title: str) -> Path:
-    """Top: ``e(t)``; bottom: ``y(t)`` against ``y_m(t)`` (as in Figures 1-4)."""
-    plt = _pyplot()
+def _two_panels(plt, title: str):
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True)
-    a1.plot(t, e, lw=1.0)
-    a1.set_ylabel("e(t) = y - y_m (rad)")
-    a1.grid(True, alpha=0.3)
     a1.set_title(title)
-    a2.plot(t, y_m, "--", lw=1.5, label="y_m(t) (leader)")
-    a2.plot(t, y, lw=1.0, label="y(t) (follower)")
-    a2.set_ylabel("pitch angle (rad)")
-    a2.set_xlabel("t (s)")
-    a2.legend(loc="best")
-    a2.grid(True, alpha=0.3)
+    return fig, a1, a2
+
+
+def _finish(plt, fig, axes, path: Path) -> Path:
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("t (s)")
+    axes[-1].legend(loc="best")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def plot_tracking(path: Path, t, e, y, y_m, title: str) -> Path:
+    """Top: ``e(t)``; bottom: ``y(t)`` against ``y_m(t)`` (as in Figures 1-4)."""
+    plt = _pyplot()
+    fig, a1, a2 = _two_panels(plt, title)
+    a1.plot(t, e, lw=1.0)
+    a1.set_ylabel("e(t) = y - y_m (rad)")
+    a2.plot(t, y_m, "--", lw=1.5, label="y_m(t) (leader)")
+    a2.plot(t, y, lw=1.0, label="y(t) (follower)")
+    a2.set_ylabel("pitch angle (rad)")
+    return _finish(plt, fig, (a1, a2), path)
 
 
 def plot_estimates(path: Path, t, theta, theta_names, u, u_m, title: str) -> Path:
     """Top: ``theta(t)`` relative to ``theta(0)``; bottom: ``u(t)`` and ``u_m(t)``."""
     plt = _pyplot()
     theta = np.asarray(theta)
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True)
+    fig, a1, a2 = _two_panels(plt, title)
     ref = np.where(np.abs(theta[0]) > 0, theta[0], 1.0)
     for i in range(theta.shape[1]):
         a1.plot(t, theta[:, i] / ref[i], lw=0.8, label=theta_names[i] if i < len(theta_names) else str(i))
     a1.set_ylabel("theta_i(t) / theta_i(0)")
-    a1.grid(True, alpha=0.3)
-    a1.set_title(title)
     if theta.shape[1] <= 16:
         a1.legend(fontsize=6, ncol=4, loc="best")
     a2.plot(t, u_m, "--", lw=1.2, label="u_m(t) (leader)")
     a2.plot(t, u, lw=0.8, label="u(t) (follower)")
     a2.set_ylabel("elevator (rad)")
-    a2.set_xlabel("t (s)")
-    a2.legend(loc="best")
-    a2.grid(True, alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _finish(plt, fig, (a1, a2), path)
