@@ -141,13 +141,14 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
     diag[D_XI] = xi
     diag[D_M2] = m2
     applied = u_safe if override else u
+    finite = np.isfinite(u)
     diag[D_U] = applied
     diag[D_V] = u
     diag[D_WV] = wv
-    if adapt:
+    if adapt and finite:
         _adapt(theta, rho, zeta, eps, xi, m2, Gam, gam, sgn, h, mods)
     s_now[0] = applied
-    s_now[1] = u
+    s_now[1] = u if finite else applied  # never feed a non-finite value to the filters
     s_prev[:] = s_now
     return u
 

@@ -1,0 +1,1 @@
+"""The rclpy nodes: leader, follower, controller, recorder (one module each)."""

@@ -1,0 +1,189 @@
+"""Adaptive controller node: any of the four schemes, chosen by ``scheme``.
+
+Subscribes to what its scheme needs (``y``, ``y_m``, ``u_m``, and ``x`` or
+``x_m``), publishes ``u`` and a diagnostics sample (``e``, ``epsilon``,
+``rho``, ``theta`` and event counters) once per sample.  It knows nothing of
+the leader's model.
+
+* ``sim``: steps exactly once per sample index, as soon as every input of
+  that sample has arrived (the stamps carry the sample time).
+* ``wall``: ticks on its own timer half a period after the others and uses
+  the newest samples; an input older than ``stale_periods`` periods is
+  stale (the output is held and adaptation frozen); a tick without a new
+  follower sample counts as missed.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+from sensor_msgs.msg import JointState
+
+from refmrac_ros.config import number
+from refmrac_ros.core.supervisor import SupervisedController
+from refmrac_ros.errors import ConfigError
+from refmrac_ros.params import build_controller
+from refmrac_ros.ros.base import SampleNode, run_node
+from refmrac_ros.ros.messages import Sample, stamp_ns
+from refmrac_ros.ros.topics import SAMPLE_QOS
+
+DIAG_HEAD = ["e", "epsilon", "xi", "m2", "rho", "u", "theta_omega", "samples", "missed", "lost", "stale",
+             "rejected", "frozen"]
+
+
+class ControllerNode(SampleNode):
+    """The unified adaptive controller ``u = theta^T omega`` (Section 5) as a node."""
+
+    PARAMS = {
+        "scheme": ("of_ym", "sf_xm | sf_ym | of_xm | of_ym (Sections 3.1, 3.2, 4.1, 4.2)"),
+        "n": (int, "plant order n"),
+        "n_m": (int, "leader order n_m"),
+        "P_m": (list, "stable polynomial of degree n*, W_m = 1/P_m (highest power first)"),
+        "Lambda": (list, "stable monic polynomial of degree n - 1 (output feedback)"),
+        "Lambda_e": (list, "stable monic polynomial of degree n_m - 1 (y_m schemes)"),
+        "Gamma": (list, "adaptation gain: 1 value (Gamma I), n_theta (diagonal) or n_theta^2 (matrix)"),
+        "gamma": (float, "adaptation gain of rho (> 0)"),
+        "sign_kp": (int, "sign of the plant's high-frequency gain, -1 or +1"),
+        "theta0": (list, "theta(0), n_theta doubles"),
+        "rho0": (float, "rho(0), with the sign of k_p"),
+        "hold": ("foh", "hold of sampled signals in the filters: foh | zoh"),
+        "stale_periods": (3.0, "wall mode: an input older than this many periods is stale"),
+        "safe_mode": ("hold", "output while inputs are invalid or stale: hold (last good u) | value (u_safe)"),
+        "u_safe": (0.0, "safe output when safe_mode is value"),
+        "metrics_window": (10.0, "seconds of the trailing window for max |e| in the status"),
+    }
+    PHASE = 0.5
+
+    def __init__(self) -> None:
+        super().__init__("controller")
+        ctrl = build_controller(self.p)
+        mode = self.p["safe_mode"]
+        if mode not in ("hold", "value"):
+            raise ConfigError("safe_mode", f"must be hold or value, got {mode!r:.40}")
+        u_safe = number(self.p["u_safe"], "u_safe") if mode == "value" else None
+        self.stale_periods = number(self.p["stale_periods"], "stale_periods", positive=True)
+        win = number(self.p["metrics_window"], "metrics_window", positive=True, hi=1e5)
+        self.sup = SupervisedController(ctrl, u_safe)
+        self.ctrl = ctrl
+        t = self.topics
+        self.needed = ["y", "y_m", "u_m"] + (["x"] if ctrl.needs_x else []) + (["x_m"] if ctrl.needs_x_m else [])
+        self.sizes = {"y": 1, "y_m": 1, "u_m": 1, "x": ctrl.n, "x_m": ctrl.n_m}
+        self.latest = {k: None for k in self.needed}      # wall: (values, stamp_ns)
+        self.buffer = {k: {} for k in self.needed}        # sim: index -> values
+        self.last_stamp = {k: None for k in self.needed}
+        self.lost = 0
+        self.missed = 0
+        self.rejected_msgs = 0
+        self.used_y_stamp = None
+        for key in self.needed:
+            self.sample_subscription(JointState, t[key], lambda msg, key=key: self.on_sample(key, msg), SAMPLE_QOS)
+        self.pub_u = self.sample_publisher(JointState, t["u"], SAMPLE_QOS)
+        self.pub_d = self.sample_publisher(JointState, t["diagnostics"], SAMPLE_QOS)
+        self.msg_u = Sample(["u"])
+        self.msg_d = Sample(DIAG_HEAD + ctrl.theta_names)
+        self.ring = np.zeros(max(1, int(round(win * self.rate))))
+        self.max_e = 0.0
+        self.e_last = float("nan")
+
+    def peer_topics(self):
+        return [self.topics["u"]], [self.topics[k] for k in self.needed]
+
+    # -- inputs -------------------------------------------------------------------
+    def on_sample(self, key: str, msg: JointState) -> None:
+        values = msg.position
+        if len(values) != self.sizes[key]:
+            self.rejected_msgs += 1
+            self.get_logger().warn(f"{self.topics[key]}: expected {self.sizes[key]} values, got {len(values)}",
+                                   throttle_duration_sec=5.0)
+            return
+        ts = stamp_ns(msg.header.stamp)
+        prev = self.last_stamp[key]
+        if prev is not None:
+            if ts <= prev:  # duplicate or out of order: never step back in time
+                self.rejected_msgs += 1
+                self.get_logger().warn(f"{self.topics[key]}: stamp not increasing, sample dropped",
+                                       throttle_duration_sec=5.0)
+                return
+            gap = round((ts - prev) / self.h_ns) - 1
+            if gap > 0:
+                self.lost += gap
+        self.last_stamp[key] = ts
+        v = values[0] if self.sizes[key] == 1 else np.asarray(values, dtype=float)
+        if self.clock_mode == "sim":
+            self.buffer[key][round(ts / self.h_ns)] = v
+            if self.started:
+                self._drain()
+        else:
+            self.latest[key] = (v, ts)
+
+    # -- stepping -------------------------------------------------------------------
+    def _step(self, vals: dict, t_ns: int, stale: str = "") -> None:
+        u = self.sup.step(vals["y"], vals["y_m"], vals["u_m"], vals.get("x"), vals.get("x_m"), stale=stale)
+        c = self.ctrl
+        e = c.e
+        self.ring[self.k % self.ring.size] = abs(e)
+        if abs(e) > self.max_e:
+            self.max_e = abs(e)
+        self.e_last = e
+        self.pub_u.publish(self.msg_u.fill(t_ns, (u,)))
+        cnt = self.sup.counters
+        head = (e, c.epsilon, c.xi, c.m2, c.rho[0], u, c.diag[5], self.k + 1, self.missed, self.lost,
+                cnt.stale, cnt.rejected + self.rejected_msgs, cnt.frozen)
+        self.pub_d.publish(self.msg_d.fill(t_ns, head + tuple(c.theta)))
+        if not self.sup.ok:
+            self.get_logger().warn(f"sample {self.k}: {self.sup.last_reason}; output held, adaptation frozen",
+                                   throttle_duration_sec=2.0)
+        self.k += 1
+        if self.steps and self.k >= self.steps:
+            self.finish()
+
+    def _drain(self) -> None:
+        while not self.done and all(self.k in self.buffer[key] for key in self.needed):
+            vals = {key: self.buffer[key].pop(self.k) for key in self.needed}
+            self._step(vals, self.k * self.h_ns)
+
+    def start_sim(self) -> None:
+        self._drain()
+
+    def tick(self, now_ns: int) -> None:
+        if any(self.latest[k] is None for k in self.needed):
+            return  # waiting for the first sample of every input
+        stale = ""
+        for key in self.needed:
+            if now_ns - self.latest[key][1] > self.stale_periods * self.h_ns:
+                stale = f"{key} stale"
+                break
+        y_stamp = self.latest["y"][1]
+        if y_stamp == self.used_y_stamp:
+            self.missed += 1
+        self.used_y_stamp = y_stamp
+        self._step({k: self.latest[k][0] for k in self.needed}, now_ns, stale)
+
+    # -- status -------------------------------------------------------------------------
+    def status_values(self) -> dict:
+        cnt = self.sup.counters
+        filled = min(self.k, self.ring.size)
+        vals = {"scheme": self.ctrl.scheme, "e": self.e_last, "max_abs_e": self.max_e,
+                "max_abs_e_window": float(np.max(self.ring[:filled])) if filled else float("nan"),
+                "window_s": self.ring.size / self.rate, "rho": float(self.ctrl.rho[0]),
+                "missed": self.missed, "lost": self.lost, "stale": cnt.stale,
+                "rejected": cnt.rejected + self.rejected_msgs, "frozen": cnt.frozen,
+                "nonfinite_u": cnt.nonfinite_u}
+        if cnt.frozen or self.lost or self.missed:
+            vals["_level"] = DiagnosticStatus.WARN
+            vals["_message"] = ("done" if self.done else "running") + " with events"
+        return vals
+
+
+def main(args=None) -> int:
+    return run_node("refmrac-controller", ControllerNode, args)
+
+
+def entry() -> None:
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    entry()

@@ -1,0 +1,100 @@
+"""Leader aircraft node: the reference system with its own LQR loop (Section 6).
+
+Publishes ``y_m``, ``u_m = k_1m^T x_m + v_m`` and ``x_m`` once per sample.
+In ``sim`` mode it depends on nobody, so it runs ahead of the follower by
+up to ``window`` samples (paced by ``/clock``), which keeps it off the
+per-sample critical path follower -> controller -> follower.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+
+from refmrac_ros.errors import ConfigError
+
+from refmrac_ros.params import build_leader
+from refmrac_ros.ros.base import SampleNode, run_node
+from refmrac_ros.ros.messages import Sample, stamp_ns
+from refmrac_ros.ros.topics import CLOCK_QOS, CLOCK_TOPIC, SAMPLE_DEPTH, SAMPLE_QOS
+
+
+class LeaderNode(SampleNode):
+    """The leader: ``dx_m/dt = A_m x_m + b_m u_m``, ``u_m = k_1m^T x_m + v_m(t)``."""
+
+    PARAMS = {
+        "A": (list, "A_m, row-major, n_m*n_m doubles"),
+        "b": (list, "b_m, n_m doubles"),
+        "c": (list, "c_m, n_m doubles"),
+        "x0": (list, "x_m(0), n_m doubles"),
+        "k_1m": (list, "leader feedback gain k_1m, n_m doubles (u_m = k_1m^T x_m + v_m)"),
+        "reference": (str, "reference input v_m(t) as YAML/JSON: constant, sine, step, sum or preset"),
+        "window": (50, "sim mode: how many samples the leader may run ahead of /clock"),
+    }
+    PHASE = 0.0
+
+    def __init__(self) -> None:
+        super().__init__("leader")
+        self.leader = build_leader(self.p)
+        w = self.p["window"]
+        if isinstance(w, bool) or not isinstance(w, int) or not 1 <= w <= SAMPLE_DEPTH // 2:
+            raise ConfigError("window", f"must be an integer from 1 to {SAMPLE_DEPTH // 2}, got {w!r:.40}")
+        self.window = w
+        n = self.leader.model.n
+        t = self.topics
+        self.pub_y = self.sample_publisher(JointState, t["y_m"], SAMPLE_QOS)
+        self.pub_u = self.sample_publisher(JointState, t["u_m"], SAMPLE_QOS)
+        self.pub_x = self.sample_publisher(JointState, t["x_m"], SAMPLE_QOS)
+        self.msg_y, self.msg_u = Sample(["y_m"]), Sample(["u_m"])
+        self.msg_x = Sample([f"x_m.{i}" for i in range(n)])
+        self.k_clock = -1
+        if self.clock_mode == "sim":
+            self.sample_subscription(ClockMsg, CLOCK_TOPIC, self.on_clock, CLOCK_QOS)
+
+    def peer_topics(self):
+        return [self.topics["y_m"], self.topics["u_m"]], []
+
+    def publish_sample(self, t_ns: int) -> None:
+        y_m, u_m, x_m = self.leader.step()
+        self.pub_y.publish(self.msg_y.fill(t_ns, (y_m,)))
+        self.pub_u.publish(self.msg_u.fill(t_ns, (u_m,)))
+        self.pub_x.publish(self.msg_x.fill(t_ns, x_m))
+        self.k += 1
+        if self.steps and self.k >= self.steps:
+            self.finish()
+
+    def _run_ahead(self) -> None:
+        limit = self.k_clock + self.window
+        while not self.done and self.k <= limit:
+            self.publish_sample(self.k * self.h_ns)
+
+    def start_sim(self) -> None:
+        self.k_clock = 0
+        self._run_ahead()
+
+    def on_clock(self, msg: ClockMsg) -> None:
+        k = round(stamp_ns(msg.clock) / self.h_ns)
+        if k > self.k_clock:
+            self.k_clock = k
+            if self.started:
+                self._run_ahead()
+
+    def tick(self, now_ns: int) -> None:
+        self.publish_sample(now_ns)
+
+    def status_values(self) -> dict:
+        return {"t_sample": round(self.k / self.rate, 6)}
+
+
+def main(args=None) -> int:
+    return run_node("refmrac-leader", LeaderNode, args)
+
+
+def entry() -> None:
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    entry()

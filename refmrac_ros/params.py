@@ -1,0 +1,224 @@
+"""Node parameters: generated from a scenario, and turned back into core objects.
+
+ROS-free on purpose: the nodes read their parameters into plain dicts and
+call :func:`build_leader`, :func:`build_plant` or :func:`build_controller`,
+which validate every value and raise :class:`~refmrac_ros.errors.ConfigError`
+naming the parameter.  :func:`params_for` writes the standard
+``node_name: ros__parameters:`` form used with ``--params-file``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import yaml
+
+from refmrac_ros.config import Scenario, number
+from refmrac_ros.core.controller import HOLDS, AdaptiveController
+from refmrac_ros.core.design import SCHEMES
+from refmrac_ros.core.lti import StateSpace
+from refmrac_ros.core.reference import parse_reference
+from refmrac_ros.core.systems import Leader, Plant
+from refmrac_ros.errors import ConfigError, RefmracError
+
+CLOCK_MODES = ("wall", "sim")
+NODE_NAMES = ("leader", "follower", "controller", "recorder")
+
+#: Parameters every node of a run shares.
+COMMON_DEFAULTS = {
+    "rate": 100.0,            # Hz
+    "clock": "wall",          # wall | sim
+    "steps": 0,               # samples to run; 0 = until stopped
+    "leader_ns": "/leader",
+    "follower_ns": "/follower",
+    "controller_ns": "/controller",
+    "wait_for_start": False,  # wait for the orchestrator's start message
+}
+
+
+def _flat(A: np.ndarray) -> list[float]:
+    return [float(v) for v in np.asarray(A, dtype=float).reshape(-1)]
+
+
+def common_params(sc: Scenario, clock: str, steps: int | None = None) -> dict:
+    if clock not in CLOCK_MODES:
+        raise ConfigError("clock", f"must be one of {', '.join(CLOCK_MODES)}, got {clock!r}")
+    return dict(COMMON_DEFAULTS, rate=float(sc.rate), clock=clock, steps=int(sc.steps if steps is None else steps),
+                use_sim_time=(clock == "sim"))
+
+
+def leader_params(sc: Scenario) -> dict:
+    return {"A": _flat(sc.leader.A), "b": _flat(sc.leader.b), "c": _flat(sc.leader.c),
+            "x0": _flat(sc.leader_x0), "k_1m": _flat(sc.k_1m),
+            "reference": json.dumps(sc.reference_desc), "window": 50}
+
+
+def follower_params(sc: Scenario) -> dict:
+    return {"A": _flat(sc.plant.A), "b": _flat(sc.plant.b), "c": _flat(sc.plant.c),
+            "x0": _flat(sc.plant_x0), "publish_state": sc.scheme.startswith("sf")}
+
+
+def controller_params(sc: Scenario) -> dict:
+    G = np.asarray(sc.Gamma, dtype=float)
+    p = {"scheme": sc.scheme, "n": int(sc.plant.n), "n_m": int(sc.leader.n), "P_m": _flat(sc.P_m),
+         "Gamma": _flat(G.reshape(-1)), "gamma": float(sc.gamma), "sign_kp": int(sc.sign_kp),
+         "theta0": _flat(sc.theta0), "rho0": float(sc.rho0), "hold": sc.hold,
+         "stale_periods": 3.0, "safe_mode": "hold", "u_safe": 0.0, "metrics_window": 10.0}
+    if sc.Lambda is not None:
+        p["Lambda"] = _flat(sc.Lambda)
+    if sc.Lambda_e is not None:
+        p["Lambda_e"] = _flat(sc.Lambda_e)
+    return p
+
+
+def params_for(sc: Scenario, clock: str = "sim", steps: int | None = None, nodes=NODE_NAMES[:3],
+               extra: dict | None = None) -> dict:
+    """``{node_name: {"ros__parameters": {...}}}`` for a scenario."""
+    common = common_params(sc, clock, steps)
+    makers = {"leader": leader_params, "follower": follower_params, "controller": controller_params,
+              "recorder": lambda s: {}}
+    out = {}
+    for name in nodes:
+        p = dict(common)
+        p.update(makers[name](sc))
+        p.update((extra or {}).get(name, {}))
+        out[name] = {"ros__parameters": p}
+    return out
+
+
+def dump_params(params: dict) -> str:
+    """The params dict as YAML for ``--params-file`` (flow lists, stable order)."""
+    class _Dumper(yaml.SafeDumper):
+        pass
+
+    def _list(d, data):
+        return d.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=True)
+
+    _Dumper.add_representer(list, _list)
+    return yaml.dump(params, Dumper=_Dumper, sort_keys=False, width=120)
+
+
+# ---------------------------------------------------------------------------
+# Node parameters -> core objects
+# ---------------------------------------------------------------------------
+
+def _get(p: dict, key: str):
+    if key not in p or p[key] is None:
+        raise ConfigError(key, "parameter is required")
+    return p[key]
+
+
+def _vec(p: dict, key: str, size: int | None = None) -> np.ndarray:
+    v = _get(p, key)
+    if isinstance(v, (str, bytes, bool)) or not hasattr(v, "__len__"):
+        raise ConfigError(key, f"must be an array of doubles, got {type(v).__name__}")
+    arr = np.asarray(list(v), dtype=float)
+    if arr.size == 0:
+        raise ConfigError(key, "must not be empty")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(key, "entries must be finite")
+    if np.max(np.abs(arr)) > 1e9:
+        raise ConfigError(key, "entries must be at most 1e9 in magnitude")
+    if size is not None and arr.size != size:
+        raise ConfigError(key, f"must have {size} entries, got {arr.size}")
+    return arr
+
+
+def _model(p: dict) -> StateSpace:
+    A = _vec(p, "A")
+    n = int(round(math.sqrt(A.size)))
+    if n * n != A.size:
+        raise ConfigError("A", f"must have n*n entries (row-major), got {A.size}")
+    b = _vec(p, "b", n)
+    c = _vec(p, "c", n)
+    try:
+        return StateSpace.from_arrays(A.reshape(n, n), b, c)
+    except RefmracError as exc:
+        raise ConfigError("A", str(exc)) from None
+
+
+def rate_of(p: dict) -> float:
+    return number(_get(p, "rate"), "rate", positive=True, hi=100_000.0)
+
+
+def clock_of(p: dict) -> str:
+    clock = _get(p, "clock")
+    if clock not in CLOCK_MODES:
+        raise ConfigError("clock", f"must be one of {', '.join(CLOCK_MODES)}, got {clock!r:.40}")
+    return clock
+
+
+def steps_of(p: dict) -> int:
+    s = _get(p, "steps")
+    if isinstance(s, bool) or not isinstance(s, int) or s < 0:
+        raise ConfigError("steps", f"must be a non-negative integer, got {s!r:.40}")
+    return s
+
+
+def build_plant(p: dict) -> Plant:
+    """The follower plant from its node parameters."""
+    model = _model(p)
+    return Plant(model, 1.0 / rate_of(p), _vec(p, "x0", model.n))
+
+
+def build_leader(p: dict) -> Leader:
+    """The leader (model, loop gain, reference input) from its node parameters."""
+    model = _model(p)
+    text = _get(p, "reference")
+    if not isinstance(text, str) or len(text) > 20_000:
+        raise ConfigError("reference", "must be a YAML/JSON string of at most 20000 characters")
+    try:
+        desc = yaml.safe_load(text)  # plain data only; never evaluated
+    except yaml.YAMLError:
+        raise ConfigError("reference", "is not valid YAML/JSON") from None
+    ref = parse_reference(desc, "reference")
+    k = _vec(p, "k_1m", model.n)
+    if np.max(np.linalg.eigvals(model.A + np.outer(model.b, k)).real) >= 0:
+        raise ConfigError("k_1m", "leader loop A_m + b_m k_1m^T is not stable")
+    return Leader(model, k, ref, 1.0 / rate_of(p), _vec(p, "x0", model.n))
+
+
+def build_controller(p: dict) -> AdaptiveController:
+    """The adaptive controller from its node parameters (no leader model needed)."""
+    scheme = _get(p, "scheme")
+    if scheme not in SCHEMES:
+        raise ConfigError("scheme", f"must be one of {', '.join(SCHEMES)}, got {scheme!r:.40}")
+    n, n_m = _get(p, "n"), _get(p, "n_m")
+    for key, v in (("n", n), ("n_m", n_m)):
+        if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 20:
+            raise ConfigError(key, f"must be an integer from 1 to 20, got {v!r:.40}")
+    hold = p.get("hold", "foh")
+    if hold not in HOLDS:
+        raise ConfigError("hold", f"must be one of {', '.join(HOLDS)}, got {hold!r:.40}")
+    sign = _get(p, "sign_kp")
+    if sign not in (-1, 1) or isinstance(sign, bool):
+        raise ConfigError("sign_kp", f"must be -1 or +1, got {sign!r:.40}")
+    G = _vec(p, "Gamma")
+    Lam = _vec(p, "Lambda") if not scheme.startswith("sf") else None
+    Lam_e = _vec(p, "Lambda_e") if scheme.endswith("ym") else None
+    gamma = number(_get(p, "gamma"), "gamma", positive=True)
+    rho0 = number(_get(p, "rho0"), "rho0")
+    if sign * rho0 <= 0:
+        raise ConfigError("rho0", f"must have the sign of k_p ({sign:+d}), got {rho0:g}")
+    theta0 = _vec(p, "theta0")
+    nt = theta0.size
+    if G.size == 1:
+        Gamma = float(G[0])
+        if Gamma <= 0:
+            raise ConfigError("Gamma", "must be positive")
+    elif G.size == nt:
+        Gamma = G
+    elif G.size == nt * nt:
+        Gamma = G.reshape(nt, nt)
+    else:
+        raise ConfigError("Gamma", f"must have 1, n_theta = {nt} or n_theta^2 entries, got {G.size}")
+    try:
+        return AdaptiveController(scheme, n, n_m, _vec(p, "P_m"), rate_of(p), Gamma, gamma, int(sign), theta0,
+                                  rho0, Lam, Lam_e, hold)
+    except ConfigError:
+        raise
+    except RefmracError as exc:
+        field = getattr(exc, "what", "") or ""
+        raise ConfigError(field.split(".")[0] if field else "controller", getattr(exc, "reason", str(exc))) from None

@@ -1,0 +1,193 @@
+"""Shared behaviour of the sample nodes: parameters, start gate, status.
+
+A node declares its parameters with descriptors, validates them through the
+ROS-free builders in :mod:`refmrac_ros.params`, and starts stepping either
+when the orchestrator's start message arrives (``wait_for_start``) or,
+run alone, when its peers are discovered.  In ``wall`` mode the node ticks
+on its own timer at a fixed phase of the sample period; in ``sim`` mode it
+steps once per sample, when the inputs of that sample have arrived.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.executors import ExternalShutdownException
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.node import Node
+from std_msgs.msg import Header
+
+from refmrac_ros.errors import ConfigError
+from refmrac_ros.params import COMMON_DEFAULTS, clock_of, rate_of, steps_of
+from refmrac_ros.ros.messages import period_ns, stamp_ns
+from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, LATCHED_QOS, START_TOPIC, sample_topics
+
+COMMON_DOCS = {
+    "rate": "sample rate in Hz (> 0)",
+    "clock": "wall: own timer in real time; sim: lock-step on /clock",
+    "steps": "number of samples to run; 0 runs until stopped",
+    "leader_ns": "namespace of the leader's topics",
+    "follower_ns": "namespace of the follower's topics",
+    "controller_ns": "namespace of the controller's topics",
+    "wait_for_start": "wait for the orchestrator's message on /refmrac/start",
+}
+
+class SampleNode(Node):
+    """Base of the leader, follower and controller nodes.
+
+    Subclasses set ``PARAMS`` (name -> (default or type, description)),
+    ``PHASE`` (fraction of the period at which the wall timer ticks) and
+    implement :meth:`start_sim`, :meth:`tick` and :meth:`status_values`.
+    """
+
+    PARAMS: dict = {}
+    PHASE = 0.0
+
+    def __init__(self, name: str) -> None:
+        super().__init__(name, start_parameter_services=False)
+        self.p = self._declare({k: (v, COMMON_DOCS[k]) for k, v in COMMON_DEFAULTS.items()} | self.PARAMS)
+        self.rate = rate_of(self.p)
+        self.clock_mode = clock_of(self.p)
+        self.steps = steps_of(self.p)
+        self.h_ns = period_ns(self.rate)
+        self.topics = sample_topics(self.p["leader_ns"], self.p["follower_ns"], self.p["controller_ns"])
+        self.k = 0
+        self.started = False
+        self.done = False
+        self.t_start = None
+        self.t_done = None
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self._status_timer = self.create_timer(1.0, self.publish_status, clock=self._steady)
+        self._gate_timer = None
+        self._tick_timer = None
+        if self.p["wait_for_start"]:
+            self._start_sub = self.create_subscription(Header, START_TOPIC, self._on_start, LATCHED_QOS)
+        else:
+            self._gate_timer = self.create_timer(0.02, self._check_peers, clock=self._steady)
+
+    # -- entities on the per-sample path ----------------------------------------------
+    def sample_publisher(self, msg_type, topic: str, qos):
+        # No QoS-event handlers: each one is a waitable the executor rebuilds
+        # into its wait set at every wake-up, which dominates the per-sample cost.
+        return self.create_publisher(msg_type, topic, qos,
+                                     event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+
+    def sample_subscription(self, msg_type, topic: str, callback, qos):
+        return self.create_subscription(msg_type, topic, callback, qos,
+                                        event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+
+    # -- parameters ---------------------------------------------------------
+    def _declare(self, spec: dict) -> dict:
+        values = {}
+        for name, (default, doc) in spec.items():
+            desc = ParameterDescriptor(description=doc, read_only=True, dynamic_typing=True)
+            try:
+                # A type instead of a default marks a parameter without default.
+                self.declare_parameter(name, None if isinstance(default, type) else default, desc)
+                values[name] = self.get_parameter(name).value
+            except ParameterUninitializedException:
+                values[name] = None
+            except Exception as exc:  # rclpy type errors etc.
+                raise ConfigError(name, f"invalid value ({exc.__class__.__name__})") from None
+        return values
+
+    # -- start ----------------------------------------------------------------
+    def peer_topics(self) -> tuple[list[str], list[str]]:
+        """(topics this node publishes, topics it subscribes to) that must be matched."""
+        return [], []
+
+    def _check_peers(self) -> None:
+        pubs, subs = self.peer_topics()
+        if all(self.count_subscribers(t) > 0 for t in pubs) and all(self.count_publishers(t) > 0 for t in subs):
+            self._gate_timer.cancel()
+            self._begin(time.time_ns() + 100_000_000)
+
+    def _on_start(self, msg: Header) -> None:
+        if not self.started:
+            self._begin(stamp_ns(msg.stamp))
+
+    def _begin(self, start_ns: int) -> None:
+        self.started = True
+        self.t_start = time.monotonic()
+        if self.clock_mode == "sim":
+            self.start_sim()
+            return
+        # Tick at start + PHASE*h + j*h on the wall clock, so that nodes keep a
+        # fixed order within each period (leader and follower at 0, controller at 1/2).
+        first = start_ns + int(self.PHASE * self.h_ns)
+        delay = (first - self.h_ns - time.time_ns()) / 1e9
+        if 0 < delay < 10:
+            time.sleep(delay)
+        self._tick_timer = self.create_timer(self.h_ns / 1e9, self._tick)
+
+    def _tick(self) -> None:
+        if self.done:
+            return
+        self.tick(self.get_clock().now().nanoseconds)
+
+    def start_sim(self) -> None:
+        raise NotImplementedError
+
+    def tick(self, now_ns: int) -> None:
+        raise NotImplementedError
+
+    def finish(self) -> None:
+        """Mark the run complete (all ``steps`` samples done) and report it."""
+        if not self.done:
+            self.done = True
+            self.t_done = time.monotonic()
+            if self._tick_timer is not None:
+                self._tick_timer.cancel()
+            self.publish_status()
+
+    # -- status -----------------------------------------------------------------
+    def status_values(self) -> dict:
+        return {}
+
+    def publish_status(self) -> None:
+        st = DiagnosticStatus()
+        st.name = f"refmrac/{self.get_name()}"
+        st.hardware_id = self.get_fully_qualified_name()
+        values = {"samples": self.k, "steps": self.steps, "started": self.started, "done": self.done,
+                  "clock": self.clock_mode, "rate": self.rate}
+        if self.t_start is not None:
+            values["wall_s"] = round((self.t_done or time.monotonic()) - self.t_start, 6)
+        values.update(self.status_values())
+        level = values.pop("_level", DiagnosticStatus.OK)
+        st.level = bytes([level]) if isinstance(level, int) else level
+        st.message = values.pop("_message", "done" if self.done else ("running" if self.started else "waiting"))
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [st]
+        self._diag_pub.publish(arr)
+
+
+def run_node(prog: str, make, args=None) -> int:
+    """``rclpy.init``, build the node, spin, and shut down cleanly.
+
+    A bad parameter ends the process with one line on stderr and status 2.
+    """
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = make()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ConfigError as exc:
+        print(f"{prog}: error: parameter {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
