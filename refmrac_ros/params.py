@@ -50,14 +50,19 @@ def common_params(sc: Scenario, clock: str, steps: int | None = None) -> dict:
 
 
 def leader_params(sc: Scenario) -> dict:
+    # Like the follower, the leader owns its sample times (it paces itself on
+    # /clock in sim mode), so its node clock is not driven by /clock.
     return {"A": _flat(sc.leader.A), "b": _flat(sc.leader.b), "c": _flat(sc.leader.c),
             "x0": _flat(sc.leader_x0), "k_1m": _flat(sc.k_1m),
-            "reference": json.dumps(sc.reference_desc), "window": 50}
+            "reference": json.dumps(sc.reference_desc), "window": 50, "use_sim_time": False}
 
 
 def follower_params(sc: Scenario) -> dict:
+    # The follower is the source of sim time (it publishes /clock), so its own
+    # clock stays on wall time, as a simulator's does.
     return {"A": _flat(sc.plant.A), "b": _flat(sc.plant.b), "c": _flat(sc.plant.c),
-            "x0": _flat(sc.plant_x0), "publish_state": sc.scheme.startswith("sf")}
+            "x0": _flat(sc.plant_x0), "publish_state": sc.scheme.startswith("sf"), "use_sim_time": False,
+            "clock_every": 1}
 
 
 def controller_params(sc: Scenario) -> dict:

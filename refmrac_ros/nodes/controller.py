@@ -26,8 +26,8 @@ from refmrac_ros.core.supervisor import SupervisedController
 from refmrac_ros.errors import ConfigError
 from refmrac_ros.params import build_controller
 from refmrac_ros.ros.base import SampleNode, run_node
-from refmrac_ros.ros.messages import Sample, stamp_ns
-from refmrac_ros.ros.topics import SAMPLE_QOS
+from refmrac_ros.ros.cdr import CdrError, JointStateCodec
+from refmrac_ros.ros.topics import SAMPLE_QOS, follower_channels, leader_channels
 
 DIAG_HEAD = ["e", "epsilon", "xi", "m2", "rho", "u", "theta_omega", "samples", "missed", "lost", "stale",
              "rejected", "frozen"]
@@ -68,8 +68,10 @@ class ControllerNode(SampleNode):
         self.sup = SupervisedController(ctrl, u_safe)
         self.ctrl = ctrl
         t = self.topics
-        self.needed = ["y", "y_m", "u_m"] + (["x"] if ctrl.needs_x else []) + (["x_m"] if ctrl.needs_x_m else [])
-        self.sizes = {"y": 1, "y_m": 1, "u_m": 1, "x": ctrl.n, "x_m": ctrl.n_m}
+        # Two inputs: the leader's signals and the follower's signals.
+        self.codecs = {"leader": JointStateCodec(leader_channels(ctrl.n_m)),
+                       "follower": JointStateCodec(follower_channels(ctrl.n, ctrl.needs_x))}
+        self.needed = ("leader", "follower")
         self.latest = {k: None for k in self.needed}      # wall: (values, stamp_ns)
         self.buffer = {k: {} for k in self.needed}        # sim: index -> values
         self.last_stamp = {k: None for k in self.needed}
@@ -78,11 +80,11 @@ class ControllerNode(SampleNode):
         self.rejected_msgs = 0
         self.used_y_stamp = None
         for key in self.needed:
-            self.sample_subscription(JointState, t[key], lambda msg, key=key: self.on_sample(key, msg), SAMPLE_QOS)
+            self.sample_subscription(JointState, t[key], lambda data, key=key: self.on_sample(key, data), SAMPLE_QOS)
         self.pub_u = self.sample_publisher(JointState, t["u"], SAMPLE_QOS)
         self.pub_d = self.sample_publisher(JointState, t["diagnostics"], SAMPLE_QOS)
-        self.msg_u = Sample(["u"])
-        self.msg_d = Sample(DIAG_HEAD + ctrl.theta_names)
+        self.codec_u = JointStateCodec(["u"])
+        self.codec_d = JointStateCodec(DIAG_HEAD + ctrl.theta_names)
         self.ring = np.zeros(max(1, int(round(win * self.rate))))
         self.max_e = 0.0
         self.e_last = float("nan")
@@ -91,14 +93,13 @@ class ControllerNode(SampleNode):
         return [self.topics["u"]], [self.topics[k] for k in self.needed]
 
     # -- inputs -------------------------------------------------------------------
-    def on_sample(self, key: str, msg: JointState) -> None:
-        values = msg.position
-        if len(values) != self.sizes[key]:
+    def on_sample(self, key: str, data: bytes) -> None:
+        try:
+            ts, values = self.codecs[key].decode(data)
+        except CdrError as exc:
             self.rejected_msgs += 1
-            self.get_logger().warn(f"{self.topics[key]}: expected {self.sizes[key]} values, got {len(values)}",
-                                   throttle_duration_sec=5.0)
+            self.get_logger().warn(f"{self.topics[key]}: sample rejected: {exc}", throttle_duration_sec=5.0)
             return
-        ts = stamp_ns(msg.header.stamp)
         prev = self.last_stamp[key]
         if prev is not None:
             if ts <= prev:  # duplicate or out of order: never step back in time
@@ -110,28 +111,29 @@ class ControllerNode(SampleNode):
             if gap > 0:
                 self.lost += gap
         self.last_stamp[key] = ts
-        v = values[0] if self.sizes[key] == 1 else np.asarray(values, dtype=float)
         if self.clock_mode == "sim":
-            self.buffer[key][round(ts / self.h_ns)] = v
+            self.buffer[key][round(ts / self.h_ns)] = values
             if self.started:
                 self._drain()
         else:
-            self.latest[key] = (v, ts)
+            self.latest[key] = (values, ts)
 
     # -- stepping -------------------------------------------------------------------
-    def _step(self, vals: dict, t_ns: int, stale: str = "") -> None:
-        u = self.sup.step(vals["y"], vals["y_m"], vals["u_m"], vals.get("x"), vals.get("x_m"), stale=stale)
+    def _step(self, lead, foll, t_ns: int, stale: str = "") -> None:
         c = self.ctrl
+        x = foll[1:1 + c.n] if c.needs_x else None
+        x_m = lead[2:2 + c.n_m] if c.needs_x_m else None
+        u = self.sup.step(foll[0], lead[0], lead[1], x, x_m, stale=stale)
         e = c.e
         self.ring[self.k % self.ring.size] = abs(e)
         if abs(e) > self.max_e:
             self.max_e = abs(e)
         self.e_last = e
-        self.pub_u.publish(self.msg_u.fill(t_ns, (u,)))
+        self.pub_u.publish(self.codec_u.encode(t_ns, (u,)))
         cnt = self.sup.counters
         head = (e, c.epsilon, c.xi, c.m2, c.rho[0], u, c.diag[5], self.k + 1, self.missed, self.lost,
                 cnt.stale, cnt.rejected + self.rejected_msgs, cnt.frozen)
-        self.pub_d.publish(self.msg_d.fill(t_ns, head + tuple(c.theta)))
+        self.pub_d.publish(self.codec_d.encode(t_ns, head + tuple(c.theta)))
         if not self.sup.ok:
             self.get_logger().warn(f"sample {self.k}: {self.sup.last_reason}; output held, adaptation frozen",
                                    throttle_duration_sec=2.0)
@@ -141,8 +143,7 @@ class ControllerNode(SampleNode):
 
     def _drain(self) -> None:
         while not self.done and all(self.k in self.buffer[key] for key in self.needed):
-            vals = {key: self.buffer[key].pop(self.k) for key in self.needed}
-            self._step(vals, self.k * self.h_ns)
+            self._step(self.buffer["leader"].pop(self.k), self.buffer["follower"].pop(self.k), self.k * self.h_ns)
 
     def start_sim(self) -> None:
         self._drain()
@@ -155,11 +156,11 @@ class ControllerNode(SampleNode):
             if now_ns - self.latest[key][1] > self.stale_periods * self.h_ns:
                 stale = f"{key} stale"
                 break
-        y_stamp = self.latest["y"][1]
+        y_stamp = self.latest["follower"][1]
         if y_stamp == self.used_y_stamp:
             self.missed += 1
         self.used_y_stamp = y_stamp
-        self._step({k: self.latest[k][0] for k in self.needed}, now_ns, stale)
+        self._step(self.latest["leader"][0], self.latest["follower"][0], now_ns, stale)
 
     # -- status -------------------------------------------------------------------------
     def status_values(self) -> dict:

@@ -1,6 +1,7 @@
 """Follower aircraft node: the plant, integrated exactly under a zero-order hold.
 
-Publishes ``y`` (and ``x`` when ``publish_state``) once per sample and holds
+Publishes ``y`` (and ``x`` when ``publish_state``) once per sample, as the
+channels of one ``JointState`` on ``<follower_ns>/signals``, and holds
 the last ``u`` received over each period.  In ``sim`` mode it is the source
 of sim time: after applying ``u_k`` it publishes ``y_{k+1}`` and ``/clock``.
 """
@@ -12,10 +13,12 @@ import sys
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
+from refmrac_ros.errors import ConfigError
 from refmrac_ros.params import build_plant
 from refmrac_ros.ros.base import SampleNode, run_node
-from refmrac_ros.ros.messages import Sample, set_stamp, stamp_ns
-from refmrac_ros.ros.topics import CLOCK_QOS, CLOCK_TOPIC, SAMPLE_QOS
+from refmrac_ros.ros.cdr import CdrError, JointStateCodec
+from refmrac_ros.ros.messages import set_stamp
+from refmrac_ros.ros.topics import CLOCK_QOS, CLOCK_TOPIC, SAMPLE_QOS, follower_channels
 
 
 class FollowerNode(SampleNode):
@@ -27,6 +30,7 @@ class FollowerNode(SampleNode):
         "c": (list, "c, n doubles"),
         "x0": (list, "x(0), n doubles"),
         "publish_state": (False, "also publish the state x (state-feedback schemes)"),
+        "clock_every": (1, "sim mode: publish /clock every this many samples"),
     }
     PHASE = 0.0
 
@@ -34,27 +38,28 @@ class FollowerNode(SampleNode):
         super().__init__("follower")
         self.plant = build_plant(self.p)
         t = self.topics
-        self.pub_y = self.sample_publisher(JointState, t["y"], SAMPLE_QOS)
-        self.msg_y = Sample(["y"])
         self.publish_state = bool(self.p["publish_state"])
-        if self.publish_state:
-            self.pub_x = self.sample_publisher(JointState, t["x"], SAMPLE_QOS)
-            self.msg_x = Sample([f"x.{i}" for i in range(self.plant.model.n)])
+        self.pub = self.sample_publisher(JointState, t["follower"], SAMPLE_QOS)
+        self.codec = JointStateCodec(follower_channels(self.plant.model.n, self.publish_state))
+        self.u_codec = JointStateCodec(["u"])
         self.sample_subscription(JointState, t["u"], self.on_u, SAMPLE_QOS)
         self.u_last = 0.0
         self.u_received = 0
         self.u_rejected = 0
+        ce = self.p["clock_every"]
+        if isinstance(ce, bool) or not isinstance(ce, int) or not 1 <= ce <= 1000:
+            raise ConfigError("clock_every", f"must be an integer from 1 to 1000, got {ce!r:.40}")
+        self.clock_every = ce
         if self.clock_mode == "sim":
             self.pub_clock = self.sample_publisher(ClockMsg, CLOCK_TOPIC, CLOCK_QOS)
             self.clock_msg = ClockMsg()
 
     def peer_topics(self):
-        return [self.topics["y"]], [self.topics["u"]]
+        return [self.topics["follower"]], [self.topics["u"]]
 
     def publish_sample(self, t_ns: int) -> None:
-        self.pub_y.publish(self.msg_y.fill(t_ns, (self.plant.output(),)))
-        if self.publish_state:
-            self.pub_x.publish(self.msg_x.fill(t_ns, self.plant.x))
+        y = self.plant.output()
+        self.pub.publish(self.codec.encode(t_ns, (y, *self.plant.x) if self.publish_state else (y,)))
 
     def publish_clock(self, t_ns: int) -> None:
         set_stamp(self.clock_msg.clock, t_ns)
@@ -64,25 +69,29 @@ class FollowerNode(SampleNode):
         self.publish_sample(0)
         self.publish_clock(0)
 
-    def _valid_u(self, msg: JointState) -> float | None:
-        if len(msg.position) != 1:
+    def _decode_u(self, data: bytes) -> tuple[int, float | None]:
+        try:
+            t_ns, (u,) = self.u_codec.decode(data)
+        except CdrError as exc:
             self.u_rejected += 1
-            return None
-        u = msg.position[0]
-        if u != u or abs(u) > 1e9:  # NaN or absurd: keep holding the last u
+            self.get_logger().warn(f"{self.topics['u']}: {exc}", throttle_duration_sec=5.0)
+            return -1, None
+        if not abs(u) <= 1e9:  # NaN or absurd: keep holding the last u
             self.u_rejected += 1
-            return None
-        return u
+            self.get_logger().warn(f"{self.topics['u']}: u = {u!r} rejected, holding {self.u_last}",
+                                   throttle_duration_sec=5.0)
+            return t_ns, None
+        return t_ns, u
 
-    def on_u(self, msg: JointState) -> None:
-        u = self._valid_u(msg)
+    def on_u(self, data: bytes) -> None:
+        t_ns, u = self._decode_u(data)
         self.u_received += 1
         if self.clock_mode == "wall":
             if u is not None:
                 self.u_last = u
             return
         # sim: u for sample k completes this sample; advance and publish k+1.
-        if not self.started or self.done or round(stamp_ns(msg.header.stamp) / self.h_ns) != self.k:
+        if not self.started or self.done or round(t_ns / self.h_ns) != self.k:
             return
         if u is not None:
             self.u_last = u
@@ -94,7 +103,8 @@ class FollowerNode(SampleNode):
             self.finish()
             return
         self.publish_sample(t_ns)
-        self.publish_clock(t_ns)
+        if self.k % self.clock_every == 0:
+            self.publish_clock(t_ns)
 
     def tick(self, now_ns: int) -> None:
         if self.k > 0:

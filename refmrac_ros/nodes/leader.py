@@ -1,6 +1,7 @@
 """Leader aircraft node: the reference system with its own LQR loop (Section 6).
 
-Publishes ``y_m``, ``u_m = k_1m^T x_m + v_m`` and ``x_m`` once per sample.
+Publishes ``y_m``, ``u_m = k_1m^T x_m + v_m`` and ``x_m`` once per sample,
+as the channels of one ``JointState`` on ``<leader_ns>/signals``.
 In ``sim`` mode it depends on nobody, so it runs ahead of the follower by
 up to ``window`` samples (paced by ``/clock``), which keeps it off the
 per-sample critical path follower -> controller -> follower.
@@ -17,8 +18,9 @@ from refmrac_ros.errors import ConfigError
 
 from refmrac_ros.params import build_leader
 from refmrac_ros.ros.base import SampleNode, run_node
-from refmrac_ros.ros.messages import Sample, stamp_ns
-from refmrac_ros.ros.topics import CLOCK_QOS, CLOCK_TOPIC, SAMPLE_DEPTH, SAMPLE_QOS
+from refmrac_ros.ros.cdr import JointStateCodec
+from refmrac_ros.ros.messages import stamp_ns
+from refmrac_ros.ros.topics import CLOCK_QOS, CLOCK_TOPIC, SAMPLE_DEPTH, SAMPLE_QOS, leader_channels
 
 
 class LeaderNode(SampleNode):
@@ -43,24 +45,18 @@ class LeaderNode(SampleNode):
             raise ConfigError("window", f"must be an integer from 1 to {SAMPLE_DEPTH // 2}, got {w!r:.40}")
         self.window = w
         n = self.leader.model.n
-        t = self.topics
-        self.pub_y = self.sample_publisher(JointState, t["y_m"], SAMPLE_QOS)
-        self.pub_u = self.sample_publisher(JointState, t["u_m"], SAMPLE_QOS)
-        self.pub_x = self.sample_publisher(JointState, t["x_m"], SAMPLE_QOS)
-        self.msg_y, self.msg_u = Sample(["y_m"]), Sample(["u_m"])
-        self.msg_x = Sample([f"x_m.{i}" for i in range(n)])
+        self.pub = self.sample_publisher(JointState, self.topics["leader"], SAMPLE_QOS)
+        self.codec = JointStateCodec(leader_channels(n))
         self.k_clock = -1
         if self.clock_mode == "sim":
-            self.sample_subscription(ClockMsg, CLOCK_TOPIC, self.on_clock, CLOCK_QOS)
+            self.sample_subscription(ClockMsg, CLOCK_TOPIC, self.on_clock, CLOCK_QOS, raw=False)
 
     def peer_topics(self):
-        return [self.topics["y_m"], self.topics["u_m"]], []
+        return [self.topics["leader"]], []
 
     def publish_sample(self, t_ns: int) -> None:
         y_m, u_m, x_m = self.leader.step()
-        self.pub_y.publish(self.msg_y.fill(t_ns, (y_m,)))
-        self.pub_u.publish(self.msg_u.fill(t_ns, (u_m,)))
-        self.pub_x.publish(self.msg_x.fill(t_ns, x_m))
+        self.pub.publish(self.codec.encode(t_ns, (y_m, u_m, *x_m)))
         self.k += 1
         if self.steps and self.k >= self.steps:
             self.finish()

@@ -24,6 +24,7 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 
 from refmrac_ros.errors import ConfigError
+from refmrac_ros.ros.executor import SampleExecutor
 from refmrac_ros.params import COMMON_DEFAULTS, clock_of, rate_of, steps_of
 from refmrac_ros.ros.messages import period_ns, stamp_ns
 from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, LATCHED_QOS, START_TOPIC, sample_topics
@@ -50,7 +51,7 @@ class SampleNode(Node):
     PHASE = 0.0
 
     def __init__(self, name: str) -> None:
-        super().__init__(name, start_parameter_services=False)
+        super().__init__(name)
         self.p = self._declare({k: (v, COMMON_DOCS[k]) for k, v in COMMON_DEFAULTS.items()} | self.PARAMS)
         self.rate = rate_of(self.p)
         self.clock_mode = clock_of(self.p)
@@ -79,8 +80,9 @@ class SampleNode(Node):
         return self.create_publisher(msg_type, topic, qos,
                                      event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
 
-    def sample_subscription(self, msg_type, topic: str, callback, qos):
-        return self.create_subscription(msg_type, topic, callback, qos,
+    def sample_subscription(self, msg_type, topic: str, callback, qos, raw: bool = True):
+        # Samples are taken serialized and decoded by refmrac_ros.ros.cdr.
+        return self.create_subscription(msg_type, topic, callback, qos, raw=raw,
                                         event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
 
     # -- parameters ---------------------------------------------------------
@@ -180,7 +182,7 @@ def run_node(prog: str, make, args=None) -> int:
     code = 0
     try:
         node = make()
-        rclpy.spin(node)
+        SampleExecutor(node).spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ConfigError as exc:

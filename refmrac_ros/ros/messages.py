@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from array import array
+
 from builtin_interfaces.msg import Time
 from sensor_msgs.msg import JointState
 
@@ -36,5 +38,5 @@ class Sample:
 
     def fill(self, t_ns: int, values) -> JointState:
         set_stamp(self.msg.header.stamp, t_ns)
-        self.msg.position = [float(v) for v in values]
+        self.msg.position = array("d", values)
         return self.msg

@@ -34,11 +34,16 @@ def join(ns: str, name: str) -> str:
 def sample_topics(leader_ns="/leader", follower_ns="/follower", controller_ns="/controller") -> dict[str, str]:
     """Topic name of every signal."""
     return {
-        "y_m": join(leader_ns, "y_m"),
-        "u_m": join(leader_ns, "u_m"),
-        "x_m": join(leader_ns, "x_m"),
-        "y": join(follower_ns, "y"),
-        "x": join(follower_ns, "x"),
-        "u": join(controller_ns, "u"),
+        "leader": join(leader_ns, "signals"),        # [y_m, u_m, x_m.0 .. x_m.(n_m-1)]
+        "follower": join(follower_ns, "signals"),    # [y] or [y, x.0 .. x.(n-1)]
+        "u": join(controller_ns, "u"),               # [u]
         "diagnostics": join(controller_ns, "diagnostics"),
     }
+
+
+def leader_channels(n_m: int) -> list[str]:
+    return ["y_m", "u_m"] + [f"x_m.{i}" for i in range(n_m)]
+
+
+def follower_channels(n: int, with_state: bool) -> list[str]:
+    return ["y"] + ([f"x.{i}" for i in range(n)] if with_state else [])

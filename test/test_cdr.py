@@ -1,0 +1,53 @@
+"""The fast JointState codec produces exactly rclpy's CDR bytes."""
+
+from array import array
+
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+
+from refmrac_ros.ros.cdr import CdrError, JointStateCodec, decode_joint_state
+
+
+@pytest.mark.parametrize("names", [["u"], ["y_m", "u_m", "x_m.0", "x_m.1", "x_m.2", "x_m.3"], ["y", "x.0", "xyz"], []])
+@pytest.mark.parametrize("t_ns", [0, 10_000_000, 1_734_000_123_456_789])
+def test_encode_matches_rclpy(names, t_ns):
+    vals = [0.1 * (i + 1) - 3.7 for i in range(len(names))]
+    msg = JointState()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+    msg.name = names
+    msg.position = array("d", vals)
+    codec = JointStateCodec(names)
+    ours, theirs = codec.encode(t_ns, vals), serialize_message(msg)
+    # Padding bytes are unspecified in CDR (rclpy leaves whatever was in memory),
+    # so compare the bytes outside padding, and both decodings.
+    assert len(ours) <= len(theirs)
+    assert all(ours[a:b] == theirs[a:b] for a, b, _ in codec._checks)
+    assert ours[:12] == theirs[:12]
+    assert codec.decode(theirs) == (t_ns, tuple(vals))
+    assert decode_joint_state(ours) == (t_ns, names, vals)
+    back = deserialize_message(codec.encode(t_ns, vals), JointState)
+    assert list(back.name) == names and list(back.position) == vals
+
+
+def test_decode_other_layouts_and_reject_mismatch():
+    msg = JointState()
+    msg.header.frame_id = "base"
+    msg.name = ["y"]
+    msg.position = array("d", [2.5])
+    msg.velocity = array("d", [1.0])
+    data = serialize_message(msg)
+    assert JointStateCodec(["y"]).decode(data) == (0, (2.5,))
+    assert decode_joint_state(data) == (0, ["y"], [2.5])
+    with pytest.raises(CdrError):
+        JointStateCodec(["y_m"]).decode(data)
+    with pytest.raises(CdrError):
+        JointStateCodec(["y"]).decode(data[:20])
+    msg.position = array("d", [1.0, 2.0])
+    with pytest.raises(CdrError):
+        JointStateCodec(["y"]).decode(serialize_message(msg))
+
+
+def test_extra_trailing_channels_are_ignored():
+    codec = JointStateCodec(["y", "x.0", "x.1"])
+    assert JointStateCodec(["y"]).decode(codec.encode(5, [1.0, 2.0, 3.0])) == (5, (1.0,))
