@@ -27,6 +27,7 @@ setup(
         "console_scripts": [
             "refmrac-sim = refmrac_ros.cli.sim:entry",
             "refmrac-run = refmrac_ros.run:entry",
+            "refmrac-params = refmrac_ros.cli.params:entry",
             "refmrac-leader = refmrac_ros.nodes.leader:entry",
             "refmrac-follower = refmrac_ros.nodes.follower:entry",
             "refmrac-controller = refmrac_ros.nodes.controller:entry",

@@ -251,7 +251,8 @@ class Orchestrator:
 
     def __init__(self, sc: Scenario, clock: str, out: Path, domain_id: int | None = None,
                  discovery_range: str = "LOCALHOST", record: bool = False, progress: bool = True,
-                 discovery_timeout: float = 30.0, stall_timeout: float = 30.0, params_extra: dict | None = None) -> None:
+                 discovery_timeout: float = 30.0, stall_timeout: float = 30.0, params_extra: dict | None = None,
+                 expect_subscribers: int = 0) -> None:
         if discovery_range not in DISCOVERY_RANGES:
             raise ConfigError("--discovery-range", f"must be one of {', '.join(DISCOVERY_RANGES)}")
         self.sc = sc
@@ -264,6 +265,7 @@ class Orchestrator:
         self.discovery_timeout = discovery_timeout
         self.stall_timeout = stall_timeout
         self.params_extra = params_extra or {}
+        self.expect_subscribers = expect_subscribers
         self.children: list[Child] = []
         self.interrupted: int | None = None
 
@@ -277,8 +279,9 @@ class Orchestrator:
         from refmrac_ros.ros.topics import CLOCK_TOPIC, sample_topics
 
         t = sample_topics()
-        rec = 1 if self.record else 0
-        g = {t["leader"]: (1, 1 + rec), t["follower"]: (1, 1 + rec), t["u"]: (1, 1 + rec)}
+        extra = (1 if self.record else 0) + self.expect_subscribers
+        g = {t["leader"]: (1, 1 + extra), t["follower"]: (1, 1 + extra), t["u"]: (1, 1 + extra),
+             t["diagnostics"]: (1, extra)}
         if self.clock == "sim":
             g[CLOCK_TOPIC] = (1, 2)
         return g
@@ -400,14 +403,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default: $ROS_DOMAIN_ID or a free one)")
     ap.add_argument("--discovery-range", default="LOCALHOST", choices=DISCOVERY_RANGES,
                     help="ROS_AUTOMATIC_DISCOVERY_RANGE of the nodes (default LOCALHOST)")
+    ap.add_argument("--expect-subscribers", type=int, default=0, metavar="N",
+                    help="wait for N more subscribers on every sample topic before starting (e.g. a test's probe)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     args = ap.parse_args(argv)
     sc = load_scenario(args.config)
     if args.duration is not None or args.rate is not None:
         sc = sc.with_overrides(rate=args.rate, duration=args.duration)
     out = args.out or Path("runs") / sc.name
+    if args.expect_subscribers < 0:
+        raise ConfigError("--expect-subscribers", "must be 0 or more")
     orch = Orchestrator(sc, args.clock, out, args.domain_id, args.discovery_range, record=False,
-                        progress=not args.quiet)
+                        progress=not args.quiet, expect_subscribers=args.expect_subscribers)
     try:
         summary = orch.run()
     except KeyboardInterrupt:

@@ -40,3 +40,26 @@ def random_model(rng, n, rel_deg, stable_zeros=True, stable_poles=True, gain=Non
     T = Q @ np.diag(rng.uniform(0.5, 2.0, n))
     Ti = np.linalg.inv(T)
     return StateSpace.from_arrays(T @ A @ Ti, T @ b, c @ Ti)
+
+
+import os
+import sys
+
+# Every process the tests start stays on this machine (see README).
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.pop("ROS_LOCALHOST_ONLY", None)
+os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+# The console scripts live next to the interpreter running the tests.
+os.environ["PATH"] = os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", "")
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture
+def domain():
+    """A ROS domain id held for this test only (lock file shared with refmrac-run)."""
+    from refmrac_ros.run import lease_domain
+
+    lease = lease_domain()
+    yield lease.domain_id
+    lease.close()

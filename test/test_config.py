@@ -118,3 +118,13 @@ def test_overrides_revalidate():
     with pytest.raises(ConfigError):
         sc.with_overrides(rate=-1.0)
     assert copy.deepcopy(sc.raw) == sc.raw
+
+
+@pytest.mark.parametrize("fig", ["fig1", "fig2", "fig3", "fig4"])
+def test_shipped_params_files_are_generated_from_the_scenarios(fig):
+    from refmrac_ros.cli.params import render
+
+    assert Path(f"config/{fig}.params.yaml").read_text() == render(f"config/{fig}.yaml", "wall")
+    params = yaml.safe_load(Path(f"config/{fig}.params.yaml").read_text())
+    assert set(params) == {"leader", "follower", "controller"}
+    assert all("ros__parameters" in v for v in params.values())

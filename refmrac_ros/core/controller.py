@@ -285,6 +285,18 @@ class AdaptiveController:
     def n_theta(self) -> int:
         return self.bank.n_theta
 
+    def warm_up(self) -> None:
+        """Compile (or load from cache) the step kernel on scratch state.
+
+        A node calls this before its first real sample, so the first sample
+        is not delayed by compilation; the controller's state is untouched.
+        """
+        kernels.controller_step(self.meas.copy(), self.z.copy(), self.s_prev.copy(), self.s_now.copy(),
+                                self.theta.copy(), self.rho.copy(), self.bank.Phi, self.bank.G0, self.bank.G1,
+                                self.bank.Cw, self.bank.Dw, self.bank.Cz, self.bank.cv, self.Gam, float(self.gamma),
+                                float(self.sign_kp), self.h, 1, self.mods, self.omega.copy(), self.zeta.copy(),
+                                self.diag.copy(), 0, 0.0)
+
     @property
     def theta_names(self) -> list[str]:
         return self.bank.names

@@ -49,6 +49,11 @@ class Plant:
         """``y = c x`` at the current sample."""
         return kernels.lti_output(self.x, self.c)
 
+    def warm_up(self) -> None:
+        """Compile (or load) the step kernels without changing the state."""
+        kernels.lti_output(self.x, self.c)
+        kernels.lti_advance(self.x.copy(), self.Phi, self.Gam, 0.0)
+
     def advance(self, u: float) -> None:
         """Hold ``u`` over one period and move to the next sample."""
         kernels.lti_advance(self.x, self.Phi, self.Gam, float(u))
@@ -75,6 +80,10 @@ class Leader(Plant):
         if self.k_1m.shape != (model.n,):
             raise DimensionError("leader.k_1m", f"must have {model.n} entries, got {self.k_1m.size}")
         self.reference = reference
+
+    def warm_up(self) -> None:
+        super().warm_up()
+        kernels.leader_input(self.x, self.k_1m, 0.0)
 
     def sample(self) -> tuple[float, float, float]:
         """``(v_m, y_m, u_m)`` at the current sample (``x_m`` is :attr:`x`)."""

@@ -67,6 +67,7 @@ class ControllerNode(SampleNode):
         win = number(self.p["metrics_window"], "metrics_window", positive=True, hi=1e5)
         self.sup = SupervisedController(ctrl, u_safe)
         self.ctrl = ctrl
+        ctrl.warm_up()
         t = self.topics
         # Two inputs: the leader's signals and the follower's signals.
         self.codecs = {"leader": JointStateCodec(leader_channels(ctrl.n_m)),
@@ -150,7 +151,13 @@ class ControllerNode(SampleNode):
 
     def tick(self, now_ns: int) -> None:
         if any(self.latest[k] is None for k in self.needed):
-            return  # waiting for the first sample of every input
+            # Waiting for the first sample of every input: the tick still
+            # counts, so that all nodes end their run together.
+            self.missed += 1
+            self.k += 1
+            if self.steps and self.k >= self.steps:
+                self.finish()
+            return
         stale = ""
         for key in self.needed:
             if now_ns - self.latest[key][1] > self.stale_periods * self.h_ns:

@@ -37,6 +37,7 @@ class FollowerNode(SampleNode):
     def __init__(self) -> None:
         super().__init__("follower")
         self.plant = build_plant(self.p)
+        self.plant.warm_up()
         t = self.topics
         self.publish_state = bool(self.p["publish_state"])
         self.pub = self.sample_publisher(JointState, t["follower"], SAMPLE_QOS)

@@ -40,6 +40,7 @@ class LeaderNode(SampleNode):
     def __init__(self) -> None:
         super().__init__("leader")
         self.leader = build_leader(self.p)
+        self.leader.warm_up()
         w = self.p["window"]
         if isinstance(w, bool) or not isinstance(w, int) or not 1 <= w <= SAMPLE_DEPTH // 2:
             raise ConfigError("window", f"must be an integer from 1 to {SAMPLE_DEPTH // 2}, got {w!r:.40}")

@@ -31,11 +31,13 @@ class SampleExecutor:
     def __init__(self, node: Node) -> None:
         self.node = node
         self.context = node.context
+        #: Optional callable; the loop ends when it returns True.
+        self.stop_when = None
 
     def spin(self) -> None:
         node = self.node
         ctx = self.context
-        while ctx.ok():
+        while ctx.ok() and not (self.stop_when and self.stop_when()):
             subs = list(node.subscriptions)
             timers = [t for t in node.timers if not t.is_canceled()]
             services = list(node.services)

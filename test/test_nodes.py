@@ -1,0 +1,148 @@
+"""Integration tests of the node set, started without launch, each test on its own domain."""
+
+import os
+import signal
+import subprocess
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rosprobe import Probe
+from refmrac_ros.config import load_scenario
+from refmrac_ros.core.simulate import simulate
+from refmrac_ros.ros.topics import sample_topics
+
+TOPICS = sample_topics()
+RUN = shutil.which("refmrac-run")
+
+
+def refmrac_run(args, domain, timeout=240, **kw):
+    return subprocess.run([RUN, *args, "--domain-id", str(domain), "--quiet"], capture_output=True, text=True,
+                          timeout=timeout, **kw)
+
+
+def by_index(samples, rate):
+    """{sample index: values} from probe samples stamped with sim time."""
+    h_ns = round(1e9 / rate)
+    return {round(stamp / h_ns): vals for _, stamp, _, vals in samples}
+
+
+def test_sim_mode_equals_offline_simulator(domain, tmp_path):
+    sc = load_scenario("config/fig1.yaml")
+    ref = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
+    probe = Probe(domain, [TOPICS["leader"], TOPICS["follower"], TOPICS["u"], TOPICS["diagnostics"]])
+    try:
+        p = refmrac_run(["config/fig1.yaml", "--clock", "sim", "--out", str(tmp_path / "run"),
+                         "--expect-subscribers", "1"], domain)
+    finally:
+        time.sleep(0.5)
+        probe.close()
+    assert p.returncode == 0, p.stderr[-2000:]
+    lead = by_index(probe.samples[TOPICS["leader"]], sc.rate)
+    foll = by_index(probe.samples[TOPICS["follower"]], sc.rate)
+    u = by_index(probe.samples[TOPICS["u"]], sc.rate)
+    assert sorted(u) == list(range(sc.steps))          # every sample exactly once
+    assert len(probe.samples[TOPICS["u"]]) == sc.steps
+    assert set(range(sc.steps)) <= set(lead) and set(range(sc.steps)) <= set(foll)
+    y = np.array([foll[k][0] for k in range(sc.steps)])
+    y_m = np.array([lead[k][0] for k in range(sc.steps)])
+    uu = np.array([u[k][0] for k in range(sc.steps)])
+    assert np.max(np.abs(y - ref.y)) <= 1e-9
+    assert np.max(np.abs(y_m - ref.y_m)) <= 1e-9
+    assert np.max(np.abs(uu - ref.u)) <= 1e-9
+    assert "real-time factor" in p.stdout and "final max |e|" in p.stdout
+
+
+def test_wall_mode_tracks_without_missing_samples(domain, tmp_path):
+    topics = [TOPICS["leader"], TOPICS["follower"], TOPICS["u"], TOPICS["diagnostics"]]
+    probe = Probe(domain, topics)
+    try:
+        p = refmrac_run(["config/fig1.yaml", "--clock", "wall", "--duration", "20", "--out", str(tmp_path / "w"),
+                         "--expect-subscribers", "1"], domain)
+        types = probe.topic_types()
+    finally:
+        time.sleep(0.3)
+        probe.close()
+    assert p.returncode == 0, p.stderr[-2000:]
+    # The documented contract: JointState everywhere, named channels, 100 Hz.
+    for t in topics:
+        assert types.get(t) == ["sensor_msgs/msg/JointState"], (t, types.get(t))
+    names = {t: probe.samples[t][0][2] for t in topics}
+    assert names[TOPICS["leader"]] == ["y_m", "u_m", "x_m.0", "x_m.1", "x_m.2", "x_m.3"]
+    assert names[TOPICS["follower"]] == ["y"]
+    assert names[TOPICS["u"]] == ["u"]
+    assert names[TOPICS["diagnostics"]][:5] == ["e", "epsilon", "xi", "m2", "rho"]
+    for t in topics:
+        stamps = np.array([s[1] for s in probe.samples[t]]) / 1e9
+        assert len(stamps) == 2000, (t, len(stamps))
+        assert np.median(np.diff(stamps)) == pytest.approx(0.01, abs=5e-4)
+    diag = np.array([s[3] for s in probe.samples[TOPICS["diagnostics"]]])
+    head = names[TOPICS["diagnostics"]]
+    e = diag[:, head.index("e")]
+    assert diag[-1, head.index("missed")] == 0 and diag[-1, head.index("lost")] == 0
+    assert diag[-1, head.index("stale")] == 0
+    assert np.all(np.isfinite(e)) and np.max(np.abs(e)) < 0.1
+    assert np.max(np.abs(e[-500:])) < 0.5 * np.max(np.abs(e[:500]))   # shrinking
+    assert "missed 0, lost 0" in p.stdout
+
+
+def _descendants_alive(marker: str) -> list[str]:
+    out = subprocess.run(["pgrep", "-af", marker], capture_output=True, text=True).stdout
+    return [l for l in out.splitlines() if "pgrep" not in l]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_interrupt_leaves_no_process_behind(domain, tmp_path, sig):
+    out = tmp_path / f"int-{sig.name}"
+    proc = subprocess.Popen([RUN, "config/fig1.yaml", "--clock", "wall", "--duration", "60", "--out", str(out),
+                             "--domain-id", str(domain)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and not (out / "params.yaml").exists():
+        time.sleep(0.1)
+    time.sleep(4.0)  # nodes up and running
+    assert len(_descendants_alive(str(out))) >= 3
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert "interrupted" in err and "all nodes stopped" in err
+    time.sleep(0.5)
+    assert _descendants_alive(str(out)) == []
+
+
+def test_a_dying_node_stops_the_run(domain, tmp_path):
+    out = tmp_path / "die"
+    proc = subprocess.Popen([RUN, "config/fig1.yaml", "--clock", "wall", "--duration", "60", "--out", str(out),
+                             "--domain-id", str(domain), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and len(_descendants_alive(f"{out}/params.yaml -r __node:=controller")) == 0:
+        time.sleep(0.1)
+    time.sleep(3.0)
+    pid = int(_descendants_alive(f"{out}/params.yaml -r __node:=controller")[0].split()[0])
+    os.kill(pid, signal.SIGKILL)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1
+    assert "node 'controller' was killed by signal 9" in err
+    assert err.strip().count("\n") == 0
+    time.sleep(0.5)
+    assert _descendants_alive(str(out)) == []
+
+
+@pytest.mark.parametrize("exe,args,field", [
+    ("refmrac-controller", ["-p", "scheme:=pid"], "scheme"),
+    ("refmrac-controller", ["-p", "rate:=-5.0"], "rate"),
+    ("refmrac-leader", ["-p", "A:=[1.0, 2.0, 3.0]"], "A"),
+    ("refmrac-follower", ["-p", "clock:=moon"], "clock"),
+])
+def test_bad_node_parameter_is_one_line_exit_2(domain, exe, args, field):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    p = subprocess.run([shutil.which(exe), "--ros-args", "--params-file", "config/fig1.params.yaml", *args],
+                       capture_output=True, text=True, timeout=60, env=env)
+    assert p.returncode == 2, p.stderr
+    lines = [l for l in p.stderr.splitlines() if l.strip()]
+    assert len(lines) == 1 and "Traceback" not in p.stderr
+    assert f"parameter {field}:" in lines[0]
