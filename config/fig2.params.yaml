@@ -57,7 +57,7 @@ controller:
       2809.794790499225, -655.918890337625, 1.1]
     rho0: -0.025262600000000003
     hold: foh
-    stale_periods: 3.0
+    stale_periods: 5.0
     safe_mode: hold
     u_safe: 0.0
     metrics_window: 10.0

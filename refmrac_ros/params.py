@@ -35,6 +35,7 @@ COMMON_DEFAULTS = {
     "follower_ns": "/follower",
     "controller_ns": "/controller",
     "wait_for_start": False,  # wait for the orchestrator's start message
+    "rt_priority": 0,         # wall mode: SCHED_FIFO priority 1-99 of the node; 0 = normal scheduling
 }
 
 
@@ -70,7 +71,7 @@ def controller_params(sc: Scenario) -> dict:
     p = {"scheme": sc.scheme, "n": int(sc.plant.n), "n_m": int(sc.leader.n), "P_m": _flat(sc.P_m),
          "Gamma": _flat(G.reshape(-1)), "gamma": float(sc.gamma), "sign_kp": int(sc.sign_kp),
          "theta0": _flat(sc.theta0), "rho0": float(sc.rho0), "hold": sc.hold,
-         "stale_periods": 3.0, "safe_mode": "hold", "u_safe": 0.0, "metrics_window": 10.0}
+         "stale_periods": 5.0, "safe_mode": "hold", "u_safe": 0.0, "metrics_window": 10.0}
     if sc.Lambda is not None:
         p["Lambda"] = _flat(sc.Lambda)
     if sc.Lambda_e is not None:

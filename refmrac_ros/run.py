@@ -223,7 +223,10 @@ class Monitor:
     def spin(self, timeout: float) -> None:
         self.executor.spin_once(timeout_sec=timeout)
 
-    def discovered(self) -> bool:
+    def discovered(self, nodes: list[str]) -> bool:
+        """Every node reports its peers matched, and the graph has the expected readers and writers."""
+        if not all(self.status.get(name, {}).get("ready") == "True" for name in nodes):
+            return False
         n = self.node
         for topic, (pubs, subs) in self.expect.items():
             if n.count_publishers(topic) < pubs or n.count_subscribers(topic) < subs:
@@ -337,7 +340,7 @@ class Orchestrator:
 
     def _await(self, mon: Monitor, summary: RunSummary) -> None:
         t0 = time.monotonic()
-        while not mon.discovered():
+        while not mon.discovered(self.node_names()):
             self._poll(mon)
             if time.monotonic() - t0 > self.discovery_timeout:
                 raise RunError(f"nodes not discovered within {self.discovery_timeout:g} s "
@@ -405,6 +408,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="ROS_AUTOMATIC_DISCOVERY_RANGE of the nodes (default LOCALHOST)")
     ap.add_argument("--expect-subscribers", type=int, default=0, metavar="N",
                     help="wait for N more subscribers on every sample topic before starting (e.g. a test's probe)")
+    ap.add_argument("--rt-priority", type=int, default=0, metavar="P",
+                    help="wall clock: run the nodes with SCHED_FIFO priority P (1-99; needs the privilege)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     args = ap.parse_args(argv)
     sc = load_scenario(args.config)
@@ -413,8 +418,11 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or Path("runs") / sc.name
     if args.expect_subscribers < 0:
         raise ConfigError("--expect-subscribers", "must be 0 or more")
+    if not 0 <= args.rt_priority <= 99:
+        raise ConfigError("--rt-priority", "must be from 0 to 99")
+    rt = {n: {"rt_priority": args.rt_priority} for n in ("leader", "follower", "controller")} if args.rt_priority else {}
     orch = Orchestrator(sc, args.clock, out, args.domain_id, args.discovery_range, record=False,
-                        progress=not args.quiet, expect_subscribers=args.expect_subscribers)
+                        progress=not args.quiet, expect_subscribers=args.expect_subscribers, params_extra=rt)
     try:
         summary = orch.run()
     except KeyboardInterrupt:

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rosprobe import Probe
+from refmrac_ros.testing import Probe
 from refmrac_ros.config import load_scenario
 from refmrac_ros.core.simulate import simulate
 from refmrac_ros.ros.topics import sample_topics

@@ -49,7 +49,7 @@ class ControllerNode(SampleNode):
         "theta0": (list, "theta(0), n_theta doubles"),
         "rho0": (float, "rho(0), with the sign of k_p"),
         "hold": ("foh", "hold of sampled signals in the filters: foh | zoh"),
-        "stale_periods": (3.0, "wall mode: an input older than this many periods is stale"),
+        "stale_periods": (5.0, "wall mode: an input older than this many periods is stale"),
         "safe_mode": ("hold", "output while inputs are invalid or stale: hold (last good u) | value (u_safe)"),
         "u_safe": (0.0, "safe output when safe_mode is value"),
         "metrics_window": (10.0, "seconds of the trailing window for max |e| in the status"),
@@ -76,10 +76,14 @@ class ControllerNode(SampleNode):
         self.latest = {k: None for k in self.needed}      # wall: (values, stamp_ns)
         self.buffer = {k: {} for k in self.needed}        # sim: index -> values
         self.last_stamp = {k: None for k in self.needed}
+        self.first_stamp = {k: None for k in self.needed}
+        self.received = {k: 0 for k in self.needed}
         self.lost = 0
         self.missed = 0
         self.rejected_msgs = 0
-        self.used_y_stamp = None
+        self.queue = []          # wall: follower samples not yet used, oldest first
+        self.pending = False     # wall: this period's follower sample has not come yet
+        self.ticks = 0
         for key in self.needed:
             self.sample_subscription(JointState, t[key], lambda data, key=key: self.on_sample(key, data), SAMPLE_QOS)
         self.pub_u = self.sample_publisher(JointState, t["u"], SAMPLE_QOS)
@@ -102,22 +106,31 @@ class ControllerNode(SampleNode):
             self.get_logger().warn(f"{self.topics[key]}: sample rejected: {exc}", throttle_duration_sec=5.0)
             return
         prev = self.last_stamp[key]
-        if prev is not None:
-            if ts <= prev:  # duplicate or out of order: never step back in time
-                self.rejected_msgs += 1
-                self.get_logger().warn(f"{self.topics[key]}: stamp not increasing, sample dropped",
-                                       throttle_duration_sec=5.0)
-                return
-            gap = round((ts - prev) / self.h_ns) - 1
-            if gap > 0:
-                self.lost += gap
+        if prev is not None and ts <= prev:  # duplicate or out of order: never step back in time
+            self.rejected_msgs += 1
+            self.get_logger().warn(f"{self.topics[key]}: stamp not increasing, sample dropped",
+                                   throttle_duration_sec=5.0)
+            return
         self.last_stamp[key] = ts
+        # Samples lost on the way: the periods elapsed since the first sample
+        # minus the samples received (robust to jitter below half a period).
+        if self.first_stamp[key] is None:
+            self.first_stamp[key] = ts
+        self.received[key] += 1
+        lost = round((ts - self.first_stamp[key]) / self.h_ns) + 1 - self.received[key]
+        if lost > self.lost:
+            self.lost = lost
         if self.clock_mode == "sim":
             self.buffer[key][round(ts / self.h_ns)] = values
             if self.started:
                 self._drain()
         else:
             self.latest[key] = (values, ts)
+            if key == "follower":
+                self.queue.append((values, ts))
+                if self.pending and self.started and not self.done:
+                    self.pending = False
+                    self._step_queued(self.get_clock().now().nanoseconds)
 
     # -- stepping -------------------------------------------------------------------
     def _step(self, lead, foll, t_ns: int, stale: str = "") -> None:
@@ -139,7 +152,7 @@ class ControllerNode(SampleNode):
             self.get_logger().warn(f"sample {self.k}: {self.sup.last_reason}; output held, adaptation frozen",
                                    throttle_duration_sec=2.0)
         self.k += 1
-        if self.steps and self.k >= self.steps:
+        if self.clock_mode == "sim" and self.steps and self.k >= self.steps:
             self.finish()
 
     def _drain(self) -> None:
@@ -150,24 +163,36 @@ class ControllerNode(SampleNode):
         self._drain()
 
     def tick(self, now_ns: int) -> None:
-        if any(self.latest[k] is None for k in self.needed):
-            # Waiting for the first sample of every input: the tick still
-            # counts, so that all nodes end their run together.
+        """Wall mode, once per period (half a period after the follower's tick).
+
+        Every follower sample is used exactly once, in order, so that the
+        filters advance one step per sample; each step takes the newest
+        leader sample.  A follower sample that is late is used when it
+        arrives; a period that ends without one counts as missed.
+        """
+        self.ticks += 1
+        if self.queue:
+            self._step_queued(now_ns)
+        elif self.pending:
             self.missed += 1
-            self.k += 1
-            if self.steps and self.k >= self.steps:
-                self.finish()
+        else:
+            self.pending = True
+        if self.steps and self.ticks >= self.steps:
+            self.finish()
+
+    def _step_queued(self, now_ns: int) -> None:
+        if self.latest["leader"] is None:
+            self.queue.clear()   # nothing to track yet
             return
-        stale = ""
-        for key in self.needed:
-            if now_ns - self.latest[key][1] > self.stale_periods * self.h_ns:
-                stale = f"{key} stale"
-                break
-        y_stamp = self.latest["follower"][1]
-        if y_stamp == self.used_y_stamp:
-            self.missed += 1
-        self.used_y_stamp = y_stamp
-        self._step(self.latest["leader"][0], self.latest["follower"][0], now_ns, stale)
+        lead, lead_ts = self.latest["leader"]
+        while self.queue:
+            foll, ts = self.queue.pop(0)
+            stale = ""
+            if now_ns - lead_ts > self.stale_periods * self.h_ns:
+                stale = "leader stale"
+            elif now_ns - ts > self.stale_periods * self.h_ns:
+                stale = "follower stale"
+            self._step(lead, foll, now_ns, stale)
 
     # -- status -------------------------------------------------------------------------
     def status_values(self) -> dict:

@@ -10,6 +10,8 @@ steps once per sample, when the inputs of that sample have arrived.
 
 from __future__ import annotations
 
+import gc
+import os
 import sys
 import time
 
@@ -37,6 +39,7 @@ COMMON_DOCS = {
     "follower_ns": "namespace of the follower's topics",
     "controller_ns": "namespace of the controller's topics",
     "wait_for_start": "wait for the orchestrator's message on /refmrac/start",
+    "rt_priority": "wall mode: real-time (SCHED_FIFO) priority 1-99 for the node's process; 0 = normal",
 }
 
 class SampleNode(Node):
@@ -57,6 +60,10 @@ class SampleNode(Node):
         self.clock_mode = clock_of(self.p)
         self.steps = steps_of(self.p)
         self.h_ns = period_ns(self.rate)
+        rt = self.p["rt_priority"]
+        if isinstance(rt, bool) or not isinstance(rt, int) or not 0 <= rt <= 99:
+            raise ConfigError("rt_priority", f"must be an integer from 0 to 99, got {rt!r:.40}")
+        self.rt_priority = rt
         self.topics = sample_topics(self.p["leader_ns"], self.p["follower_ns"], self.p["controller_ns"])
         self.k = 0
         self.started = False
@@ -66,12 +73,12 @@ class SampleNode(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self._status_timer = self.create_timer(1.0, self.publish_status, clock=self._steady)
-        self._gate_timer = None
         self._tick_timer = None
+        self.ready = False      # every peer topic matched, seen from this node
+        self.start_ns = None
         if self.p["wait_for_start"]:
             self._start_sub = self.create_subscription(Header, START_TOPIC, self._on_start, LATCHED_QOS)
-        else:
-            self._gate_timer = self.create_timer(0.02, self._check_peers, clock=self._steady)
+        self._gate_timer = self.create_timer(0.02, self._check_peers, clock=self._steady)
 
     # -- entities on the per-sample path ----------------------------------------------
     def sample_publisher(self, msg_type, topic: str, qos):
@@ -106,16 +113,37 @@ class SampleNode(Node):
         return [], []
 
     def _check_peers(self) -> None:
-        pubs, subs = self.peer_topics()
-        if all(self.count_subscribers(t) > 0 for t in pubs) and all(self.count_publishers(t) > 0 for t in subs):
-            self._gate_timer.cancel()
-            self._begin(time.time_ns() + 100_000_000)
+        """Start once every peer topic is matched (and, with the orchestrator, the start message came)."""
+        if not self.ready:
+            pubs, subs = self.peer_topics()
+            if all(self.count_subscribers(t) > 0 for t in pubs) and all(self.count_publishers(t) > 0 for t in subs):
+                self.ready = True
+                self.publish_status()  # tells the orchestrator at once
+                # Also pays the logger's first-call cost (~20 ms) before the run, not in it.
+                self.get_logger().info(f"peers matched; {self.clock_mode} clock at {self.rate:g} Hz"
+                                       + (", waiting for the start message" if self.p["wait_for_start"] else ""))
+        if self.ready and not self.started:
+            if not self.p["wait_for_start"]:
+                self.start_ns = time.time_ns() + 100_000_000
+            if self.start_ns is not None:
+                self._gate_timer.cancel()
+                self._begin(self.start_ns)
 
     def _on_start(self, msg: Header) -> None:
-        if not self.started:
-            self._begin(stamp_ns(msg.stamp))
+        if self.start_ns is None:
+            self.start_ns = stamp_ns(msg.stamp)
+            self._check_peers()
 
     def _begin(self, start_ns: int) -> None:
+        # Everything built so far lives for the whole run: move it out of the
+        # collector's way so that its passes stay short (no multi-ms pauses).
+        gc.collect()
+        gc.freeze()
+        if self.rt_priority and self.clock_mode == "wall":
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.rt_priority))
+            except (OSError, AttributeError) as exc:
+                self.get_logger().warn(f"rt_priority {self.rt_priority} not applied ({exc}); normal scheduling")
         self.started = True
         self.t_start = time.monotonic()
         if self.clock_mode == "sim":
@@ -157,7 +185,8 @@ class SampleNode(Node):
         st = DiagnosticStatus()
         st.name = f"refmrac/{self.get_name()}"
         st.hardware_id = self.get_fully_qualified_name()
-        values = {"samples": self.k, "steps": self.steps, "started": self.started, "done": self.done,
+        values = {"samples": self.k, "steps": self.steps, "ready": self.ready, "started": self.started,
+                  "done": self.done,
                   "clock": self.clock_mode, "rate": self.rate}
         if self.t_start is not None:
             values["wall_s"] = round((self.t_done or time.monotonic()) - self.t_start, 6)

@@ -1,4 +1,15 @@
-"""An outside rclpy node for integration tests: records sample topics in a thread."""
+"""Helpers for launch-free integration tests of a run.
+
+:class:`Probe` is an outside rclpy node, on its own context and domain, that
+records sample topics in a background thread; :func:`refmrac_ros.run.lease_domain`
+gives each test its own ``ROS_DOMAIN_ID``::
+
+    lease = lease_domain()
+    probe = Probe(lease.domain_id, ["/controller/u"])
+    subprocess.run(["refmrac-run", "config/fig1.yaml", "--domain-id", str(lease.domain_id),
+                    "--expect-subscribers", "1"])
+    samples = probe.samples["/controller/u"]   # [(receive_ns, stamp_ns, names, values), ...]
+"""
 
 from __future__ import annotations
 

@@ -1,0 +1,85 @@
+"""Node-set benchmarks: sim-mode real-time factor and wall-mode timing.
+
+Usage: ``scripts/bench nodes [--repeat 3]``.  Prints figures; never a test.
+
+* sim: the Section 6 scenario (Figure 1), 100 s at 100 Hz, 4 processes
+  (orchestrator, leader, follower, controller): wall time and real-time factor.
+* wall: 100 Hz for 20 s and 1 kHz for 10 s: samples missed by the controller
+  and the spread of the sample period of the follower and the controller
+  (from the header stamps seen by an outside subscriber).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from refmrac_ros.config import load_scenario
+from refmrac_ros.run import Orchestrator, lease_domain
+from refmrac_ros.ros.topics import sample_topics
+
+
+def bench_sim(repeat: int) -> None:
+    sc = load_scenario("config/fig1.yaml")
+    walls, rtf = [], []
+    for _ in range(repeat):
+        with tempfile.TemporaryDirectory() as d:
+            s = Orchestrator(sc, "sim", Path(d), progress=False).run()
+        walls.append(s.wall_s)
+        rtf.append(s.real_time_factor)
+    print(f"sim mode, {sc.name} ({sc.scheme}), {sc.steps} samples at {sc.rate:g} Hz, 4 processes, {repeat} runs")
+    print(f"  wall time          median {statistics.median(walls):6.3f} s   (best {min(walls):.3f} s, target <= 5 s)")
+    print(f"  real-time factor   median {statistics.median(rtf):6.1f}x   (best {max(rtf):.1f}x, target >= 20x)")
+
+
+def bench_wall(rate: float, duration: float, rt_priority: int = 0) -> None:
+    from refmrac_ros.testing import Probe
+
+    sc = load_scenario("config/fig1.yaml").with_overrides(rate=rate, duration=duration)
+    t = sample_topics()
+    topics = [t["follower"], t["u"]]
+    extra = {n: {"rt_priority": rt_priority} for n in ("leader", "follower", "controller")} if rt_priority else {}
+    lease = lease_domain()
+    probe = Probe(lease.domain_id, topics)
+    try:
+        with tempfile.TemporaryDirectory() as d:
+            s = Orchestrator(sc, "wall", Path(d), domain_id=lease.domain_id, progress=False,
+                             params_extra=extra, expect_subscribers=0).run()
+        time.sleep(0.3)
+        samples = probe.samples
+    finally:
+        probe.close()
+        lease.close()
+    h_ms = 1e3 / rate
+    how = f", SCHED_FIFO {rt_priority}" if rt_priority else ", normal scheduling"
+    print(f"wall mode at {rate:g} Hz for {duration:g} s{how}: controller samples {s.samples}, "
+          f"missed {s.counters.get('missed')}, lost {s.counters.get('lost')}, stale {s.counters.get('stale')}")
+    for name, topic in (("follower", t["follower"]), ("controller", t["u"])):
+        st = np.array([x[1] for x in samples[topic]], dtype=np.int64)
+        dev = np.abs(np.diff(st) / 1e6 - h_ms)
+        print(f"  {name:10s} period {np.mean(np.diff(st)) / 1e6:7.4f} ms mean, |period - {h_ms:g} ms|: "
+              f"p50 {np.percentile(dev, 50):.4f}  p99 {np.percentile(dev, 99):.4f}  max {dev.max():.4f} ms "
+              f"({st.size} samples)")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="bench-nodes", description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--only", choices=("sim", "wall"), default=None)
+    args = ap.parse_args(argv)
+    if args.only in (None, "sim"):
+        bench_sim(args.repeat)
+    if args.only in (None, "wall"):
+        bench_wall(100.0, 20.0)
+        bench_wall(1000.0, 10.0)
+        bench_wall(1000.0, 10.0, rt_priority=50)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
