@@ -9,6 +9,7 @@ leader:
     follower_ns: /follower
     controller_ns: /controller
     wait_for_start: false
+    rt_priority: 0
     use_sim_time: false
     A: [-0.026373, 0.12687, -12.926, -32.169, -0.25009, -0.80174, 220.55, -0.16307, 0.000171, -0.00754, -0.551, -0.000334,
       0.0, 0.0, 1.0, 0.0]
@@ -27,6 +28,7 @@ follower:
     follower_ns: /follower
     controller_ns: /controller
     wait_for_start: false
+    rt_priority: 0
     use_sim_time: false
     A: [-0.026373, 0.12687, -12.926, -32.169, -0.25009, -0.80174, 220.55, -0.16307, 0.000171, -0.00754, -0.551, -0.000334,
       0.0, 0.0, 1.0, 0.0]
@@ -44,6 +46,7 @@ controller:
     follower_ns: /follower
     controller_ns: /controller
     wait_for_start: false
+    rt_priority: 0
     use_sim_time: false
     scheme: of_ym
     n: 4

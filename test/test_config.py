@@ -11,7 +11,7 @@ from refmrac_ros.config import load_scenario, scenario_from_dict
 from refmrac_ros.core.reference import parse_reference
 from refmrac_ros.errors import ConfigError
 
-CONFIGS = sorted(Path("config").glob("fig*.yaml"))
+CONFIGS = sorted(p for p in Path("config").glob("fig*.yaml") if not p.name.endswith(".params.yaml"))
 
 
 def base():

@@ -113,11 +113,12 @@ class ControllerNode(SampleNode):
             return
         self.last_stamp[key] = ts
         # Samples lost on the way: the periods elapsed since the first sample
-        # minus the samples received (robust to jitter below half a period).
+        # minus the samples received (a sample counts as lost once the stamps
+        # are 3/4 of a period behind the grid, so timer jitter alone is not).
         if self.first_stamp[key] is None:
             self.first_stamp[key] = ts
         self.received[key] += 1
-        lost = round((ts - self.first_stamp[key]) / self.h_ns) + 1 - self.received[key]
+        lost = int((ts - self.first_stamp[key]) / self.h_ns + 0.25) + 1 - self.received[key]
         if lost > self.lost:
             self.lost = lost
         if self.clock_mode == "sim":
@@ -152,7 +153,7 @@ class ControllerNode(SampleNode):
             self.get_logger().warn(f"sample {self.k}: {self.sup.last_reason}; output held, adaptation frozen",
                                    throttle_duration_sec=2.0)
         self.k += 1
-        if self.clock_mode == "sim" and self.steps and self.k >= self.steps:
+        if self.steps and self.k >= self.steps:
             self.finish()
 
     def _drain(self) -> None:
@@ -177,7 +178,8 @@ class ControllerNode(SampleNode):
             self.missed += 1
         else:
             self.pending = True
-        if self.steps and self.ticks >= self.steps:
+        # The last follower sample may come late: allow it one more period.
+        if self.steps and self.ticks > self.steps:
             self.finish()
 
     def _step_queued(self, now_ns: int) -> None:
