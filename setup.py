@@ -28,9 +28,13 @@ setup(
             "refmrac-sim = refmrac_ros.cli.sim:entry",
             "refmrac-run = refmrac_ros.run:entry",
             "refmrac-params = refmrac_ros.cli.params:entry",
+            "refmrac-report = refmrac_ros.report.report:entry",
+            "refmrac-replay = refmrac_ros.replay:entry",
+            "refmrac-recover = refmrac_ros.cli.recover:entry",
             "refmrac-leader = refmrac_ros.nodes.leader:entry",
             "refmrac-follower = refmrac_ros.nodes.follower:entry",
             "refmrac-controller = refmrac_ros.nodes.controller:entry",
+            "refmrac-recorder = refmrac_ros.nodes.recorder:entry",
         ],
     },
 )

@@ -294,7 +294,10 @@ class Orchestrator:
         self.out.mkdir(parents=True, exist_ok=True)
         logs = self.out / "logs"
         logs.mkdir(exist_ok=True)
-        params = params_for(sc, self.clock, nodes=self.node_names(), extra=self.params_extra)
+        extra = dict(self.params_extra)
+        if self.record:
+            extra["recorder"] = dict(extra.get("recorder", {}), **self.recorder_params())
+        params = params_for(sc, self.clock, nodes=self.node_names(), extra=extra)
         for name in params:
             params[name]["ros__parameters"]["wait_for_start"] = True
         params_file = self.out / "params.yaml"
@@ -328,6 +331,19 @@ class Orchestrator:
 
     def child_args(self, name: str) -> list[str]:
         return []
+
+    @property
+    def log_path(self) -> Path:
+        return self.out / "run.mcap"
+
+    def recorder_params(self) -> dict:
+        meta = {
+            "scenario": self.sc.name, "scheme": self.sc.scheme, "clock": self.clock, "rate_hz": self.sc.rate,
+            "duration_s": self.sc.duration, "steps": self.sc.steps, "start_time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "git_revision": git_revision(), "scenario_config": self.sc.raw,
+            "theta_star": self.sc.design.theta.tolist(), "rho_star": self.sc.design.rho,
+        }
+        return {"output": str(self.log_path), "metadata": json.dumps(meta, default=str)}
 
     def _check_children(self) -> None:
         for c in self.children:
@@ -379,7 +395,21 @@ class Orchestrator:
         """Hook for subclasses (e.g. waiting for an extra subscriber)."""
 
     def after_done(self, mon: Monitor) -> None:
-        """Hook for subclasses (e.g. waiting for the recorder to drain)."""
+        """Let the recorder take every sample published before the nodes stop."""
+        if not self.record:
+            return
+        from refmrac_ros.ros.topics import sample_topics
+
+        t = sample_topics()
+        want = {t["leader"]: self.sc.steps, t["follower"]: self.sc.steps, t["u"]: self.sc.steps,
+                t["diagnostics"]: self.sc.steps}
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline:
+            counts = json.loads(mon.status.get("recorder", {}).get("counts", "{}"))
+            if all(counts.get(k, 0) >= v for k, v in want.items()):
+                break
+            self._poll(mon)
+        time.sleep(0.2)  # the last /diagnostics and /clock messages
 
     def _poll(self, mon: Monitor) -> None:
         if self.interrupted is not None:
@@ -396,6 +426,17 @@ class Orchestrator:
         print(line, file=sys.stderr, flush=True)
 
 
+def git_revision() -> str:
+    """The package's git revision (``unknown`` outside a checkout)."""
+    try:
+        here = Path(__file__).resolve().parent
+        p = subprocess.run(["git", "-C", str(here), "describe", "--always", "--dirty", "--abbrev=12"],
+                           capture_output=True, text=True, timeout=5)
+        return p.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="refmrac-run", description=__doc__.splitlines()[0])
     ap.add_argument("config", help="scenario YAML (see config/fig1.yaml)")
@@ -410,6 +451,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="wait for N more subscribers on every sample topic before starting (e.g. a test's probe)")
     ap.add_argument("--rt-priority", type=int, default=0, metavar="P",
                     help="wall clock: run the nodes with SCHED_FIFO priority P (1-99; needs the privilege)")
+    ap.add_argument("--no-record", action="store_true", help="do not start the recorder (no run.mcap, no report)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     args = ap.parse_args(argv)
     sc = load_scenario(args.config)
@@ -421,7 +463,7 @@ def main(argv: list[str] | None = None) -> int:
     if not 0 <= args.rt_priority <= 99:
         raise ConfigError("--rt-priority", "must be from 0 to 99")
     rt = {n: {"rt_priority": args.rt_priority} for n in ("leader", "follower", "controller")} if args.rt_priority else {}
-    orch = Orchestrator(sc, args.clock, out, args.domain_id, args.discovery_range, record=False,
+    orch = Orchestrator(sc, args.clock, out, args.domain_id, args.discovery_range, record=not args.no_record,
                         progress=not args.quiet, expect_subscribers=args.expect_subscribers, params_extra=rt)
     try:
         summary = orch.run()
@@ -433,7 +475,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"refmrac-run: error: {exc}", file=sys.stderr)
         return 1
     print(summary.text())
-    print(f"wrote {out}/summary.json, params.yaml, logs/")
+    if orch.record:
+        from refmrac_ros.report.report import report
+
+        rep = report(orch.log_path, out)
+        print(rep.text())
+        print(f"wrote {orch.log_path}, the report (report.txt, report.json, tracking.png, estimates.png), "
+              f"summary.json, params.yaml, logs/ in {out}")
+    else:
+        print(f"wrote {out}/summary.json, params.yaml, logs/")
     return 0
 
 

@@ -20,7 +20,7 @@ from refmrac_ros.params import build_leader
 from refmrac_ros.ros.base import SampleNode, run_node
 from refmrac_ros.ros.cdr import JointStateCodec
 from refmrac_ros.ros.messages import stamp_ns
-from refmrac_ros.ros.topics import CLOCK_QOS, CLOCK_TOPIC, SAMPLE_DEPTH, SAMPLE_QOS, leader_channels
+from refmrac_ros.ros.topics import CLOCK_PACE_QOS, CLOCK_TOPIC, SAMPLE_DEPTH, SAMPLE_QOS, leader_channels
 
 
 class LeaderNode(SampleNode):
@@ -50,7 +50,7 @@ class LeaderNode(SampleNode):
         self.codec = JointStateCodec(leader_channels(n))
         self.k_clock = -1
         if self.clock_mode == "sim":
-            self.sample_subscription(ClockMsg, CLOCK_TOPIC, self.on_clock, CLOCK_QOS, raw=False)
+            self.sample_subscription(ClockMsg, CLOCK_TOPIC, self.on_clock, CLOCK_PACE_QOS, raw=False)
 
     def peer_topics(self):
         return [self.topics["leader"]], []

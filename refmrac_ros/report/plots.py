@@ -33,19 +33,23 @@ def _finish(plt, fig, axes, path: Path) -> Path:
     return Path(path)
 
 
-def plot_tracking(path: Path, t, e, y, y_m, title: str) -> Path:
-    """Top: ``e(t)``; bottom: ``y(t)`` against ``y_m(t)`` (as in Figures 1-4)."""
+def plot_tracking(path: Path, t, e, y, y_m, title: str, t_y=None) -> Path:
+    """Top: ``e(t)``; bottom: ``y(t)`` against ``y_m(t)`` (as in Figures 1-4).
+
+    ``t_y`` is the time of the ``y``/``y_m`` samples when it differs from ``t``.
+    """
     plt = _pyplot()
     fig, a1, a2 = _two_panels(plt, title)
     a1.plot(t, e, lw=1.0)
     a1.set_ylabel("e(t) = y - y_m (rad)")
-    a2.plot(t, y_m, "--", lw=1.5, label="y_m(t) (leader)")
-    a2.plot(t, y, lw=1.0, label="y(t) (follower)")
+    ty = t if t_y is None else t_y
+    a2.plot(ty, y_m, "--", lw=1.5, label="y_m(t) (leader)")
+    a2.plot(ty, y, lw=1.0, label="y(t) (follower)")
     a2.set_ylabel("pitch angle (rad)")
     return _finish(plt, fig, (a1, a2), path)
 
 
-def plot_estimates(path: Path, t, theta, theta_names, u, u_m, title: str) -> Path:
+def plot_estimates(path: Path, t, theta, theta_names, u, u_m, title: str, t_u=None) -> Path:
     """Top: ``theta(t)`` relative to ``theta(0)``; bottom: ``u(t)`` and ``u_m(t)``."""
     plt = _pyplot()
     theta = np.asarray(theta)
@@ -56,7 +60,8 @@ def plot_estimates(path: Path, t, theta, theta_names, u, u_m, title: str) -> Pat
     a1.set_ylabel("theta_i(t) / theta_i(0)")
     if theta.shape[1] <= 16:
         a1.legend(fontsize=6, ncol=4, loc="best")
-    a2.plot(t, u_m, "--", lw=1.2, label="u_m(t) (leader)")
-    a2.plot(t, u, lw=0.8, label="u(t) (follower)")
+    tu = t if t_u is None else t_u
+    a2.plot(tu, u_m, "--", lw=1.2, label="u_m(t) (leader)")
+    a2.plot(tu, u, lw=0.8, label="u(t) (follower)")
     a2.set_ylabel("elevator (rad)")
     return _finish(plt, fig, (a1, a2), path)

@@ -42,6 +42,27 @@ COMMON_DOCS = {
     "rt_priority": "wall mode: real-time (SCHED_FIFO) priority 1-99 for the node's process; 0 = normal",
 }
 
+def declare_params(node: Node, spec: dict) -> dict:
+    """Declare read-only parameters with descriptors; return their values.
+
+    ``spec`` maps a name to ``(default, description)``; a type instead of a
+    default marks a parameter without default (its value is then ``None``
+    unless given).  Values are validated by the callers, which name the
+    parameter in their errors.
+    """
+    values = {}
+    for name, (default, doc) in spec.items():
+        desc = ParameterDescriptor(description=doc, read_only=True, dynamic_typing=True)
+        try:
+            node.declare_parameter(name, None if isinstance(default, type) else default, desc)
+            values[name] = node.get_parameter(name).value
+        except ParameterUninitializedException:
+            values[name] = None
+        except Exception as exc:  # rclpy type errors etc.
+            raise ConfigError(name, f"invalid value ({exc.__class__.__name__})") from None
+    return values
+
+
 class SampleNode(Node):
     """Base of the leader, follower and controller nodes.
 
@@ -94,18 +115,7 @@ class SampleNode(Node):
 
     # -- parameters ---------------------------------------------------------
     def _declare(self, spec: dict) -> dict:
-        values = {}
-        for name, (default, doc) in spec.items():
-            desc = ParameterDescriptor(description=doc, read_only=True, dynamic_typing=True)
-            try:
-                # A type instead of a default marks a parameter without default.
-                self.declare_parameter(name, None if isinstance(default, type) else default, desc)
-                values[name] = self.get_parameter(name).value
-            except ParameterUninitializedException:
-                values[name] = None
-            except Exception as exc:  # rclpy type errors etc.
-                raise ConfigError(name, f"invalid value ({exc.__class__.__name__})") from None
-        return values
+        return declare_params(self, spec)
 
     # -- start ----------------------------------------------------------------
     def peer_topics(self) -> tuple[list[str], list[str]]:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.subscription import Subscription
 
 #: Wake-up at least this often to notice shutdown (ns).
 POLL_NS = 100_000_000
@@ -66,11 +67,15 @@ class SampleExecutor:
                     t.callback()
             for s in subs:
                 if s.handle.pointer in ready_s:
+                    with_info = s._callback_type is Subscription.CallbackType.WithMessageInfo
                     while True:
                         taken = s.handle.take_message(s.msg_type, s.raw)
                         if taken is None:
                             break
-                        s.callback(taken[0])
+                        if with_info:
+                            s.callback(taken[0], taken[1])
+                        else:
+                            s.callback(taken[0])
             for s in services:
                 if s.handle.pointer in ready_v:
                     request, header = s.handle.service_take_request(s.srv_type.Request)

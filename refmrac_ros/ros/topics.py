@@ -19,7 +19,10 @@ SAMPLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SAMPLE_DEPTH,
 #: QoS of the orchestrator's start message and of /clock as paced by the leader.
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
+#: /clock as published by the follower: deep enough that a recorder keeps every tick.
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SAMPLE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+#: /clock as the leader paces on it: only the newest tick matters.
+CLOCK_PACE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
 START_TOPIC = "/refmrac/start"
 CLOCK_TOPIC = "/clock"

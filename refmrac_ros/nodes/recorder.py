@@ -1,0 +1,181 @@
+"""Recorder node: every topic of the run to one MCAP file, as rosbag2 writes it.
+
+Topics are discovered every ``discovery_period`` seconds (or taken from
+``topics``) and subscribed raw, with the QoS their publishers offer, so the
+bytes are stored exactly as sent.  Log time is the receive time, publish
+time the header stamp (for types that start with a ``std_msgs/Header``) or
+else the send time.  The file is finished (summary and index) on SIGINT,
+SIGTERM and at the end of the run; a chunk is closed and flushed at least
+every ``flush_period`` seconds, so after SIGKILL all but about the last
+second can be recovered with ``refmrac-recover``.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from refmrac_ros.config import number
+from refmrac_ros.errors import ConfigError
+from refmrac_ros.record.mcapio import COMPRESSIONS, RUN_METADATA, LogError, RunWriter
+from refmrac_ros.record.msgdef import MsgDefError, full_definition
+from refmrac_ros.record.qos import offered_qos_yaml
+from refmrac_ros.ros.base import declare_params, run_node
+from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, SAMPLE_DEPTH
+
+#: Topics never recorded unless listed explicitly (graph chatter).
+DEFAULT_EXCLUDE = ("/parameter_events", "/rosout")
+
+
+def get_message(datatype: str):
+    """The Python class of ``pkg/msg/Type``."""
+    import importlib
+
+    pkg, kind, name = datatype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+class RecorderNode(Node):
+    """Records the run's topics into ``output`` (an ``.mcap`` file)."""
+
+    PARAMS = {
+        "output": (str, "path of the MCAP file to write"),
+        "topics": ([""], "topics to record; empty: every topic discovered"),
+        "exclude_topics": (list(DEFAULT_EXCLUDE), "topics never recorded"),
+        "compression": ("zstd", "chunk compression: zstd | lz4 | none"),
+        "chunk_size": (1 << 20, "bytes of messages per chunk"),
+        "flush_period": (1.0, "seconds after which an open chunk is written anyway (bounds loss on SIGKILL)"),
+        "discovery_period": (0.1, "seconds between topic discoveries"),
+        "metadata": ("{}", "JSON object stored as the MCAP metadata record 'refmrac_run'"),
+    }
+
+    def __init__(self) -> None:
+        super().__init__("recorder")
+        p = declare_params(self, self.PARAMS)
+        out = p["output"]
+        if not isinstance(out, str) or not out:
+            raise ConfigError("output", "parameter is required (path of the .mcap file)")
+        comp = p["compression"]
+        if comp not in COMPRESSIONS:
+            raise ConfigError("compression", f"must be one of {', '.join(COMPRESSIONS)}, got {comp!r:.40}")
+        chunk = p["chunk_size"]
+        if isinstance(chunk, bool) or not isinstance(chunk, int) or not 1024 <= chunk <= 1 << 30:
+            raise ConfigError("chunk_size", f"must be an integer from 1024 to 2^30, got {chunk!r:.40}")
+        flush = number(p["flush_period"], "flush_period", positive=True, hi=60.0)
+        disc = number(p["discovery_period"], "discovery_period", positive=True, hi=60.0)
+        try:
+            meta = json.loads(p["metadata"])
+            if not isinstance(meta, dict):
+                raise ValueError
+        except (TypeError, ValueError):
+            raise ConfigError("metadata", "must be a JSON object") from None
+        self.only = [t for t in (p["topics"] or []) if t]
+        self.exclude = set(p["exclude_topics"] or []) - set(self.only)
+        try:
+            self.writer = RunWriter(out, comp, chunk, flush)
+        except (OSError, LogError) as exc:
+            raise ConfigError("output", f"cannot write {out} ({exc})") from None
+        meta.setdefault("recorder_start_time_ns", str(time.time_ns()))
+        self.writer.add_metadata(RUN_METADATA, {k: v if isinstance(v, str) else json.dumps(v) for k, v in meta.items()})
+        self.header_types: dict[str, bool] = {}
+        self.skipped: set[str] = set()
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self.create_timer(disc, self.discover, clock=self._steady)
+        self.create_timer(min(flush, 0.5), self.writer.maybe_flush, clock=self._steady)
+        self.create_timer(1.0, self.publish_status, clock=self._steady)
+        self.discover()
+
+    # -- discovery ------------------------------------------------------------------
+    def discover(self) -> None:
+        before = len(self.writer.channels)
+        self._discover()
+        if len(self.writer.channels) != before:
+            self.publish_status()  # the orchestrator waits for the recorder's subscriptions
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.writer.channels or topic in self.skipped or topic in self.exclude:
+                continue
+            if self.only and topic not in self.only:
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue  # only subscribers so far: wait for a publisher to learn its QoS
+            datatype = types[0]
+            try:
+                full_definition(datatype)
+                msg_type = get_message(datatype)
+            except (MsgDefError, AttributeError, ModuleNotFoundError, ValueError) as exc:
+                self.skipped.add(topic)
+                self.get_logger().warn(f"not recording {topic}: no definition of {datatype} ({exc})")
+                continue
+            offered = [i.qos_profile for i in infos]
+            qos = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST,
+                depth=max([SAMPLE_DEPTH] + [q.depth for q in offered]),
+                reliability=(ReliabilityPolicy.RELIABLE if all(q.reliability == ReliabilityPolicy.RELIABLE
+                                                               for q in offered) else ReliabilityPolicy.BEST_EFFORT),
+                durability=(DurabilityPolicy.TRANSIENT_LOCAL if all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                                                    for q in offered) else DurabilityPolicy.VOLATILE),
+            )
+            self.writer.add_channel(topic, datatype, offered_qos_yaml(offered))
+            self.header_types[topic] = self._starts_with_header(datatype)
+            self.create_subscription(msg_type, topic, lambda data, info, t=topic: self.on_message(t, data, info),
+                                     qos, raw=True,
+                                     event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+
+    @staticmethod
+    def _starts_with_header(datatype: str) -> bool:
+        for line in full_definition(datatype).splitlines():
+            line = line.split("#", 1)[0].strip()
+            if line:
+                return line.split()[0] in ("std_msgs/Header", "Header")
+        return False
+
+    # -- recording ----------------------------------------------------------------------
+    def on_message(self, topic: str, data: bytes, info) -> None:
+        log_time = time.time_ns()
+        if self.header_types[topic] and len(data) >= 12:
+            sec = int.from_bytes(data[4:8], "little", signed=True)
+            publish_time = sec * 1_000_000_000 + int.from_bytes(data[8:12], "little")
+        else:
+            publish_time = int(info.get("source_timestamp", log_time)) if isinstance(info, dict) else log_time
+        self.writer.add(topic, log_time, data, max(publish_time, 0))
+
+    def publish_status(self) -> None:
+        st = DiagnosticStatus()
+        st.name = "refmrac/recorder"
+        st.hardware_id = self.get_fully_qualified_name()
+        st.level = DiagnosticStatus.OK
+        st.message = f"recording {len(self.writer.channels)} topics to {self.writer.path}"
+        st.values = [KeyValue(key="ready", value="True"), KeyValue(key="output", value=str(self.writer.path)),
+                     KeyValue(key="counts", value=json.dumps(self.writer.counts))]
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [st]
+        self._diag.publish(arr)
+
+    def destroy_node(self) -> None:
+        self.writer.close()
+        super().destroy_node()
+
+
+def main(args=None) -> int:
+    return run_node("refmrac-recorder", RecorderNode, args)
+
+
+def entry() -> None:
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    entry()

@@ -1,0 +1,1 @@
+"""MCAP logs of runs: message definitions, writing, reading, recovery (ROS-free)."""

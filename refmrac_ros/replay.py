@@ -1,0 +1,143 @@
+"""``refmrac-replay``: republish a recorded run into a live graph, like ``ros2 bag play``.
+
+Messages go out serialized, as recorded, on publishers with the recorded
+QoS (``offered_qos_profiles``), spaced by their recorded receive times
+divided by ``--rate``.  ``--clock [HZ]`` publishes ``/clock`` from the
+recorded time so that sim-time nodes follow the replay (the recorded
+``/clock`` is then not replayed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+from refmrac_ros.cli import run_cli
+from refmrac_ros.errors import ConfigError
+from refmrac_ros.record.mcapio import open_log
+from refmrac_ros.record.qos import parse_offered
+
+_stop = False
+
+
+def _on_signal(signum, frame) -> None:
+    global _stop
+    _stop = True
+
+
+def qos_from_offered(text: str):
+    """A QoS profile compatible with every recorded publisher (rosbag2's choice when playing)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    profiles = parse_offered(text)
+    reliable = bool(profiles) and all(p.get("reliability") == 1 for p in profiles)
+    latched = bool(profiles) and all(p.get("durability") == 1 for p in profiles)
+    depth = max([int(p.get("depth", 0) or 0) for p in profiles] + [10])
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def _sleep_until(t: float) -> None:
+    # Sleep most of the way, then spin the last millisecond for sub-ms spacing.
+    while not _stop:
+        left = t - time.perf_counter()
+        if left <= 0:
+            return
+        time.sleep(left - 0.001 if left > 0.002 else 0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="refmrac-replay", description=__doc__.splitlines()[0])
+    ap.add_argument("log", type=Path, help="run.mcap")
+    ap.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
+    ap.add_argument("--loop", action="store_true", help="play again and again until interrupted")
+    ap.add_argument("--start-offset", type=float, default=0.0, metavar="S", help="skip the first S seconds")
+    ap.add_argument("--topics", nargs="+", default=None, help="replay only these topics")
+    ap.add_argument("--exclude-topics", nargs="+", default=[], help="do not replay these topics")
+    ap.add_argument("--clock", type=float, nargs="?", const=100.0, default=None, metavar="HZ",
+                    help="publish /clock from the recorded time at HZ (default 100)")
+    ap.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
+                    help="before playing, wait (up to 10 s) until every replayed topic has N subscribers")
+    ap.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default $ROS_DOMAIN_ID)")
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args(argv)
+    if not (args.rate > 0 and args.rate < 1e6):
+        raise ConfigError("--rate", f"must be positive, got {args.rate}")
+    if args.start_offset < 0:
+        raise ConfigError("--start-offset", "must be 0 or more")
+    if args.clock is not None and not args.clock > 0:
+        raise ConfigError("--clock", "must be a positive frequency")
+    log = open_log(args.log)  # an incomplete log says how to recover it
+    topics = [t for t in log.topics if (args.topics is None or t in args.topics) and t not in args.exclude_topics]
+    if args.clock is not None and "/clock" in topics:
+        topics.remove("/clock")
+    unknown = sorted(set(args.topics or []) - set(log.topics))
+    if unknown:
+        raise ConfigError("--topics", f"{unknown[0]} is not in {args.log} (it has {', '.join(sorted(log.topics))})")
+    if not topics:
+        raise ConfigError("--topics", "nothing to replay")
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.pop("ROS_LOCALHOST_ONLY", None)
+
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+    from rosgraph_msgs.msg import Clock
+
+    from refmrac_ros.nodes.recorder import get_message
+    from refmrac_ros.ros.messages import set_stamp
+
+    kw = {"domain_id": args.domain_id} if args.domain_id is not None else {}
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO, **kw)
+    old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = rclpy.create_node("refmrac_replay", start_parameter_services=False)
+    try:
+        pubs = {t: node.create_publisher(get_message(log.topics[t]), t, qos_from_offered(log.qos.get(t, "")))
+                for t in topics}
+        clock_pub = node.create_publisher(Clock, "/clock", 10) if args.clock is not None else None
+        clock_msg = Clock()
+        deadline = time.monotonic() + 10.0
+        while args.wait_subscribers and time.monotonic() < deadline and not _stop:
+            if all(node.count_subscribers(t) >= args.wait_subscribers for t in topics):
+                break
+            time.sleep(0.02)
+        sent = 0
+        while not _stop:
+            t0 = None
+            start = time.perf_counter()
+            next_clock = start
+            for topic, log_time, _, data in log.messages(topics):
+                if _stop:
+                    break
+                if t0 is None:
+                    t0 = log_time + int(args.start_offset * 1e9)
+                if log_time < t0:
+                    continue
+                due = start + (log_time - t0) / 1e9 / args.rate
+                while clock_pub is not None and next_clock <= due and not _stop:
+                    _sleep_until(next_clock)
+                    set_stamp(clock_msg.clock, t0 + int((time.perf_counter() - start) * args.rate * 1e9))
+                    clock_pub.publish(clock_msg)
+                    next_clock += 1.0 / args.clock
+                _sleep_until(due)
+                pubs[topic].publish(data)
+                sent += 1
+            if not args.loop:
+                break
+        time.sleep(0.2)  # let reliable writers deliver the tail
+        if not args.quiet:
+            print(f"replayed {sent} messages on {len(topics)} topics from {args.log}")
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 130 if _stop else 0
+
+
+def entry() -> None:
+    sys.exit(run_cli("refmrac-replay", main))

@@ -1,0 +1,151 @@
+"""``refmrac-report``: metrics and Figure-style plots of a recorded run.
+
+Reads the MCAP log (the ``mcap`` library, our CDR decoder), computes the
+tracking metrics over the controller's ``e`` samples (max |e| in windows,
+RMS, settling time), the final ``theta`` and ``rho``, the message count of
+every topic and the real-time factor, and writes ``report.txt``,
+``report.json``, ``tracking.png`` (``e(t)``, ``y(t)`` against ``y_m(t)``,
+as Figures 1-4) and ``estimates.png`` (``theta(t)``, ``u(t)``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from refmrac_ros.cli import run_cli
+from refmrac_ros.record.mcapio import RUN_METADATA, LogError, open_log
+from refmrac_ros.report.metrics import tracking_metrics
+from refmrac_ros.report.plots import plot_estimates, plot_tracking
+from refmrac_ros.ros.cdr import CdrError, decode_joint_state
+from refmrac_ros.ros.topics import sample_topics
+
+
+@dataclass
+class Series:
+    """One JointState topic as arrays: stamps (ns), log times (ns), names, values (N, channels)."""
+
+    stamps: np.ndarray
+    log_times: np.ndarray
+    names: list
+    values: np.ndarray
+
+    def channel(self, name: str) -> np.ndarray:
+        return self.values[:, self.names.index(name)]
+
+
+def read_series(log, topic: str) -> Series:
+    stamps, logs, rows, names = [], [], [], None
+    for _, log_time, _, data in log.messages([topic]):
+        try:
+            st, nm, vals = decode_joint_state(data)
+        except CdrError:
+            continue
+        if names is None:
+            names = nm
+        if nm != names:
+            continue
+        stamps.append(st)
+        logs.append(log_time)
+        rows.append(vals)
+    if names is None:
+        raise LogError(f"{log.path}: no samples on {topic}")
+    return Series(np.array(stamps, dtype=np.int64), np.array(logs, dtype=np.int64), list(names),
+                  np.array(rows, dtype=float))
+
+
+@dataclass
+class Report:
+    metrics: dict
+
+    def text(self) -> str:
+        m = self.metrics
+        t = m["tracking"]
+        lines = [
+            f"report of {m['log']} ({m.get('scenario', '?')}, {m.get('scheme', '?')}, clock {m.get('clock', '?')})",
+            f"  samples             {m['samples']} at {m['rate_hz']:g} Hz ({m['duration_s']:.2f} s)",
+            f"  max |e| overall     {t['max_abs_e']:.3e} rad",
+            f"  max |e| first {t['window_s']:g} s  {t['max_abs_e_first_window']:.3e} rad",
+            f"  max |e| last {t['window_s']:g} s   {t['max_abs_e_last_window']:.3e} rad",
+            f"  RMS e               {t['rms_e']:.3e} rad",
+            f"  settling to 1e-3    {t['settling_time_1e-3']:.2f} s, to 1e-4 {t['settling_time_1e-4']:.2f} s",
+            f"  rho final           {m['rho_final']:+.6f}",
+            f"  real-time factor    {m['real_time_factor']:.1f}x",
+            "  messages            " + ", ".join(f"{k} {v}" for k, v in sorted(m["message_counts"].items())),
+        ]
+        return "\n".join(lines)
+
+
+def report(path, out: Path | None = None, leader_ns="/leader", follower_ns="/follower",
+           controller_ns="/controller", plots: bool = True) -> Report:
+    """Metrics (and plots into ``out``) of the run log at ``path``."""
+    log = open_log(path)
+    t = sample_topics(leader_ns, follower_ns, controller_ns)
+    diag = read_series(log, t["diagnostics"])
+    lead = read_series(log, t["leader"])
+    foll = read_series(log, t["follower"])
+    u = read_series(log, t["u"])
+    meta = log.metadata.get(RUN_METADATA, {})
+    steps = diag.stamps.size
+    if steps > 1:
+        h_ns = float(np.median(np.diff(diag.stamps)))
+    else:
+        h_ns = 1e9 / float(meta.get("rate_hz", 100.0))
+    rate = 1e9 / h_ns
+    t0 = diag.stamps[0]
+    td = (diag.stamps - t0) / 1e9
+    e = diag.channel("e")
+    theta_names = diag.names[diag.names.index("frozen") + 1:]
+    theta = diag.values[:, len(diag.names) - len(theta_names):]
+    wall = (diag.log_times[-1] - diag.log_times[0]) / 1e9
+    sim_span = (diag.stamps[-1] - diag.stamps[0]) / 1e9
+    metrics = {
+        "log": str(path), "scenario": meta.get("scenario"), "scheme": meta.get("scheme"), "clock": meta.get("clock"),
+        "git_revision": meta.get("git_revision"),
+        "samples": int(steps), "rate_hz": rate, "duration_s": steps / rate,
+        "tracking": tracking_metrics(td, e),
+        "theta_names": theta_names, "theta_final": theta[-1].tolist(), "rho_final": float(diag.channel("rho")[-1]),
+        "counters": {k: int(diag.channel(k)[-1]) for k in ("missed", "lost", "stale", "rejected", "frozen")},
+        "message_counts": dict(log.counts),
+        "real_time_factor": sim_span / wall if wall > 0 else float("nan"),
+    }
+    rep = Report(metrics)
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "report.json").write_text(json.dumps(metrics, indent=2, default=float) + "\n")
+        (out / "report.txt").write_text(rep.text() + "\n")
+        if plots:
+            title = f"{meta.get('scenario', Path(path).stem)}: {meta.get('scheme', '')} ({meta.get('clock', '')} clock)"
+            tl = (lead.stamps - t0) / 1e9
+            tf = (foll.stamps - t0) / 1e9
+            tu = (u.stamps - t0) / 1e9
+            y_m = np.interp(tf, tl, lead.channel("y_m"))
+            plot_tracking(out / "tracking.png", td, e, foll.channel("y"), y_m, title, t_y=tf)
+            u_m = np.interp(tu, tl, lead.channel("u_m"))
+            plot_estimates(out / "estimates.png", td, theta, theta_names, u.channel("u"), u_m, title, t_u=tu)
+    return rep
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="refmrac-report", description=__doc__.splitlines()[0])
+    ap.add_argument("log", help="run.mcap written by the recorder")
+    ap.add_argument("--out", type=Path, default=None, help="folder for the report (default: the log's folder)")
+    ap.add_argument("--leader-ns", default="/leader")
+    ap.add_argument("--follower-ns", default="/follower")
+    ap.add_argument("--controller-ns", default="/controller")
+    args = ap.parse_args(argv)
+    out = args.out or Path(args.log).resolve().parent
+    rep = report(args.log, out, args.leader_ns, args.follower_ns, args.controller_ns)
+    print(rep.text())
+    print(f"wrote {out}/report.txt, report.json, tracking.png, estimates.png")
+    return 0
+
+
+def entry() -> None:
+    sys.exit(run_cli("refmrac-report", main))
