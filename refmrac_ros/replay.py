@@ -63,6 +63,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="publish /clock from the recorded time at HZ (default 100)")
     ap.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
                     help="before playing, wait (up to 10 s) until every replayed topic has N subscribers")
+    ap.add_argument("--delay", type=float, default=0.0, metavar="S", help="wait S seconds before playing")
     ap.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default $ROS_DOMAIN_ID)")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
@@ -105,6 +106,8 @@ def main(argv: list[str] | None = None) -> int:
             if all(node.count_subscribers(t) >= args.wait_subscribers for t in topics):
                 break
             time.sleep(0.02)
+        if args.delay > 0:
+            time.sleep(args.delay)
         sent = 0
         while not _stop:
             t0 = None

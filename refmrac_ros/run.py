@@ -176,6 +176,8 @@ class RunSummary:
     window_s: float = float("nan")
     domain_id: int = -1
     counters: dict = field(default_factory=dict)
+    published: dict = field(default_factory=dict)
+    recorded: dict = field(default_factory=dict)
     exit_codes: dict = field(default_factory=dict)
 
     def text(self) -> str:
@@ -382,6 +384,9 @@ class Orchestrator:
                 last_print = time.monotonic()
                 self._print_progress(ctrl, time.monotonic() - t_start)
         self.after_done(mon)
+        summary.published = self.published(mon)
+        if self.record:
+            summary.recorded = json.loads(mon.status.get("recorder", {}).get("counts", "{}"))
         ctrl = mon.status["controller"]
         summary.samples = int(ctrl["samples"])
         summary.wall_s = float(ctrl.get("wall_s", "nan"))
@@ -400,16 +405,27 @@ class Orchestrator:
             return
         from refmrac_ros.ros.topics import sample_topics
 
-        t = sample_topics()
-        want = {t["leader"]: self.sc.steps, t["follower"]: self.sc.steps, t["u"]: self.sc.steps,
-                t["diagnostics"]: self.sc.steps}
+        want = self.published(mon)
         deadline = time.monotonic() + 20.0
         while time.monotonic() < deadline:
             counts = json.loads(mon.status.get("recorder", {}).get("counts", "{}"))
             if all(counts.get(k, 0) >= v for k, v in want.items()):
                 break
             self._poll(mon)
-        time.sleep(0.2)  # the last /diagnostics and /clock messages
+        t_end = time.monotonic() + 0.3  # the last /diagnostics and /clock messages
+        while time.monotonic() < t_end:
+            self._poll(mon)
+
+    def published(self, mon: Monitor) -> dict[str, int]:
+        """Samples each node says it published, per topic."""
+        from refmrac_ros.ros.topics import sample_topics
+
+        t = sample_topics()
+        st = mon.status
+        ctrl = int(st.get("controller", {}).get("samples", 0))
+        return {t["leader"]: int(st.get("leader", {}).get("samples", 0)),
+                t["follower"]: int(st.get("follower", {}).get("published", st.get("follower", {}).get("samples", 0))),
+                t["u"]: ctrl, t["diagnostics"]: ctrl}
 
     def _poll(self, mon: Monitor) -> None:
         if self.interrupted is not None:

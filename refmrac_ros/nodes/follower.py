@@ -45,6 +45,7 @@ class FollowerNode(SampleNode):
         self.u_codec = JointStateCodec(["u"])
         self.sample_subscription(JointState, t["u"], self.on_u, SAMPLE_QOS)
         self.u_last = 0.0
+        self.published = 0
         self.u_received = 0
         self.u_rejected = 0
         ce = self.p["clock_every"]
@@ -60,6 +61,7 @@ class FollowerNode(SampleNode):
 
     def publish_sample(self, t_ns: int) -> None:
         y = self.plant.output()
+        self.published += 1
         self.pub.publish(self.codec.encode(t_ns, (y, *self.plant.x) if self.publish_state else (y,)))
 
     def publish_clock(self, t_ns: int) -> None:
@@ -116,7 +118,8 @@ class FollowerNode(SampleNode):
             self.finish()
 
     def status_values(self) -> dict:
-        return {"u_received": self.u_received, "u_rejected": self.u_rejected, "y": self.plant.output()}
+        return {"published": self.published, "u_received": self.u_received, "u_rejected": self.u_rejected,
+                "y": self.plant.output()}
 
 
 def main(args=None) -> int:
