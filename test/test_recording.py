@@ -27,6 +27,17 @@ T = sample_topics()
 SAMPLE = [T["leader"], T["follower"], T["u"], T["diagnostics"]]
 
 
+def record(args):
+    """A recorded run on a domain of its own."""
+    from refmrac_ros.run import lease_domain
+
+    lease = lease_domain()
+    try:
+        return run(args, lease.domain_id)
+    finally:
+        lease.close()
+
+
 def run(args, domain, timeout=300):
     p = subprocess.run([shutil.which("refmrac-run"), *args, "--domain-id", str(domain), "--quiet"],
                        capture_output=True, text=True, timeout=timeout)
@@ -37,17 +48,10 @@ def run(args, domain, timeout=300):
 @pytest.fixture(scope="module")
 def figure_runs(tmp_path_factory):
     """The Figure 1-4 scenarios through the nodes in sim mode, recorded."""
-    from refmrac_ros.run import lease_domain
-
     out = {}
     for fig in ("fig1", "fig2", "fig3", "fig4"):
         d = tmp_path_factory.mktemp(fig)
-        lease = lease_domain()
-        try:
-            p = run([f"config/{fig}.yaml", "--clock", "sim", "--out", str(d)], lease.domain_id)
-        finally:
-            lease.close()
-        out[fig] = (d, p)
+        out[fig] = (d, record([f"config/{fig}.yaml", "--clock", "sim", "--out", str(d)]))
     return out
 
 
@@ -135,14 +139,8 @@ def test_report_matches_offline_simulator(figure_runs, fig):
 
 
 def test_replay_reproduces_recorded_sequence_and_spacing(domain, tmp_path):
-    from refmrac_ros.run import lease_domain
-
     rec = tmp_path / "wall"
-    lease = lease_domain()
-    try:
-        run(["config/fig2.yaml", "--clock", "wall", "--duration", "4", "--out", str(rec)], lease.domain_id)
-    finally:
-        lease.close()
+    record(["config/fig2.yaml", "--clock", "wall", "--duration", "4", "--out", str(rec)])
     log = open_log(rec / "run.mcap")
     want = [(lt, decode_joint_state(data)) for _, lt, _, data in log.messages([T["leader"]])]
     probe = Probe(domain, [T["leader"], T["u"]])
@@ -164,14 +162,9 @@ def test_replay_reproduces_recorded_sequence_and_spacing(domain, tmp_path):
 
 def test_controller_runs_against_replayed_topics(domain, tmp_path):
     from refmrac_ros.cli.params import render
-    from refmrac_ros.run import lease_domain
 
     rec = tmp_path / "sim"
-    lease = lease_domain()
-    try:
-        run(["config/fig1.yaml", "--clock", "sim", "--duration", "20", "--out", str(rec)], lease.domain_id)
-    finally:
-        lease.close()
+    record(["config/fig1.yaml", "--clock", "sim", "--duration", "20", "--out", str(rec)])
     log = open_log(rec / "run.mcap")
     recorded_u = [decode_joint_state(d)[2][0] for _, _, _, d in log.messages([T["u"]])]
     params = yaml.safe_load(render("config/fig1.yaml", "sim"))

@@ -24,15 +24,16 @@ from refmrac_ros.run import Orchestrator, lease_domain
 from refmrac_ros.ros.topics import sample_topics
 
 
-def bench_sim(repeat: int) -> None:
+def bench_sim(repeat: int, record: bool = False) -> None:
     sc = load_scenario("config/fig1.yaml")
     walls, rtf = [], []
     for _ in range(repeat):
         with tempfile.TemporaryDirectory() as d:
-            s = Orchestrator(sc, "sim", Path(d), progress=False).run()
+            s = Orchestrator(sc, "sim", Path(d), progress=False, record=record).run()
         walls.append(s.wall_s)
         rtf.append(s.real_time_factor)
-    print(f"sim mode, {sc.name} ({sc.scheme}), {sc.steps} samples at {sc.rate:g} Hz, 4 processes, {repeat} runs")
+    procs = "5 processes (with the recorder)" if record else "4 processes"
+    print(f"sim mode, {sc.name} ({sc.scheme}), {sc.steps} samples at {sc.rate:g} Hz, {procs}, {repeat} runs")
     print(f"  wall time          median {statistics.median(walls):6.3f} s   (best {min(walls):.3f} s, target <= 5 s)")
     print(f"  real-time factor   median {statistics.median(rtf):6.1f}x   (best {max(rtf):.1f}x, target >= 20x)")
 
@@ -74,6 +75,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.only in (None, "sim"):
         bench_sim(args.repeat)
+        bench_sim(args.repeat, record=True)
     if args.only in (None, "wall"):
         bench_wall(100.0, 20.0)
         bench_wall(1000.0, 10.0)

@@ -15,7 +15,7 @@ from sensor_msgs.msg import JointState
 
 from refmrac_ros.errors import ConfigError
 from refmrac_ros.params import build_plant
-from refmrac_ros.ros.base import SampleNode, run_node
+from refmrac_ros.ros.base import MODEL_PARAMS, SampleNode, run_node
 from refmrac_ros.ros.cdr import CdrError, JointStateCodec
 from refmrac_ros.ros.messages import set_stamp
 from refmrac_ros.ros.topics import CLOCK_QOS, CLOCK_TOPIC, SAMPLE_QOS, follower_channels
@@ -25,10 +25,7 @@ class FollowerNode(SampleNode):
     """The plant ``dx/dt = A x + b u``, ``y = c x`` (eq. (1.1))."""
 
     PARAMS = {
-        "A": (list, "A, row-major, n*n doubles"),
-        "b": (list, "b, n doubles"),
-        "c": (list, "c, n doubles"),
-        "x0": (list, "x(0), n doubles"),
+        **MODEL_PARAMS,  # A, b, c, x(0)
         "publish_state": (False, "also publish the state x (state-feedback schemes)"),
         "clock_every": (1, "sim mode: publish /clock every this many samples"),
     }

@@ -17,7 +17,7 @@ from sensor_msgs.msg import JointState
 from refmrac_ros.errors import ConfigError
 
 from refmrac_ros.params import build_leader
-from refmrac_ros.ros.base import SampleNode, run_node
+from refmrac_ros.ros.base import MODEL_PARAMS, SampleNode, run_node
 from refmrac_ros.ros.cdr import JointStateCodec
 from refmrac_ros.ros.messages import stamp_ns
 from refmrac_ros.ros.topics import CLOCK_PACE_QOS, CLOCK_TOPIC, SAMPLE_DEPTH, SAMPLE_QOS, leader_channels
@@ -27,10 +27,7 @@ class LeaderNode(SampleNode):
     """The leader: ``dx_m/dt = A_m x_m + b_m u_m``, ``u_m = k_1m^T x_m + v_m(t)``."""
 
     PARAMS = {
-        "A": (list, "A_m, row-major, n_m*n_m doubles"),
-        "b": (list, "b_m, n_m doubles"),
-        "c": (list, "c_m, n_m doubles"),
-        "x0": (list, "x_m(0), n_m doubles"),
+        **MODEL_PARAMS,  # A_m, b_m, c_m, x_m(0)
         "k_1m": (list, "leader feedback gain k_1m, n_m doubles (u_m = k_1m^T x_m + v_m)"),
         "reference": (str, "reference input v_m(t) as YAML/JSON: constant, sine, step, sum or preset"),
         "window": (50, "sim mode: how many samples the leader may run ahead of /clock"),

@@ -42,6 +42,15 @@ COMMON_DOCS = {
     "rt_priority": "wall mode: real-time (SCHED_FIFO) priority 1-99 for the node's process; 0 = normal",
 }
 
+#: Parameters of an LTI model (leader or follower).
+MODEL_PARAMS = {
+    "A": (list, "state matrix, row-major, n*n doubles"),
+    "b": (list, "input vector, n doubles"),
+    "c": (list, "output row, n doubles"),
+    "x0": (list, "initial state, n doubles"),
+}
+
+
 def declare_params(node: Node, spec: dict) -> dict:
     """Declare read-only parameters with descriptors; return their values.
 
