@@ -17,7 +17,7 @@ import numpy as np
 import yaml
 
 from refmrac_ros.core import aircraft as _aircraft
-from refmrac_ros.core.assumptions import check_plant, check_stable_poly
+from refmrac_ros.core.assumptions import check_leader, check_plant, check_stable_poly
 from refmrac_ros.core.controller import HOLDS, AdaptiveController
 from refmrac_ros.core.design import SCHEMES, NominalDesign, lqr_gain, nominal_design
 from refmrac_ros.core.lti import StateSpace, poly_from_roots
@@ -133,7 +133,9 @@ def _guard(path: str, fn, *args):
     except ConfigError:
         raise
     except RefmracError as exc:
-        raise ConfigError(path, str(exc)) from None
+        what = getattr(exc, "what", "") or ""
+        field = what if what.startswith(path + ".") else path
+        raise ConfigError(field, getattr(exc, "reason", None) or str(exc)) from None
 
 
 # ---------------------------------------------------------------------------
@@ -310,6 +312,7 @@ def scenario_from_dict(raw) -> Scenario:
     sign = int(sign)
     n_star = plant.relative_degree
     _guard("controller.P_m", check_stable_poly, P_m, "P_m", n_star)
+    _guard("leader", check_leader, leader, n_star, ym)
     _guard("controller.sign_kp", check_plant, plant, sign)
     Gamma = c["Gamma"]
     Gamma = number(Gamma, "controller.Gamma", positive=True) if not isinstance(Gamma, list) else \

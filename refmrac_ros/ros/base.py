@@ -225,7 +225,12 @@ def run_node(prog: str, make, args=None) -> int:
 
     A bad parameter ends the process with one line on stderr and status 2.
     """
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # rcl rejects the command line (e.g. a -p value it cannot parse)
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else exc.__class__.__name__
+        print(f"{prog}: error: invalid ROS arguments ({first})", file=sys.stderr)
+        return 2
     node = None
     code = 0
     try:

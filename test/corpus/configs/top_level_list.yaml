@@ -1,0 +1,2 @@
+# expect: config | must be a mapping
+- name: fig1

@@ -1,0 +1,101 @@
+"""The hostile-input corpus: malformed scenario configs and node parameters.
+
+Each config under test/corpus/configs/ says on its first line which field
+the error must name and why; each must give a one-line error, exit status
+2, no traceback, and start nothing.
+"""
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+CONFIGS = sorted(Path("test/corpus/configs").glob("*.yaml"))
+PWNED = Path("/tmp/refmrac-pwned")
+
+
+def expectation(path: Path) -> tuple[str, str]:
+    first = path.read_text().splitlines()[0]
+    assert first.startswith("# expect: "), path
+    field, reason = (s.strip() for s in first[len("# expect: "):].split("|"))
+    return field, reason
+
+
+def test_corpus_is_large_enough():
+    assert len(CONFIGS) >= 30
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
+def test_malformed_config_is_rejected_with_one_line(path, tmp_path):
+    field, reason = expectation(path)
+    out = tmp_path / "run"
+    PWNED.unlink(missing_ok=True)
+    p = subprocess.run([shutil.which("refmrac-run"), str(path), "--out", str(out)], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 2, (p.returncode, p.stderr)
+    lines = [l for l in p.stderr.splitlines() if l.strip()]
+    assert len(lines) == 1, p.stderr
+    line = lines[0]
+    assert "Traceback" not in p.stderr
+    assert line.startswith("refmrac-run: error: "), line
+    assert f"error: {field}" in line or f"/{field}:" in line, line
+    assert reason in line, line
+    assert not out.exists()            # nothing started, nothing written
+    assert not PWNED.exists()          # nothing evaluated
+    assert p.stdout == ""
+
+
+PARAM_CASES = [
+    ("refmrac-controller", ["-p", "scheme:=pid"], "scheme", "must be one of"),
+    ("refmrac-controller", ["-p", "Gamma:=[-1.0]"], "Gamma", "positive"),
+    ("refmrac-controller", ["-p", "Gamma:=[1.0, 2.0]"], "Gamma", "n_theta"),
+    ("refmrac-controller", ["-p", "theta0:=[1.0]"], "theta0", "n_theta"),
+    ("refmrac-controller", ["-p", "sign_kp:=0"], "sign_kp", "-1 or +1"),
+    ("refmrac-controller", ["-p", "gamma:=0.0"], "gamma", "positive"),
+    ("refmrac-controller", ["-p", "P_m:=[1.0, -2.0, 1.0]"], "P_m", "stable"),
+    ("refmrac-controller", ["-p", "rho0:=0.5"], "rho0", "sign of k_p"),
+    ("refmrac-controller", ["-p", "hold:=cubic"], "hold", "must be one of"),
+    ("refmrac-controller", ["-p", "safe_mode:=panic"], "safe_mode", "hold or value"),
+    ("refmrac-controller", ["-p", "stale_periods:=-1.0"], "stale_periods", "positive"),
+    ("refmrac-controller", ["-p", "n:=0"], "n", "integer from 1 to 20"),
+    ("refmrac-controller", ["-p", "rate:=0.0"], "rate", "positive"),
+    ("refmrac-controller", ["-p", "rt_priority:=200"], "rt_priority", "0 to 99"),
+    ("refmrac-leader", ["-p", "reference:=__import__('os').system('touch /tmp/refmrac-pwned')"], "reference",
+     "must be a number or a mapping"),
+    ("refmrac-leader", ["-p", 'reference:="{sine: {amplitude: 1}}"'], "reference.sine.frequency", "missing"),
+    ("refmrac-leader", ["-p", 'reference:="{sine: [1, 2"'], "reference", "not valid YAML/JSON"),
+    ("refmrac-leader", ["-p", "k_1m:=[0.0, 0.0, 0.0, -1000.0]"], "k_1m", "not stable"),
+    ("refmrac-leader", ["-p", "window:=0"], "window", "integer from 1"),
+    ("refmrac-leader", ["-p", "A:=[1.0, 2.0, 3.0]"], "A", "n*n"),
+    ("refmrac-follower", ["-p", "x0:=[0.0]"], "x0", "entries"),
+    ("refmrac-follower", ["-p", "b:=[.nan, 0.0, 0.0, 0.0]"], "b", "finite"),
+    ("refmrac-follower", ["-p", "clock:=moon"], "clock", "must be one of"),
+    ("refmrac-follower", ["-p", "clock_every:=0"], "clock_every", "integer from 1"),
+    ("refmrac-follower", ["-p", "steps:=-3"], "steps", "non-negative"),
+    ("refmrac-recorder", ["-p", "compression:=rar"], "compression", "must be one of"),
+    ("refmrac-recorder", ["-p", "metadata:=[1, 2]"], "metadata", "JSON object"),
+]
+
+
+@pytest.mark.parametrize("exe,args,field,reason", PARAM_CASES, ids=lambda v: v if isinstance(v, str) else None)
+def test_malformed_parameter_is_rejected_with_one_line(domain, tmp_path, exe, args, field, reason):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    extra = ["-p", f"output:={tmp_path / 'r.mcap'}"] if exe == "refmrac-recorder" else []
+    PWNED.unlink(missing_ok=True)
+    p = subprocess.run([shutil.which(exe), "--ros-args", "--params-file", "config/fig1.params.yaml", *extra, *args],
+                       capture_output=True, text=True, timeout=60, env=env)
+    lines = [l for l in p.stderr.splitlines() if l.strip()]
+    assert p.returncode == 2 and len(lines) == 1, p.stderr
+    assert "Traceback" not in p.stderr
+    assert f"parameter {field}:" in lines[0] and reason in lines[0], lines[0]
+    assert not PWNED.exists()
+
+
+def test_unparsable_ros_arguments_are_one_line(domain):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    p = subprocess.run([shutil.which("refmrac-leader"), "--ros-args", "-p", "reference:={sine: {amplitude: 1}}"],
+                       capture_output=True, text=True, timeout=60, env=env)
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    assert "refmrac-leader: error: invalid ROS arguments" in p.stderr
