@@ -124,13 +124,23 @@ class Child:
         return " | ".join(text[-lines:])
 
 
-def start_child(name: str, params_file: Path, logs: Path, env: dict, extra_args: list[str] | None = None) -> Child:
+def start_child(name: str, params_file: Path, logs: Path, env: dict, extra_args: list[str] | None = None,
+                nice: int = 0) -> Child:
     log = logs / f"{name}.log"
     fh = open(log, "wb")
     cmd = [sys.executable, "-m", NODE_MODULES[name], *(extra_args or []),
            "--ros-args", "--params-file", str(params_file), "-r", f"__node:={name}"]
+
+    def setup() -> None:
+        _die_with_parent()
+        if nice:
+            try:
+                os.nice(nice)
+            except OSError:  # raising priority needs the privilege; run as is
+                pass
+
     proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=fh, stderr=subprocess.STDOUT, env=env,
-                            start_new_session=True, preexec_fn=_die_with_parent)
+                            start_new_session=True, preexec_fn=setup)
     fh.close()
     return Child(name, proc, log)
 
@@ -317,7 +327,8 @@ class Orchestrator:
         try:
             monitor = Monitor(lease.domain_id, self.expected_graph())
             for name in self.node_names():
-                self.children.append(start_child(name, params_file, logs, env, self.child_args(name)))
+                self.children.append(start_child(name, params_file, logs, env, self.child_args(name),
+                                                 nice=self.niceness(name)))
             self._await(monitor, summary)
         finally:
             stop_children(self.children)
@@ -333,6 +344,19 @@ class Orchestrator:
 
     def child_args(self, name: str) -> list[str]:
         return []
+
+    def niceness(self, name: str) -> int:
+        """Scheduling priority offsets so that the recorder always keeps up (no loss).
+
+        In sim mode the loop runs as fast as the CPU allows, so the sample
+        nodes yield to the recorder; in wall mode the recorder is raised a
+        little above everything else when the privilege allows it.
+        """
+        if not self.record:
+            return 0
+        if self.clock == "sim":
+            return 0 if name == "recorder" else 5
+        return -5 if name == "recorder" else 0
 
     @property
     def log_path(self) -> Path:

@@ -81,8 +81,8 @@ class ControllerNode(SampleNode):
         self.lost = 0
         self.missed = 0
         self.rejected_msgs = 0
-        self.queue = []          # wall: follower samples not yet used, oldest first
-        self.pending = False     # wall: this period's follower sample has not come yet
+        self.used_y_stamp = None  # wall: stamp of the follower sample used last
+        self.pending = False      # wall: this period's follower sample has not come yet
         self.ticks = 0
         for key in self.needed:
             self.sample_subscription(JointState, t[key], lambda data, key=key: self.on_sample(key, data), SAMPLE_QOS)
@@ -128,10 +128,7 @@ class ControllerNode(SampleNode):
         else:
             self.latest[key] = (values, ts)
             if key == "follower":
-                self.queue.append((values, ts))
-                if self.pending and self.started and not self.done:
-                    self.pending = False
-                    self._step_queued(self.get_clock().now().nanoseconds)
+                self._on_follower()
 
     # -- stepping -------------------------------------------------------------------
     def _step(self, lead, foll, t_ns: int, stale: str = "") -> None:
@@ -164,37 +161,50 @@ class ControllerNode(SampleNode):
         self._drain()
 
     def tick(self, now_ns: int) -> None:
-        """Wall mode, once per period (half a period after the follower's tick).
+        """Wall mode: one controller step per period (half a period after the follower's tick).
 
-        Every follower sample is used exactly once, in order, so that the
-        filters advance one step per sample; each step takes the newest
-        leader sample.  A follower sample that is late is used when it
-        arrives; a period that ends without one counts as missed.
+        The step uses the newest follower sample not used yet, with the
+        newest leader sample.  When none has come, the step waits for it
+        until the next tick (it runs on arrival, see :meth:`_on_follower`);
+        a period that ends without one counts as missed and is stepped
+        with the held inputs, adaptation frozen, so the filters keep one
+        step per period of real time.
         """
         self.ticks += 1
-        if self.queue:
-            self._step_queued(now_ns)
-        elif self.pending:
+        if self.pending:
+            self.pending = False
             self.missed += 1
-        else:
-            self.pending = True
-        # The last follower sample may come late: allow it one more period.
+            self._step_wall(now_ns, "follower sample missing")
         if self.steps and self.ticks > self.steps:
             self.finish()
+            return
+        if self._fresh():
+            self._step_wall(now_ns)
+        else:
+            self.pending = True
 
-    def _step_queued(self, now_ns: int) -> None:
-        if self.latest["leader"] is None:
-            self.queue.clear()   # nothing to track yet
+    def _fresh(self) -> bool:
+        f = self.latest["follower"]
+        return f is not None and f[1] != self.used_y_stamp
+
+    def _on_follower(self) -> None:
+        if self.pending and self.started and not self.done:
+            self.pending = False
+            self._step_wall(self.get_clock().now().nanoseconds)
+
+    def _step_wall(self, now_ns: int, missing: str = "") -> None:
+        if self.latest["leader"] is None or self.latest["follower"] is None:
+            self.k += 1   # still waiting for the first samples: the period counts
             return
         lead, lead_ts = self.latest["leader"]
-        while self.queue:
-            foll, ts = self.queue.pop(0)
-            stale = ""
-            if now_ns - lead_ts > self.stale_periods * self.h_ns:
-                stale = "leader stale"
-            elif now_ns - ts > self.stale_periods * self.h_ns:
-                stale = "follower stale"
-            self._step(lead, foll, now_ns, stale)
+        foll, foll_ts = self.latest["follower"]
+        stale = missing
+        if not stale and now_ns - lead_ts > self.stale_periods * self.h_ns:
+            stale = "leader stale"
+        elif not stale and now_ns - foll_ts > self.stale_periods * self.h_ns:
+            stale = "follower stale"
+        self.used_y_stamp = foll_ts
+        self._step(lead, foll, now_ns, stale)
 
     # -- status -------------------------------------------------------------------------
     def status_values(self) -> dict:

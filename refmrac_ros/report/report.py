@@ -92,11 +92,12 @@ def report(path, out: Path | None = None, leader_ns="/leader", follower_ns="/fol
     u = read_series(log, t["u"])
     meta = log.metadata.get(RUN_METADATA, {})
     steps = diag.stamps.size
-    if steps > 1:
-        h_ns = float(np.median(np.diff(diag.stamps)))
+    if "rate_hz" in meta:
+        rate = float(meta["rate_hz"])
     else:
-        h_ns = 1e9 / float(meta.get("rate_hz", 100.0))
-    rate = 1e9 / h_ns
+        d = np.diff(diag.stamps)
+        d = d[d > 0]
+        rate = 1e9 / float(np.median(d)) if d.size else 100.0
     t0 = diag.stamps[0]
     td = (diag.stamps - t0) / 1e9
     e = diag.channel("e")
