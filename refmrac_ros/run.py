@@ -446,7 +446,7 @@ class Orchestrator:
 
         t = sample_topics()
         st = mon.status
-        ctrl = int(st.get("controller", {}).get("samples", 0))
+        ctrl = int(st.get("controller", {}).get("published", 0))
         return {t["leader"]: int(st.get("leader", {}).get("samples", 0)),
                 t["follower"]: int(st.get("follower", {}).get("published", st.get("follower", {}).get("samples", 0))),
                 t["u"]: ctrl, t["diagnostics"]: ctrl}

@@ -81,6 +81,7 @@ class ControllerNode(SampleNode):
         self.lost = 0
         self.missed = 0
         self.rejected_msgs = 0
+        self.published = 0
         self.used_y_stamp = None  # wall: stamp of the follower sample used last
         self.pending = False      # wall: this period's follower sample has not come yet
         self.ticks = 0
@@ -142,6 +143,7 @@ class ControllerNode(SampleNode):
             self.max_e = abs(e)
         self.e_last = e
         self.pub_u.publish(self.codec_u.encode(t_ns, (u,)))
+        self.published += 1
         cnt = self.sup.counters
         head = (e, c.epsilon, c.xi, c.m2, c.rho[0], u, c.diag[5], self.k + 1, self.missed, self.lost,
                 cnt.stale, cnt.rejected + self.rejected_msgs, cnt.frozen)
@@ -210,7 +212,7 @@ class ControllerNode(SampleNode):
     def status_values(self) -> dict:
         cnt = self.sup.counters
         filled = min(self.k, self.ring.size)
-        vals = {"scheme": self.ctrl.scheme, "e": self.e_last, "max_abs_e": self.max_e,
+        vals = {"scheme": self.ctrl.scheme, "published": self.published, "e": self.e_last, "max_abs_e": self.max_e,
                 "max_abs_e_window": float(np.max(self.ring[:filled])) if filled else float("nan"),
                 "window_s": self.ring.size / self.rate, "rho": float(self.ctrl.rho[0]),
                 "missed": self.missed, "lost": self.lost, "stale": cnt.stale,

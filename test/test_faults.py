@@ -1,0 +1,154 @@
+"""Faults at run time: lost and late messages, stale inputs, dying nodes, isolation."""
+
+import json
+import os
+import signal
+import subprocess
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from refmrac_ros.config import load_scenario
+from refmrac_ros.record.mcapio import IncompleteLogError, open_log
+from refmrac_ros.run import Orchestrator
+from refmrac_ros.ros.topics import sample_topics
+from refmrac_ros.testing import LossyRelay, Probe
+
+T = sample_topics()
+
+
+def test_tracking_converges_through_a_lossy_relay(domain, tmp_path):
+    # Leader -> controller, follower -> controller and controller -> follower all
+    # go through a relay that drops 10 % of the messages and delays 5 % by 15 ms.
+    L = sample_topics("/lossy/leader", "/lossy/follower", "/lossy/controller")
+    relay = LossyRelay(domain, [(T["leader"], L["leader"]), (T["follower"], L["follower"]), (T["u"], L["u"])],
+                       drop=0.10, delay_p=0.05, delay_s=0.015)
+    probe = Probe(domain, [T["diagnostics"]])
+    sc = load_scenario("config/fig1.yaml").with_overrides(duration=30.0)
+    extra = {"controller": {"leader_ns": "/lossy/leader", "follower_ns": "/lossy/follower"},
+             "follower": {"controller_ns": "/lossy/controller"}}
+    try:
+        s = Orchestrator(sc, "wall", tmp_path, domain_id=domain, record=False, progress=False,
+                         params_extra=extra, expect_subscribers=0).run()
+        time.sleep(0.3)
+        diag = probe.samples[T["diagnostics"]]
+    finally:
+        relay.close()
+        probe.close()
+    names = diag[0][2]
+    v = np.array([d[3] for d in diag])
+    e = v[:, names.index("e")]
+    assert relay.counts["dropped"] > 0.07 * sum(relay.counts.values())
+    assert s.counters["missed"] > 20 and s.counters["lost"] > 20      # the faults were seen
+    assert np.all(np.isfinite(v))
+    w = [np.max(np.abs(e[i:i + 1000])) for i in (0, 1000, 2000)]
+    # Measured: 1.9e-2 .. 2.5e-2, 6e-3 .. 1e-2, 4e-3 .. 5e-3 rad in 0-10, 10-20, 20-30 s
+    # (lossless wall mode: about 2e-3 at 30 s); the drops leave a small residual.
+    assert w[0] > w[1] and w[0] > w[2] and w[2] < w[0] / 3 and w[2] < 1e-2, w   # tracking still converges
+
+
+
+def test_stale_input_gives_safe_output_and_resumes(domain, tmp_path):
+    # The leader's samples stop coming for 1 s (relay drops everything in that
+    # window): the controller must go to its safe output, say so, and resume.
+    L = sample_topics("/gap/leader", "/follower", "/controller")
+    relay = LossyRelay(domain, [(T["leader"], L["leader"])], drop=0.0, delay_p=0.0)
+    probe = Probe(domain, [T["diagnostics"], T["u"]])
+    sc = load_scenario("config/fig1.yaml").with_overrides(duration=12.0)
+    extra = {"controller": {"leader_ns": "/gap/leader"}}
+
+    import threading
+
+    def gap():
+        time.sleep(6.0)
+        relay.drop = 1.0
+        time.sleep(1.0)
+        relay.drop = 0.0
+
+    th = threading.Thread(target=gap, daemon=True)
+    try:
+        orch = Orchestrator(sc, "wall", tmp_path, domain_id=domain, record=False, progress=False,
+                            params_extra=extra)
+        th.start()
+        s = orch.run()
+        time.sleep(0.3)
+        diag = probe.samples[T["diagnostics"]]
+    finally:
+        relay.close()
+        probe.close()
+    names = diag[0][2]
+    v = np.array([d[3] for d in diag])
+    stale = v[:, names.index("stale")]
+    frozen = v[:, names.index("frozen")]
+    theta = v[:, names.index("frozen") + 1:]
+    u = v[:, names.index("u")]
+    assert 80 <= s.counters["stale"] <= 110               # about 1 s at 100 Hz, minus the 5-period bound
+    during = np.flatnonzero(np.diff(stale) > 0) + 1
+    assert np.all(np.diff(u[during]) == 0)                # safe output: the last good u, held
+    assert np.all(theta[during] == theta[during[0] - 1])  # adaptation frozen
+    after = during[-1] + 50
+    assert stale[-1] == stale[after] and frozen[-1] == frozen[after]   # resumed by itself
+    assert np.any(theta[-1] != theta[after])              # and adapts again
+    logs = (tmp_path / "logs" / "controller.log").read_text()
+    assert "leader stale" in logs
+
+
+@pytest.mark.parametrize("victim", ["leader", "follower", "controller", "recorder"])
+def test_killing_any_node_stops_the_run_cleanly(domain, tmp_path, victim):
+    out = tmp_path / victim
+    proc = subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--clock", "wall", "--duration", "60",
+                             "--out", str(out), "--domain-id", str(domain), "--quiet"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    marker = f"{out}/params.yaml -r __node:={victim}"
+    deadline = time.time() + 60
+    pid = None
+    while time.time() < deadline and pid is None:
+        found = subprocess.run(["pgrep", "-f", marker], capture_output=True, text=True).stdout.split()
+        pid = int(found[0]) if found else None
+        time.sleep(0.1)
+    assert pid
+    def running() -> bool:
+        logs = [out / "logs" / f"{n}.log" for n in ("leader", "follower", "controller")]
+        return all(f.exists() and "peers matched" in f.read_text(errors="replace") for f in logs)
+
+    while time.time() < deadline and not running():
+        time.sleep(0.1)
+    time.sleep(6.0)  # well into the run (the start follows the recorder being ready)
+    os.kill(pid, signal.SIGKILL)
+    _, err = proc.communicate(timeout=90)
+    assert proc.returncode == 1
+    assert f"node '{victim}' was killed by signal 9" in err and err.strip().count("\n") == 0
+    time.sleep(0.5)
+    left = subprocess.run(["pgrep", "-f", str(out)], capture_output=True, text=True).stdout.split()
+    assert left == []                                            # no orphan
+    if victim == "recorder":
+        with pytest.raises(IncompleteLogError):
+            open_log(out / "run.mcap")                          # killed writer: says how to recover
+        from refmrac_ros.record.mcapio import recover
+
+        log = recover(out / "run.mcap", out / "fixed.mcap")
+        assert sum(log.counts.values()) > 500
+    else:
+        log = open_log(out / "run.mcap")                         # finished by the recorder on SIGINT
+        assert log.complete and log.counts[T["u"]] > 200
+
+
+def test_two_runs_at_once_do_not_see_each_other(tmp_path):
+    procs = [subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--clock", "wall", "--duration", "6",
+                               "--out", str(tmp_path / f"r{i}"), "--quiet"], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True, env={k: v for k, v in os.environ.items()
+                                                                    if k != "ROS_DOMAIN_ID"})
+             for i in range(2)]
+    for p in procs:
+        p.communicate(timeout=120)
+        assert p.returncode == 0
+    s = [json.loads((tmp_path / f"r{i}" / "summary.json").read_text()) for i in range(2)]
+    assert s[0]["domain_id"] != s[1]["domain_id"]
+    for i in range(2):
+        counts = open_log(tmp_path / f"r{i}" / "run.mcap").counts
+        # exactly one run's samples: a run that saw the other's would have two publishers' worth
+        assert counts[T["leader"]] == s[i]["published"][T["leader"]] == 600
+        assert counts["/refmrac/start"] == 1
