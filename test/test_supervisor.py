@@ -1,0 +1,46 @@
+"""SupervisedController: the ROS-free guard around the adaptive controller."""
+
+import math
+
+import numpy as np
+
+from refmrac_ros.config import load_scenario
+from refmrac_ros.core.supervisor import SupervisedController
+
+
+def make():
+    sc = load_scenario("config/fig1.yaml")
+    return sc, SupervisedController(sc.make_controller())
+
+
+def test_invalid_inputs_freeze_theta_and_hold_u():
+    sc, sup = make()
+    leader, plant = sc.make_leader(), sc.make_plant()
+    for k in range(300):
+        y_m, u_m, _ = leader.step()
+        u = sup.step(plant.output(), y_m, u_m)
+        plant.advance(u)
+    theta, rho, u_last = sup.ctrl.theta.copy(), sup.ctrl.rho.copy(), u
+    for bad in (float("nan"), float("inf"), -float("inf"), 1e300):
+        y_m, u_m, _ = leader.step()
+        u = sup.step(bad, y_m, u_m)
+        assert u == u_last and math.isfinite(u)
+        assert np.array_equal(sup.ctrl.theta, theta) and np.array_equal(sup.ctrl.rho, rho)
+        assert np.all(np.isfinite(sup.ctrl.z))
+        plant.advance(u)
+    assert sup.counters.rejected == 4 and sup.counters.frozen == 4
+    y_m, u_m, _ = leader.step()
+    sup.step(plant.output(), y_m, u_m)
+    assert sup.ok and not np.array_equal(sup.ctrl.theta, theta)   # adapts again
+
+
+def test_safe_value_mode_and_non_finite_u_is_never_output():
+    sc = load_scenario("config/fig1.yaml")
+    sup = SupervisedController(sc.make_controller(), u_safe=0.25)
+    assert sup.step(float("nan"), 0.0, 0.0) == 0.25
+    sup2 = SupervisedController(sc.make_controller())
+    sup2.ctrl.theta[:] = 1e308      # finite, but theta^T omega overflows
+    u = sup2.step(1e5, 1e5, 1e5)
+    assert math.isfinite(u) and sup2.counters.nonfinite_u == 1
+    assert np.all(np.isfinite(sup2.ctrl.z))                     # filters never see a non-finite value
+    assert np.all(sup2.ctrl.theta == 1e308) and np.isfinite(sup2.ctrl.rho[0])   # restored, not corrupted
