@@ -43,6 +43,7 @@ class FakeWorld:
         self.JointState = JointState
         sc = load_scenario("config/fig1.yaml")
         self.leader = sc.make_leader()
+        self.leader.warm_up()  # compile before the clock starts (a fresh checkout has no numba cache)
         self.thread = threading.Thread(target=self._run, daemon=True)
 
     def _bad_length(self, t_ns):

@@ -20,6 +20,22 @@ from refmrac_ros.testing import LossyRelay, Probe
 T = sample_topics()
 
 
+def run_wall(domain, tmp_path, sc, extra, relay, probe, during=None):
+    """A wall-mode run with ``relay`` in the loop; returns (summary, channel names, diagnostics rows)."""
+    try:
+        orch = Orchestrator(sc, "wall", tmp_path, domain_id=domain, record=False, progress=False,
+                            params_extra=extra)
+        if during is not None:
+            during.start()
+        s = orch.run()
+        time.sleep(0.3)
+        diag = probe.samples[T["diagnostics"]]
+    finally:
+        relay.close()
+        probe.close()
+    return s, diag[0][2], np.array([d[3] for d in diag])
+
+
 def test_tracking_converges_through_a_lossy_relay(domain, tmp_path):
     # Leader -> controller, follower -> controller and controller -> follower all
     # go through a relay that drops 10 % of the messages and delays 5 % by 15 ms.
@@ -30,16 +46,7 @@ def test_tracking_converges_through_a_lossy_relay(domain, tmp_path):
     sc = load_scenario("config/fig1.yaml").with_overrides(duration=30.0)
     extra = {"controller": {"leader_ns": "/lossy/leader", "follower_ns": "/lossy/follower"},
              "follower": {"controller_ns": "/lossy/controller"}}
-    try:
-        s = Orchestrator(sc, "wall", tmp_path, domain_id=domain, record=False, progress=False,
-                         params_extra=extra, expect_subscribers=0).run()
-        time.sleep(0.3)
-        diag = probe.samples[T["diagnostics"]]
-    finally:
-        relay.close()
-        probe.close()
-    names = diag[0][2]
-    v = np.array([d[3] for d in diag])
+    s, names, v = run_wall(domain, tmp_path, sc, extra, relay, probe)
     e = v[:, names.index("e")]
     assert relay.counts["dropped"] > 0.07 * sum(relay.counts.values())
     assert s.counters["missed"] > 20 and s.counters["lost"] > 20      # the faults were seen
@@ -68,19 +75,7 @@ def test_stale_input_gives_safe_output_and_resumes(domain, tmp_path):
         time.sleep(1.0)
         relay.drop = 0.0
 
-    th = threading.Thread(target=gap, daemon=True)
-    try:
-        orch = Orchestrator(sc, "wall", tmp_path, domain_id=domain, record=False, progress=False,
-                            params_extra=extra)
-        th.start()
-        s = orch.run()
-        time.sleep(0.3)
-        diag = probe.samples[T["diagnostics"]]
-    finally:
-        relay.close()
-        probe.close()
-    names = diag[0][2]
-    v = np.array([d[3] for d in diag])
+    s, names, v = run_wall(domain, tmp_path, sc, extra, relay, probe, threading.Thread(target=gap, daemon=True))
     stale = v[:, names.index("stale")]
     frozen = v[:, names.index("frozen")]
     theta = v[:, names.index("frozen") + 1:]
