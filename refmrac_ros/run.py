@@ -427,7 +427,6 @@ class Orchestrator:
         """Let the recorder take every sample published before the nodes stop."""
         if not self.record:
             return
-        from refmrac_ros.ros.topics import sample_topics
 
         want = self.published(mon)
         deadline = time.monotonic() + 20.0

@@ -9,7 +9,6 @@ import time
 from array import array
 
 import numpy as np
-import pytest
 import yaml
 
 from refmrac_ros.config import load_scenario

@@ -4,9 +4,7 @@ import os
 import signal
 import subprocess
 import shutil
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest

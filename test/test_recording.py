@@ -7,7 +7,6 @@ import signal
 import subprocess
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,7 +17,6 @@ from refmrac_ros.core.simulate import simulate
 from refmrac_ros.record.mcapio import IncompleteLogError, open_log
 from refmrac_ros.record.qos import parse_offered
 from refmrac_ros.report.metrics import tracking_metrics
-from refmrac_ros.report.report import read_series, report
 from refmrac_ros.ros.cdr import JointStateCodec, decode_joint_state
 from refmrac_ros.ros.topics import sample_topics
 from refmrac_ros.testing import Probe
@@ -300,7 +298,7 @@ def test_recorder_killed_loses_at_most_about_a_second(domain, tmp_path):
 
 
 def test_zero_message_loss_at_1khz(domain, tmp_path):
-    p = run(["config/fig1.yaml", "--clock", "wall", "--rate", "1000", "--duration", "3", "--out", str(tmp_path)],
+    run(["config/fig1.yaml", "--clock", "wall", "--rate", "1000", "--duration", "3", "--out", str(tmp_path)],
             domain)
     s = json.loads((tmp_path / "summary.json").read_text())
     counts = open_log(tmp_path / "run.mcap").counts

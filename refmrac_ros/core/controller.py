@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg
 
 from refmrac_ros.core import kernels
 from refmrac_ros.core.assumptions import check_stable_poly
