@@ -63,5 +63,5 @@ def plot_estimates(path: Path, t, theta, theta_names, u, u_m, title: str, t_u=No
     tu = t if t_u is None else t_u
     a2.plot(tu, u_m, "--", lw=1.2, label="u_m(t) (leader)")
     a2.plot(tu, u, lw=0.8, label="u(t) (follower)")
-    a2.set_ylabel("elevator (rad)")
+    a2.set_ylabel("elevator input (model units)")
     return _finish(plt, fig, (a1, a2), path)
