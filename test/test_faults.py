@@ -48,7 +48,7 @@ def test_tracking_converges_through_a_lossy_relay(domain, tmp_path):
     s, names, v = run_wall(domain, tmp_path, sc, extra, relay, probe)
     e = v[:, names.index("e")]
     assert relay.counts["dropped"] > 0.07 * sum(relay.counts.values())
-    assert s.counters["missed"] > 20 and s.counters["lost"] > 20      # the faults were seen
+    assert s.counters["lost"] > 20 and s.counters["stale"] > 20      # the faults were seen (lost, bridged)
     assert np.all(np.isfinite(v))
     w = [np.max(np.abs(e[i:i + 1000])) for i in (0, 1000, 2000)]
     # Measured: 1.9e-2 .. 2.5e-2, 6e-3 .. 1e-2, 4e-3 .. 5e-3 rad in 0-10, 10-20, 20-30 s
@@ -81,9 +81,12 @@ def test_stale_input_gives_safe_output_and_resumes(domain, tmp_path):
     u = v[:, names.index("u")]
     assert 80 <= s.counters["stale"] <= 110               # about 1 s at 100 Hz, minus the 5-period bound
     during = np.flatnonzero(np.diff(stale) > 0) + 1
-    assert np.all(np.diff(u[during]) == 0)                # safe output: the last good u, held
-    assert np.all(theta[during] == theta[during[0] - 1])  # adaptation frozen
-    after = during[-1] + 50
+    runs = np.split(during, np.flatnonzero(np.diff(during) > 1) + 1)
+    gap = max(runs, key=len)                               # the 1 s gap (jitter may add a few lone ones)
+    assert len(gap) >= 80
+    assert np.all(np.diff(u[gap]) == 0)                    # safe output: the last good u, held
+    assert np.all(theta[gap] == theta[gap[0] - 1])         # adaptation frozen
+    after = gap[-1] + 50
     assert stale[-1] == stale[after] and frozen[-1] == frozen[after]   # resumed by itself
     assert np.any(theta[-1] != theta[after])              # and adapts again
     logs = (tmp_path / "logs" / "controller.log").read_text()

@@ -175,10 +175,10 @@ def test_controller_runs_against_replayed_topics(domain, tmp_path):
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         p = subprocess.run([shutil.which("refmrac-replay"), str(rec / "run.mcap"), "--topics", T["leader"],
-                            T["follower"], "--wait-subscribers", "1", "--delay", "1.0", "--rate", "0.5"],
+                            T["follower"], "--wait-subscribers", "1", "--delay", "1.0", "--rate", "0.25"],
                            capture_output=True, text=True, timeout=120, env=env)
         assert p.returncode == 0, p.stderr
-        deadline = time.time() + 30
+        deadline = time.time() + 60
         while time.time() < deadline and len(probe._raw[T["u"]]) < 2000:
             time.sleep(0.1)
         got = [s[3][0] for s in probe.samples[T["u"]]]

@@ -16,6 +16,7 @@ the leader's model.
 from __future__ import annotations
 
 import sys
+from collections import deque
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -29,6 +30,8 @@ from refmrac_ros.ros.base import SampleNode, run_node
 from refmrac_ros.ros.cdr import CdrError, JointStateCodec
 from refmrac_ros.ros.topics import SAMPLE_QOS, follower_channels, leader_channels
 
+#: Wall mode: follower samples kept for use; beyond this the oldest is dropped (missed).
+BACKLOG = 3
 DIAG_HEAD = ["e", "epsilon", "xi", "m2", "rho", "u", "theta_omega", "samples", "missed", "lost", "stale",
              "rejected", "frozen"]
 
@@ -82,7 +85,7 @@ class ControllerNode(SampleNode):
         self.missed = 0
         self.rejected_msgs = 0
         self.published = 0
-        self.used_y_stamp = None  # wall: stamp of the follower sample used last
+        self.unused = deque()     # wall: follower samples not used yet, oldest first
         self.pending = False      # wall: this period's follower sample has not come yet
         self.ticks = 0
         for key in self.needed:
@@ -129,7 +132,7 @@ class ControllerNode(SampleNode):
         else:
             self.latest[key] = (values, ts)
             if key == "follower":
-                self._on_follower()
+                self._on_follower((values, ts))
 
     # -- stepping -------------------------------------------------------------------
     def _step(self, lead, foll, t_ns: int, stale: str = "") -> None:
@@ -165,47 +168,46 @@ class ControllerNode(SampleNode):
     def tick(self, now_ns: int) -> None:
         """Wall mode: one controller step per period (half a period after the follower's tick).
 
-        The step uses the newest follower sample not used yet, with the
-        newest leader sample.  When none has come, the step waits for it
-        until the next tick (it runs on arrival, see :meth:`_on_follower`);
-        a period that ends without one counts as missed and is stepped
-        with the held inputs, adaptation frozen, so the filters keep one
-        step per period of real time.
+        Each step uses the oldest follower sample not used yet (so that every
+        sample is used once even when two arrive within one period), with
+        the newest leader sample.  When none has come, the step waits for it
+        until the next tick (it runs on arrival, see :meth:`_on_follower`); a
+        period that ends without one is stepped with the held inputs and the
+        adaptation frozen (counted as stale), so the filters keep one step per
+        period of real time.  A sample is *missed* only if it is never used.
         """
         self.ticks += 1
         if self.pending:
             self.pending = False
-            self.missed += 1
-            self._step_wall(now_ns, "follower sample missing")
+            self._step_wall(now_ns, None, "follower sample late")
         if self.steps and self.ticks > self.steps:
             self.finish()
             return
-        if self._fresh():
-            self._step_wall(now_ns)
+        if self.unused:
+            self._step_wall(now_ns, self.unused.popleft())
         else:
             self.pending = True
 
-    def _fresh(self) -> bool:
-        f = self.latest["follower"]
-        return f is not None and f[1] != self.used_y_stamp
-
-    def _on_follower(self) -> None:
+    def _on_follower(self, sample) -> None:
+        self.unused.append(sample)
+        if len(self.unused) > BACKLOG:
+            self.unused.popleft()
+            self.missed += 1   # too far behind: the oldest is dropped unused
         if self.pending and self.started and not self.done:
             self.pending = False
-            self._step_wall(self.get_clock().now().nanoseconds)
+            self._step_wall(self.get_clock().now().nanoseconds, self.unused.popleft())
 
-    def _step_wall(self, now_ns: int, missing: str = "") -> None:
+    def _step_wall(self, now_ns: int, sample, late: str = "") -> None:
         if self.latest["leader"] is None or self.latest["follower"] is None:
             self.k += 1   # still waiting for the first samples: the period counts
             return
         lead, lead_ts = self.latest["leader"]
-        foll, foll_ts = self.latest["follower"]
-        stale = missing
+        foll, foll_ts = sample if sample is not None else self.latest["follower"]
+        stale = late
         if not stale and now_ns - lead_ts > self.stale_periods * self.h_ns:
             stale = "leader stale"
         elif not stale and now_ns - foll_ts > self.stale_periods * self.h_ns:
             stale = "follower stale"
-        self.used_y_stamp = foll_ts
         self._step(lead, foll, now_ns, stale)
 
     # -- status -------------------------------------------------------------------------
