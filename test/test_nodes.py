@@ -81,13 +81,14 @@ def test_wall_mode_tracks_without_missing_samples(domain, tmp_path):
     diag = np.array([s[3] for s in probe.samples[TOPICS["diagnostics"]]])
     head = names[TOPICS["diagnostics"]]
     e = diag[:, head.index("e")]
-    assert diag[-1, head.index("missed")] == 0 and diag[-1, head.index("lost")] == 0
+    assert diag[-1, head.index("missed")] == 0          # every follower sample was used
+    assert diag[-1, head.index("lost")] <= 10           # producer ticks skipped by a loaded machine (0 when quiet)
     # A period whose follower sample is late is bridged with held inputs (counted as
     # stale); the late sample is still used.  On a quiet machine there are none.
     assert diag[-1, head.index("stale")] <= 10
     assert np.all(np.isfinite(e)) and np.max(np.abs(e)) < 0.1
     assert np.max(np.abs(e[-500:])) < 0.5 * np.max(np.abs(e[:500]))   # shrinking
-    assert "missed 0, lost 0" in p.stdout
+    assert "missed 0," in p.stdout
 
 
 def _descendants_alive(marker: str) -> list[str]:

@@ -10,9 +10,9 @@ from __future__ import annotations
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 #: Depth of the sample topics; also bounds how far the leader runs ahead in sim mode.
-SAMPLE_DEPTH = 1000
+SAMPLE_DEPTH = 10000
 
-#: QoS of every sample topic: reliable, keep last 1000, transient local (a
+#: QoS of every sample topic: reliable, keep last 10000, transient local (a
 #: subscriber that joins a moment late still gets the first samples).
 SAMPLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SAMPLE_DEPTH,
                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
