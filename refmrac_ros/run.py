@@ -327,7 +327,7 @@ class Orchestrator:
         try:
             monitor = Monitor(lease.domain_id, self.expected_graph())
             for name in self.node_names():
-                self.children.append(start_child(name, params_file, logs, env, self.child_args(name),
+                self.children.append(start_child(name, params_file, logs, env,
                                                  nice=self.niceness(name)))
             self._await(monitor, summary)
         finally:
@@ -341,9 +341,6 @@ class Orchestrator:
                 signal.signal(s, h)
         (self.out / "summary.json").write_text(json.dumps(summary.__dict__, indent=2, default=str) + "\n")
         return summary
-
-    def child_args(self, name: str) -> list[str]:
-        return []
 
     def niceness(self, name: str) -> int:
         """Scheduling priority offsets so that the recorder always keeps up (no loss).
@@ -387,7 +384,6 @@ class Orchestrator:
             if time.monotonic() - t0 > self.discovery_timeout:
                 raise RunError(f"nodes not discovered within {self.discovery_timeout:g} s "
                                f"(logs in {self.out / 'logs'})")
-        self.before_start(mon)
         start_ns = time.time_ns() + 300_000_000
         mon.start(start_ns)
         t_start = time.monotonic()
@@ -419,9 +415,6 @@ class Orchestrator:
         summary.max_abs_e_last_window = float(ctrl.get("max_abs_e_window", "nan"))
         summary.window_s = float(ctrl.get("window_s", "nan"))
         summary.counters = {k: int(ctrl[k]) for k in ("missed", "lost", "stale", "rejected", "frozen") if k in ctrl}
-
-    def before_start(self, mon: Monitor) -> None:
-        """Hook for subclasses (e.g. waiting for an extra subscriber)."""
 
     def after_done(self, mon: Monitor) -> None:
         """Let the recorder take every sample published before the nodes stop."""

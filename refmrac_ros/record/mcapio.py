@@ -12,7 +12,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from mcap.records import Channel, Message, Metadata, Schema
@@ -138,9 +137,7 @@ def _stream_records(f):
     try:
         for rec in StreamReader(f, skip_magic=False, emit_chunks=False).records:
             yield rec
-    except (McapError, EOFError, ValueError, OSError, Exception) as exc:  # truncated tail
-        if isinstance(exc, KeyboardInterrupt):
-            raise
+    except Exception:  # noqa: BLE001 - the truncated tail raises whatever the parser meets
         return
 
 
