@@ -71,6 +71,7 @@ controller:
     u_safe: 0.0
     metrics_window: 10.0
     adaptive: true
+    design: continuous
     theta_max: 0.0
     rho_min: 0.0
     rho_max: 0.0

@@ -18,7 +18,7 @@ import yaml
 
 from refmrac_ros.core import aircraft as _aircraft
 from refmrac_ros.core.assumptions import check_leader, check_plant, check_stable_poly
-from refmrac_ros.core.controller import HOLDS, AdaptiveController
+from refmrac_ros.core.controller import DESIGNS, HOLDS, AdaptiveController
 from refmrac_ros.core.design import (
     CONTROLLERS,
     NominalDesign,
@@ -55,7 +55,7 @@ _PLANT = dict(_MODEL, noise=False, input_disturbance=False, changes=False)
 _LEADER = dict(_MODEL, k_1m=True, reference=True, noise=False)
 _CTRL = {"P_m": True, "Lambda": False, "Lambda_e": False, "Gamma": True, "gamma": True,
          "sign_kp": True, "theta0": True, "rho0": True, "hold": False, "diff_tau": False, "adaptive": False,
-         "robust": False}
+         "robust": False, "design": False}
 _ROBUST = {"projection": False, "sigma": False, "dead_zone": False}
 
 
@@ -195,6 +195,8 @@ class Scenario:
     noise: MeasurementNoise = field(default_factory=MeasurementNoise)
     disturbance_desc: object = None
     leader_noise: MeasurementNoise = field(default_factory=MeasurementNoise)
+    #: ``controller.design``: ``continuous`` (the paper's design) or ``sampled``.
+    controller_design: str = "continuous"
 
     @property
     def h(self) -> float:
@@ -219,7 +221,7 @@ class Scenario:
     def make_controller(self) -> AdaptiveController:
         return AdaptiveController(self.scheme, self.plant.n, self.leader.n, self.P_m, self.rate, self.Gamma,
                                   self.gamma, self.sign_kp, self.theta0, self.rho0, self.Lambda, self.Lambda_e,
-                                  self.hold, self.robust, self.diff_tau, self.adaptive)
+                                  self.hold, self.robust, self.diff_tau, self.adaptive, self.controller_design)
 
     def with_overrides(self, *, rate: float | None = None, duration: float | None = None,
                        scheme: str | None = None) -> "Scenario":
@@ -447,6 +449,9 @@ def scenario_from_dict(raw) -> Scenario:
     adaptive = c.get("adaptive", True)
     if not isinstance(adaptive, bool):
         raise ConfigError("controller.adaptive", f"must be true or false, got {_show(adaptive)}")
+    ctrl_design = c.get("design", "continuous")
+    if ctrl_design not in DESIGNS:
+        raise ConfigError("controller.design", f"must be one of {', '.join(DESIGNS)}, got {_show(ctrl_design)}")
     robust = _robust(c.get("robust", {}))
     noise = parse_noise(p["noise"], "plant.noise") if "noise" in p else MeasurementNoise()
     dist_desc = p.get("input_disturbance")
@@ -466,7 +471,7 @@ def scenario_from_dict(raw) -> Scenario:
     sc = Scenario(name, scheme, rate, duration, plant, plant_x0, leader, leader_x0, k_1m, reference,
                   ld["reference"], P_m, Lambda, Lambda_e, Gamma, gamma, sign, np.asarray(theta0, float),
                   float(rho0), hold, desc, raw, design, robust, diff_tau, adaptive, changes, noise,
-                  dist_desc, leader_noise)
+                  dist_desc, leader_noise, ctrl_design)
     _guard("controller", sc.make_controller)  # gains of the right size, positive definite
     return sc
 

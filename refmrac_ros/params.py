@@ -16,7 +16,7 @@ import numpy as np
 import yaml
 
 from refmrac_ros.config import Scenario, number, parse_changes
-from refmrac_ros.core.controller import HOLDS, AdaptiveController
+from refmrac_ros.core.controller import DESIGNS, HOLDS, AdaptiveController
 from refmrac_ros.core.design import CONTROLLERS, is_baseline, uses_leader_observer, uses_state_feedback
 from refmrac_ros.core.disturbance import MeasurementNoise, parse_input_disturbance, parse_seed
 from refmrac_ros.core.lti import StateSpace
@@ -79,7 +79,8 @@ def controller_params(sc: Scenario) -> dict:
          "Gamma": _flat(G.reshape(-1)), "gamma": float(sc.gamma), "sign_kp": int(sc.sign_kp),
          "theta0": _flat(sc.theta0), "rho0": float(sc.rho0), "hold": sc.hold,
          "stale_periods": 5.0, "safe_mode": "hold", "u_safe": 0.0, "metrics_window": 10.0,
-         "adaptive": bool(sc.adaptive), **{k: float(v) for k, v in sc.robust.as_dict().items()}}
+         "adaptive": bool(sc.adaptive), "design": sc.controller_design,
+         **{k: float(v) for k, v in sc.robust.as_dict().items()}}
     if sc.diff_tau is not None:
         p["diff_tau"] = float(sc.diff_tau)
     if sc.Lambda is not None:
@@ -243,6 +244,9 @@ def build_controller(p: dict) -> AdaptiveController:
     adaptive = p.get("adaptive", True)
     if not isinstance(adaptive, bool):
         raise ConfigError("adaptive", f"must be a bool, got {adaptive!r:.40}")
+    design = p.get("design", "continuous")
+    if design not in DESIGNS:
+        raise ConfigError("design", f"must be one of {', '.join(DESIGNS)}, got {design!r:.40}")
     robust_kw = {}
     for key in RobustLaw().as_dict():
         robust_kw[key] = number(p.get(key, 0.0), key, lo=0.0)
@@ -268,7 +272,7 @@ def build_controller(p: dict) -> AdaptiveController:
         raise ConfigError("Gamma", f"must have 1, n_theta = {nt} or n_theta^2 entries, got {G.size}")
     try:
         return AdaptiveController(scheme, n, n_m, _vec(p, "P_m"), rate_of(p), Gamma, gamma, int(sign), theta0,
-                                  rho0, Lam, Lam_e, hold, robust, diff_tau, adaptive)
+                                  rho0, Lam, Lam_e, hold, robust, diff_tau, adaptive, design)
     except ConfigError:
         raise
     except RefmracError as exc:

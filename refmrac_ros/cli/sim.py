@@ -42,13 +42,27 @@ def summarize(sc, r: SimResult) -> dict:
         "conditions": {"noise_y_std": sc.noise.std, "noise_y_m_std": sc.leader_noise.std,
                        "input_disturbance": sc.disturbance_desc, "changes_at_s": [c.at for c in sc.changes]},
         "steps_per_s": r.steps / r.wall_time if r.wall_time > 0 else None,
+        "design": sc.controller_design,
+        "between": _between(r),
     }
+
+
+def _between(r: SimResult) -> dict | None:
+    """Error between the samples and the Nyquist component of ``u`` (last 10 s and whole run)."""
+    if r.e_between is None:
+        return None
+    t_end = float(r.t[-1])
+    w = min(10.0, t_end)
+    return {"points_per_period": r.between,
+            "max_abs_e_between_last_window": r.max_abs_e_between(t_end - w),
+            "max_abs_e_between": r.max_abs_e_between(),
+            "nyquist_u_last_window": r.nyquist_u(t_end - w)}
 
 
 def summary_text(s: dict) -> str:
     m = s["metrics"]
     lines = [
-        f"scenario {s['scenario']} ({s['scheme']}), {s['steps']} samples at {s['rate_hz']:g} Hz",
+        f"scenario {s['scenario']} ({s['scheme']}, {s['design']} design), {s['steps']} samples at {s['rate_hz']:g} Hz",
         f"  y_m at end          {s['y_m_final']:+.6f} rad",
         f"  max |e| overall     {m['max_abs_e']:.3e} rad",
         f"  max |e| first {m['window_s']:g} s  {m['max_abs_e_first_window']:.3e} rad",
@@ -57,6 +71,11 @@ def summary_text(s: dict) -> str:
         f"  settling to 1e-4    {m['settling_time_1e-4']:.2f} s",
         f"  rho final           {s['rho_final']:+.6f} (rho* = {s['rho_star_final']:+.6f})",
     ]
+    b = s.get("between")
+    if b:
+        lines.append(f"  between samples     max |e| last {m['window_s']:g} s {b['max_abs_e_between_last_window']:.3e} rad "
+                     f"({b['points_per_period']} points per period)")
+        lines.append(f"  Nyquist part of u   {b['nyquist_u_last_window']:.3e} (last {m['window_s']:g} s)")
     if s.get("steps_per_s"):
         lines.append(f"  simulator speed     {s['steps_per_s']:,.0f} steps/s")
     return "\n".join(lines)
@@ -83,11 +102,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=None, help="override the duration (s)")
     ap.add_argument("--rate", type=float, default=None, help="override the sample rate (Hz)")
     ap.add_argument("--scheme", default=None, help="override the scheme")
+    ap.add_argument("--between", type=int, default=10, metavar="M",
+                    help="points per period at which the exact error between samples is computed (0: off; default 10)")
     args = ap.parse_args(argv)
+    if args.between < 0 or args.between == 1:
+        raise ConfigError("--between", f"must be 0 (off) or at least 2 points per period, got {args.between}")
     sc = load_scenario(args.config)
     if args.duration is not None or args.rate is not None or args.scheme is not None:
         sc = sc.with_overrides(rate=args.rate, duration=args.duration, scheme=args.scheme)
-    r = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
+    r = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps, between=args.between)
     if not np.all(np.isfinite(r.u)):
         raise ConfigError("controller", "the simulated loop diverged (non-finite u); check gains and sign_kp")
     out = args.out or Path("runs") / f"{sc.name}-sim"

@@ -24,11 +24,16 @@ from refmrac_ros.core.design import (
 )
 from refmrac_ros.core.lti import a_vector_poly, companion, foh, output_row, poly_from_roots, zoh
 from refmrac_ros.core.robust import PAPER, RobustLaw
+from refmrac_ros.core.sampled import sampled_matrices
 from refmrac_ros.errors import AssumptionError, DimensionError
 
 #: Channel indices in the controller's signal vector (see :mod:`kernels`).
 CH_U, CH_V, CH_UM, CH_Y, CH_YM = range(5)
 HOLDS = ("zoh", "foh")
+#: ``continuous``: the paper's continuous-time design with exactly discretised
+#: filters (Figures 1-4); ``sampled``: the hold-compensated sampled-data design
+#: of :mod:`refmrac_ros.core.sampled` (``docs/sampled_design.md``).
+DESIGNS = ("continuous", "sampled")
 
 
 @dataclass(frozen=True)
@@ -105,7 +110,7 @@ def regressor_layout(scheme: str, n: int, n_m: int) -> list[tuple[str, str, int,
 
 
 def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None, Lambda_e=None,
-                      hold: str = "zoh", diff_tau: float | None = None) -> FilterBank:
+                      hold: str = "zoh", diff_tau: float | None = None, design: str = "continuous") -> FilterBank:
     """Filter bank of ``scheme`` for sample period ``h`` (s).
 
     Parameters
@@ -125,7 +130,13 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
         ``of_mrac`` only: time constant (s) of the differentiator
         ``r = P_m(s)/(tau s + 1)^{n*} [y_m]``, i.e. ``r = sum_i p_i y_m^(i)``
         with each derivative filtered by ``1/(tau s + 1)^{n*}``.
+    design : {"continuous", "sampled"}
+        ``sampled`` replaces the hold of the measured signals and the
+        regressor used for ``u`` by those of :mod:`refmrac_ros.core.sampled`
+        (``hold`` is then not used).
     """
+    if design not in DESIGNS:
+        raise AssumptionError("design", f"must be one of {', '.join(DESIGNS)}, got {design!r:.40}")
     if hold not in HOLDS:
         raise AssumptionError("hold", f"must be one of {', '.join(HOLDS)}, got {hold!r}")
     if not (np.isfinite(h) and h > 0):
@@ -206,6 +217,13 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
     off, d = where[CH_V]
     cv[off:off + d] = output_row(np.ones(1), d)
 
+    if design == "sampled":
+        measured = [c for c in range(ns) if c not in (CH_U, CH_V, CH_UM) and (B[:, c].any() or Dw[:, c].any())]
+        m = sampled_matrices(A, B, Cw, Dw, h, measured, [CH_U, CH_V, CH_UM], CH_U, CH_UM)
+        pad = m["Na"] - N
+        Cz_a = np.hstack([Cz, np.zeros((n_theta, pad))])
+        cv_a = np.r_[cv, np.zeros(pad)]
+        return FilterBank(m["Phi"], m["G0"], m["G1"], m["Cw"], m["Dw"], Cz_a, cv_a, names, A, B)
     Phi, Gz = zoh(A, B, h)
     if hold == "foh":
         _, Fa, Fb = foh(A, B, h)
@@ -265,6 +283,8 @@ class AdaptiveController:
         Differentiator time constant (s) of the ``of_mrac`` baseline.
     adaptive : bool
         False gives the fixed controller ``u = theta(0)^T omega`` (the laws never run).
+    design : {"continuous", "sampled"}
+        Sampled-data implementation (see :func:`build_filter_bank`).
     """
 
     scheme: str
@@ -283,13 +303,14 @@ class AdaptiveController:
     robust: RobustLaw = PAPER
     diff_tau: float | None = None
     adaptive: bool = True
+    design: str = "continuous"
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.rate) and self.rate > 0):
             raise AssumptionError("rate", f"must be a positive number of Hz, got {self.rate}")
         self.h = 1.0 / self.rate
         self.bank = build_filter_bank(self.scheme, self.n, self.n_m, self.P_m, self.h,
-                                      self.Lambda, self.Lambda_e, self.hold, self.diff_tau)
+                                      self.Lambda, self.Lambda_e, self.hold, self.diff_tau, self.design)
         nt = self.bank.n_theta
         self.Gam = gain_matrix(self.Gamma, nt)
         if not (np.isfinite(self.gamma) and self.gamma > 0):

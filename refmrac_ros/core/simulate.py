@@ -22,6 +22,7 @@ from numba import njit
 
 from refmrac_ros.core import kernels
 from refmrac_ros.core.controller import AdaptiveController
+from refmrac_ros.core.lti import zoh
 from refmrac_ros.core.systems import Leader, Plant
 
 
@@ -43,6 +44,12 @@ class SimResult:
     y_meas : (N,) the output the controller saw (``y`` plus measurement noise)
     y_m_meas : (N,) the leader output the controller saw
     d : (N,) input disturbance held over each period
+    e_between : (N,) or None
+        With ``between = M > 0``: ``max |y(t) - y_m(t)|`` over the ``M - 1``
+        instants ``t_k + j h / M`` strictly inside period ``k`` (the exact
+        continuous responses of both aircraft under their held inputs).
+    between : int
+        ``M`` (0: the error between samples was not computed).
     """
 
     t: np.ndarray
@@ -62,6 +69,8 @@ class SimResult:
     y_meas: np.ndarray | None = None
     d: np.ndarray | None = None
     y_m_meas: np.ndarray | None = None
+    e_between: np.ndarray | None = None
+    between: int = 0
 
     @property
     def steps(self) -> int:
@@ -74,11 +83,47 @@ class SimResult:
             sel &= self.t <= t_to + 1e-12
         return float(np.max(np.abs(self.e[sel])))
 
+    def max_abs_e_between(self, t_from: float = 0.0, t_to: float | None = None) -> float:
+        """``max |e(t)|`` over the instants between the samples of ``t_from <= t_k <= t_to``."""
+        if self.e_between is None:
+            raise ValueError("the error between samples was not computed (simulate(..., between=M))")
+        sel = self.t >= t_from - 1e-12
+        if t_to is not None:
+            sel &= self.t <= t_to + 1e-12
+        return float(np.max(self.e_between[sel]))
+
+    def nyquist_u(self, t_from: float = 0.0, t_to: float | None = None) -> float:
+        """Amplitude of the alternating (Nyquist-frequency) component of ``u``.
+
+        ``max |u_{k+1} - 2 u_k + u_{k-1}| / 4`` over the window: exactly ``A``
+        for a ringing ``A (-1)^k``, and ``h^2 |u''| / 4`` for a smooth ``u``.
+        """
+        sel = self.t >= t_from - 1e-12
+        if t_to is not None:
+            sel &= self.t <= t_to + 1e-12
+        u = self.u[sel]
+        if u.size < 3:
+            return 0.0
+        return float(np.max(np.abs(u[2:] - 2 * u[1:-1] + u[:-2])) / 4)
+
+
+@njit(cache=True)
+def _output_after(x, Phi, Gam, c, u):
+    """``c (Phi x + Gamma u)``: the output a fraction of a period after ``x`` under the held ``u``."""
+    acc_y = 0.0
+    for i in range(x.shape[0]):
+        acc = Gam[i] * u
+        for j in range(x.shape[0]):
+            acc += Phi[i, j] * x[j]
+        acc_y += c[i] * acc
+    return acc_y
+
 
 @njit(cache=True)
 def _loop(N, vm, ny, nym, du, cond, xp, Php, Gp, cp, xm, Phm, Gm, cm, k1m, n, n_m,
           meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz, cv, Gam, gam, sgn, h, adapt, mods,
-          omega, zeta, diag, out, th_out):
+          omega, zeta, diag, out, th_out, Phb, Gpb, Phmb, Gmb):
+    M = Phb.shape[0]
     for k in range(N):
         y_m = kernels.lti_output(xm, cm)
         u_m = kernels.leader_input(xm, k1m, vm[k])
@@ -106,11 +151,29 @@ def _loop(N, vm, ny, nym, du, cond, xp, Php, Gp, cp, xm, Phm, Gm, cm, k1m, n, n_
         out[k, 8] = diag[kernels.D_M2]
         out[k, 9] = meas[1]
         out[k, 10] = meas[2]
-        kernels.lti_advance(xp, Php, Gp, u + du[k] if cond else u)
+        ua = u + du[k] if cond else u
+        worst = 0.0
+        for j in range(M):
+            ej = abs(_output_after(xp, Phb[j], Gpb[j], cp, ua) - _output_after(xm, Phmb[j], Gmb[j], cm, u_m))
+            if ej > worst:
+                worst = ej
+        out[k, 11] = worst
+        kernels.lti_advance(xp, Php, Gp, ua)
         kernels.lti_advance(xm, Phm, Gm, u_m)
 
 
-def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps: int) -> SimResult:
+def _between_maps(model, h: float, M: int) -> tuple[np.ndarray, np.ndarray]:
+    """ZOH transition maps over ``j h / M``, ``j = 1 .. M-1``: shapes (M-1, n, n), (M-1, n)."""
+    n = model.n
+    if M <= 1:
+        return np.zeros((0, n, n)), np.zeros((0, n))
+    maps = [zoh(model.A, model.b.reshape(-1, 1), j * h / M) for j in range(1, M)]
+    return (np.ascontiguousarray(np.array([P for P, _ in maps])),
+            np.ascontiguousarray(np.array([G[:, 0] for _, G in maps])))
+
+
+def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps: int,
+             between: int = 0) -> SimResult:
     """Run ``steps`` samples of the closed loop; the three objects are advanced in place.
 
     Parameters
@@ -121,7 +184,12 @@ def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps
         Must have the same sample period as ``leader`` and ``plant``.
     steps : int
         Number of samples ``N``; the result covers ``t = k0 h .. (k0 + N - 1) h``.
+    between : int
+        ``M >= 2`` also computes the exact error at ``M - 1`` instants inside
+        every period (:attr:`SimResult.e_between`); 0 skips it (faster).
     """
+    if between < 0 or between == 1:
+        raise ValueError("between must be 0 or at least 2 points per period")
     h = controller.h
     if not (np.isclose(leader.h, h, rtol=1e-12) and np.isclose(plant.h, h, rtol=1e-12)):
         raise ValueError("leader, plant and controller must share one sample period")
@@ -132,7 +200,8 @@ def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps
     nym = leader.noise.sequence(leader.k, steps)
     du = plant.disturbance.sequence(h, k0, steps)
     cond = plant.noise.active or plant.disturbance.active or leader.noise.active
-    out = np.zeros((steps, 11))
+    out = np.zeros((steps, 12))
+    Phmb, Gmb = _between_maps(leader.model, h, between)
     th = np.zeros((steps, controller.n_theta))
     b = controller.bank
     c = controller
@@ -144,14 +213,16 @@ def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps
     for a, e in zip(bounds[:-1], bounds[1:]):
         plant.k = k0 + a
         plant.sync_model()
+        Phb, Gpb = _between_maps(plant.segments[plant.current_segment][4], h, between)
         _loop(e - a, vm[a:e], ny[a:e], nym[a:e], du[a:e], cond, plant.x, plant.Phi, plant.Gam, plant.c, leader.x,
               leader.Phi, leader.Gam, leader.c, leader.k_1m, c.n, c.n_m, c.meas, c.z, c.s_prev, c.s_now, c.theta,
               c.rho, b.Phi, b.G0, b.G1, b.Cw, b.Dw, b.Cz, b.cv, c.Gam, float(c.gamma), float(c.sign_kp), h, adapt,
-              c.mods, c.omega, c.zeta, c.diag, out[a:e], th[a:e])
+              c.mods, c.omega, c.zeta, c.diag, out[a:e], th[a:e], Phb, Gpb, Phmb, Gmb)
     wall = time.perf_counter() - start
     plant.k = k0 + steps
     plant.sync_model()
     leader.k += steps
     c.k += steps
     return SimResult(t, out[:, 0], out[:, 1], out[:, 2], out[:, 3], vm, out[:, 4], out[:, 5], out[:, 6],
-                     out[:, 8], th, out[:, 7], list(b.names), wall, out[:, 9], du, out[:, 10])
+                     out[:, 8], th, out[:, 7], list(b.names), wall, out[:, 9], du, out[:, 10],
+                     out[:, 11] if between else None, between)

@@ -1,0 +1,234 @@
+"""Sampled-data design of the unified controller: hold-compensated regressor.
+
+``design: sampled`` keeps the continuous-time controller of Sections 3-5
+(the same ``theta*``, ``P_m``, ``Lambda``, ``Lambda_e``, error equation and
+adaptive laws) and changes only how the sampled implementation generates
+its signals, so that the held input ``u_k`` acts on the plant as the
+continuous control ``v(t) = theta^T omega(t)`` would.  The derivation, the
+alternatives that were measured and rejected, and the limits are in
+``docs/sampled_design.md``; this module is the construction.
+
+Three changes against the continuous design (:func:`build_filter_bank`):
+
+1. **Filter states.**  Between samples the measured signals ``y, y_m, x,
+   x_m`` are interpolated by the parabola through the last three samples
+   (not the straight line of the first-order hold), and the filters
+   ``dz/dt = A z + B s(t)`` are integrated exactly under it.  The held
+   signals ``u``, ``u_m`` stay exact zero-order holds.
+2. **Regressor for the control.**  The control applied over
+   ``[t_k, t_k + h)`` is ``u_k = theta^T omega_hat_k`` with
+
+   ``omega_hat_k = L[omega(t_k + .)],  L[f] = 2 f(h/2) - (1/h) int_0^h f``
+
+   evaluated (Simpson's rule, ``L[f] = (-f(0) + 8 f(h/2) - f(h)) / 6``) on
+   the regressor predicted over the coming period: measured signals
+   continue their parabola, ``u_m`` is held (as the leader holds it), and
+   ``u`` is extrapolated linearly from ``u_{k-1}, u_{k-2}``.  ``L`` is the
+   weight that makes a piecewise-constant signal act on any smooth
+   low-pass filter like ``v(t)`` to ``O(h^4)``; the plain design's
+   ``u_k = v(t_k)`` does so only to ``O(h)``.
+3. **Adaptive laws.**  Unchanged, and on the *continuous* regressor:
+   ``zeta_k = W_m[omega](t_k)`` and ``W_m[u](t_k)`` are exact samples of
+   the continuous filters under the held ``u``, so the linear error form
+   ``epsilon = rho* (theta - theta*)^T zeta + (rho - rho*) xi`` (eq. (5.x),
+   Section 5) holds for whatever ``u`` is applied.  The hold error no longer
+   biases the estimates.
+
+Everything is a linear map of the filter-bank state, so the sampled design
+is a :class:`FilterBank` of the same kernel (a few more states for the
+sample history) and runs at the same speed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from refmrac_ros.errors import AssumptionError
+
+#: Sample period times the fastest filter pole above which the parabolic
+#: interpolation and prediction are no longer accurate (see :func:`check_rate`).
+MAX_H_POLE = 0.5
+
+
+def polynomial_input_response(A: np.ndarray, B: np.ndarray, tau: float) -> tuple[np.ndarray, ...]:
+    """Exact response of ``dz/dt = A z + B w(t)`` to a quadratic input over ``tau``.
+
+    With ``w(t) = w0 + w1 t + w2 t^2 / 2`` on ``[0, tau]``,
+    ``z(tau) = Phi z(0) + E0 w0 + E1 w1 + E2 w2``.
+
+    Returns
+    -------
+    Phi, E0, E1, E2 : ndarrays, shapes (N, N), (N, m), (N, m), (N, m)
+    """
+    N, m = B.shape
+    M = np.zeros((N + 3 * m, N + 3 * m))
+    M[:N, :N] = A
+    M[:N, N:N + m] = B
+    M[N:N + m, N + m:N + 2 * m] = np.eye(m)
+    M[N + m:N + 2 * m, N + 2 * m:] = np.eye(m)
+    E = scipy.linalg.expm(M * tau)
+    return E[:N, :N], E[:N, N:N + m], E[:N, N + m:N + 2 * m], E[:N, N + 2 * m:]
+
+
+def check_rate(A: np.ndarray, h: float) -> None:
+    """Refuse a sample period too long for the parabolic interpolation of the filters.
+
+    The interpolation and the prediction assume the signals are smooth on
+    the scale of ``h``; the filters' own poles set that scale.  Raises
+    :class:`AssumptionError` naming the rate needed.
+    """
+    eig = np.linalg.eigvals(A) if A.size else np.zeros(0)
+    fastest = float(np.max(np.abs(eig))) if eig.size else 0.0
+    if fastest * h > MAX_H_POLE:
+        need = fastest / MAX_H_POLE
+        raise AssumptionError(
+            "rate", f"design: sampled needs rate >= {need:.3g} Hz for filter poles up to {fastest:.3g} rad/s "
+                    f"(h * |pole| <= {MAX_H_POLE}); raise the rate or choose slower P_m, Lambda, Lambda_e")
+
+
+def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarray, h: float,
+                     measured: list[int], held: list[int], ch_u: int, ch_um: int) -> dict:
+    """Discrete filter bank of the sampled design (see the module docstring).
+
+    Parameters
+    ----------
+    A, B : ndarrays, shapes (N, N), (N, n_s)
+        Continuous filters ``dz/dt = A z + B s``.
+    Cw, Dw : ndarrays, shapes (n_theta, N), (n_theta, n_s)
+        Continuous regressor ``omega = Cw z + Dw s``.
+    h : float
+        Sample period (s).
+    measured : list of int
+        Channels of ``s`` that are sampled smooth signals (``y, y_m, x, x_m``).
+    held : list of int
+        Channels held over each period (``u, v, u_m``); ``ch_u`` among them.
+    ch_u : int
+        The control channel (extrapolated for the prediction).
+    ch_um : int
+        The leader's input channel (held by the leader; its last value is kept).
+
+    Returns
+    -------
+    dict with ``Phi, G0, G1`` (update of the augmented state
+    ``[z, s_{k-1}[measured], s_{k-2}[measured], u_{k-1}, u_{k-2}, u_m(k-1)]``),
+    ``Cw, Dw`` (``omega_hat``) and ``N`` (the filter part's size).
+    """
+    check_rate(A, h)
+    N, ns = B.shape
+    m = len(measured)
+    H1, H2, U1, U2, UM1 = N, N + m, N + 2 * m, N + 2 * m + 1, N + 2 * m + 2
+    Na = N + 2 * m + 3
+    meas = np.asarray(measured, dtype=int)
+    Phi = np.zeros((Na, Na))
+    G0 = np.zeros((Na, ns))
+    G1 = np.zeros((Na, ns))
+
+    # 1. Update over [t_{k-1}, t_k]: parabola through s_{k-2}, s_{k-1}, s_k (nodes -h, 0, h).
+    P, E0, E1, E2 = polynomial_input_response(A, B, h)
+    Phi[:N, :N] = P
+    for c in held:
+        G0[:N, c] = E0[:, c]
+    Em2 = -E1[:, meas] / (2 * h) + E2[:, meas] / h ** 2      # coefficient of s_{k-2}
+    Em1 = E0[:, meas] - 2 * E2[:, meas] / h ** 2             # of s_{k-1}
+    Ek = E1[:, meas] / (2 * h) + E2[:, meas] / h ** 2        # of s_k
+    Phi[:N, H1:H1 + m] = Em2          # H1 of the previous state holds s_{k-2}
+    G0[:N, meas] += Em1
+    G1[:N, meas] = Ek
+    # History: H1 <- s_{k-1}, H2 <- old H1 = s_{k-2}; U1 <- u_{k-1}, U2 <- old U1 = u_{k-2}.
+    G0[H1 + np.arange(m), meas] = 1.0
+    Phi[H2:H2 + m, H1:H1 + m] = np.eye(m)
+    G0[U1, ch_u] = 1.0
+    Phi[U2, U1] = 1.0
+    G0[UM1, ch_um] = 1.0
+
+    # 2. The regressor along the parabola through s_{k-2}, s_{k-1}, s_k (nodes -2h, -h, 0 from t_k),
+    # as a linear map of the state just updated; see _regressor_map.
+    ctx = dict(A=A, B=B, Cw=Cw, Dw=Dw, h=h, meas=meas, held=[c for c in held if c != ch_u], ch_u=ch_u,
+               ch_um=ch_um, N=N, Na=Na, H1=H1, H2=H2, U1=U1, U2=U2, UM1=UM1)
+    Cw_hat = np.zeros((Cw.shape[0], Na))
+    Dw_hat = np.zeros_like(Dw)
+    # Mean over the coming period (Simpson: exact for the parabola's cubic part of v).
+    for weight, tau in ((1.0 / 6, 0.0), (4.0 / 6, h / 2), (1.0 / 6, h)):
+        Cm, Dm = _regressor_map(ctx, tau, derivative=False)
+        Cw_hat += weight * Cm
+        Dw_hat += weight * Dm
+    # Slope correction -(h/12) (v'(m_k) - v'(m_{k-1})) at the mid-points of this and the last period.
+    for weight, tau in ((-h / 12, h / 2), (h / 12, -h / 2)):
+        Cm, Dm = _regressor_map(ctx, tau, derivative=True)
+        Cw_hat += weight * Cm
+        Dw_hat += weight * Dm
+    # The kernel zeroes s_now[u] and s_now[v] before computing u; no column may use them.
+    Dw_hat[:, ch_u] = 0.0
+    return {"Phi": Phi, "G0": G0, "G1": G1, "Cw": Cw_hat, "Dw": Dw_hat, "N": N, "Na": Na}
+
+
+def _regressor_map(ctx: dict, tau: float, derivative: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``omega(t_k + tau)`` (or its time derivative) as ``C aug_k + D s_k``.
+
+    Measured channels follow the parabola through ``s_{k-2}, s_{k-1}, s_k``;
+    for ``tau >= 0`` the held channels take their values over the coming
+    period (``u_hat = 2 u_{k-1} - u_{k-2}``, ``u_m(k)``), for ``tau < 0``
+    those of the last period (``u_{k-1}``, ``u_m(k-1)``).
+    """
+    A, B, Cw, Dw, h = ctx["A"], ctx["B"], ctx["Cw"], ctx["Dw"], ctx["h"]
+    meas, N, Na = ctx["meas"], ctx["N"], ctx["Na"]
+    H1, H2, U1, U2, UM1 = ctx["H1"], ctx["H2"], ctx["U1"], ctx["U2"], ctx["UM1"]
+    ch_u, ch_um = ctx["ch_u"], ctx["ch_um"]
+    ns = B.shape[1]
+    m = len(meas)
+    # Parabola coefficients w0, w1, w2 (value, slope, curvature at t_k) per sample s_k, s_{k-1}, s_{k-2}.
+    w_now = (1.0, 3.0 / (2 * h), 1.0 / h ** 2)
+    w_h1 = (0.0, -4.0 / (2 * h), -2.0 / h ** 2)
+    w_h2 = (0.0, 1.0 / (2 * h), 1.0 / h ** 2)
+    P, E0, E1, E2 = polynomial_input_response(A, B, tau)
+    # State z(t_k + tau) = P z_k + Zs s_k + Za aug_k; input s(t_k + tau) = Sd s_k + Sa aug_k.
+    Zs = np.zeros((N, ns))
+    Za = np.zeros((N, Na))
+    Za[:, :N] = P
+    Sd = np.zeros((ns, ns))
+    Sa = np.zeros((ns, Na))
+    held_map = {}                                 # channel -> (s_k weight, {aug index: weight})
+    for c in ctx["held"]:
+        held_map[c] = (1.0, {})
+    if tau >= 0:
+        held_map[ch_u] = (0.0, {U1: 2.0, U2: -1.0})
+    else:
+        held_map[ch_u] = (0.0, {U1: 1.0})
+        held_map[ch_um] = (0.0, {UM1: 1.0})
+    for c, (wk, aug) in held_map.items():
+        Zs[:, c] += wk * E0[:, c]
+        Sd[c, c] += wk
+        for j, wj in aug.items():
+            Za[:, j] += wj * E0[:, c]
+            Sa[c, j] += wj
+    poly = (1.0, tau, tau * tau / 2) if not derivative else (0.0, 1.0, tau)
+    for j, Ej in enumerate((E0, E1, E2)):
+        Zs[:, meas] += w_now[j] * Ej[:, meas]
+        Za[:, H1:H1 + m] += w_h1[j] * Ej[:, meas]
+        Za[:, H2:H2 + m] += w_h2[j] * Ej[:, meas]
+    for i, c in enumerate(meas):
+        Sd[c, c] = sum(w_now[j] * poly[j] for j in range(3))
+        Sa[c, H1 + i] = sum(w_h1[j] * poly[j] for j in range(3))
+        Sa[c, H2 + i] = sum(w_h2[j] * poly[j] for j in range(3))
+    if not derivative:
+        return Cw @ Za + Dw @ Sa, Cw @ Zs + Dw @ Sd
+    # d omega / dt = Cw (A z + B s) + Dw ds/dt; held channels have zero slope inside a period.
+    Sd_dot = np.zeros((ns, ns))
+    Sa_dot = np.zeros((ns, Na))
+    Sd_dot[meas, meas] = np.diag(Sd)[meas]
+    Sa_dot[meas] = Sa[meas]
+    Sd_val = np.zeros((ns, ns))
+    Sa_val = np.zeros((ns, Na))
+    pval = (1.0, tau, tau * tau / 2)
+    for c, (wk, aug) in held_map.items():
+        Sd_val[c, c] += wk
+        for j, wj in aug.items():
+            Sa_val[c, j] += wj
+    for i, c in enumerate(meas):
+        Sd_val[c, c] = sum(w_now[j] * pval[j] for j in range(3))
+        Sa_val[c, H1 + i] = sum(w_h1[j] * pval[j] for j in range(3))
+        Sa_val[c, H2 + i] = sum(w_h2[j] * pval[j] for j in range(3))
+    Ca = Cw @ (A @ Za + B @ Sa_val) + Dw @ Sa_dot
+    Cd = Cw @ (A @ Zs + B @ Sd_val) + Dw @ Sd_dot
+    return Ca, Cd
