@@ -153,7 +153,7 @@ def _guard(path: str, fn, *args):
         raise
     except RefmracError as exc:
         what = getattr(exc, "what", "") or ""
-        field = what if what.startswith(path + ".") else path
+        field = what if what.startswith(path + ".") or what in _TOP else path
         raise ConfigError(field, getattr(exc, "reason", None) or str(exc)) from None
 
 

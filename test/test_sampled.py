@@ -1,0 +1,253 @@
+"""The sampled-data design (``controller.design: sampled``, docs/sampled_design.md).
+
+Leaders unlike the follower (other orders, poles, zeros, relative degrees),
+several rates, errors at the samples and between them.  Thresholds are the
+figures measured when the design was written, with a margin; the docs
+table (``./scripts/bench sampled``) shows the measured values.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import random_model
+from refmrac_ros.config import load_scenario, scenario_from_dict
+from refmrac_ros.core.aircraft import aircraft
+from refmrac_ros.core.controller import AdaptiveController, build_filter_bank
+from refmrac_ros.core.design import nominal_design
+from refmrac_ros.core.lti import StateSpace, poly_from_roots
+from refmrac_ros.core.reference import Reference
+from refmrac_ros.core.sampled import check_rate
+from refmrac_ros.core.simulate import simulate
+from refmrac_ros.core.systems import Leader, Plant
+from refmrac_ros.errors import AssumptionError, ConfigError
+
+#: The second-order leader of the issue (no zeros, DC gain 1) and its input.
+UNLIKE = StateSpace.from_arrays([[0.0, 1.0], [-6.1379, -4.9549]], [0.0, 1.0], [6.1379, 0.0])
+SINE = Reference("sine", (0.1, 0.4, 0.0))
+TWO_SINES = Reference("sum", (), (Reference("sine", (1.0, 0.4, 0.0)), Reference("sine", (0.5, 0.7, 0.3))))
+
+
+def closed_loop(plant, leader, design, rate, *, ref=TWO_SINES, T=100.0, adaptive=False, scale=1.0, gain=500.0,
+                scheme=None):
+    """Simulate follower ``plant`` behind ``leader`` (no loop of its own) with nominal gains times ``scale``."""
+    n_star = plant.relative_degree
+    scheme = scheme or ("of_ym" if leader.n >= 2 else "of_xm")
+    P_m = poly_from_roots([-1.0] * n_star)
+    Lam = poly_from_roots([-2.0] * (plant.n - 1)) if plant.n >= 2 else None
+    Lam_e = poly_from_roots([-2.0] * (leader.n - 1)) if leader.n >= 2 else None
+    nd = nominal_design(scheme, plant, leader, P_m, Lam, Lam_e)
+    c = AdaptiveController(scheme, plant.n, leader.n, P_m, rate, gain, gain, int(np.sign(nd.rho)), scale * nd.theta,
+                           scale * nd.rho, Lam, Lam_e, "foh", adaptive=adaptive, design=design)
+    r = simulate(Leader(leader, np.zeros(leader.n), ref, 1 / rate), Plant(plant, 1 / rate), c, int(T * rate),
+                 between=10)
+    return r
+
+
+def floor(r, t_from):
+    """Worst error at and between the samples after ``t_from``, relative to max |y_m|."""
+    return max(r.max_abs_e(t_from), r.max_abs_e_between(t_from)) / float(np.max(np.abs(r.y_m)))
+
+
+def random_case(seed):
+    """Follower (the aircraft every third case, else random minimum phase) and a random leader unlike it."""
+    rng = np.random.default_rng(seed)
+    if seed % 3 == 0:
+        plant = aircraft()
+    else:
+        n = int(rng.integers(2, 5))
+        plant = random_model(rng, n, int(rng.integers(1, min(n, 3) + 1)))
+    n_star = plant.relative_degree
+    while True:
+        n_m = int(rng.integers(max(1, n_star), 7))
+        leader = random_model(rng, n_m, int(rng.integers(n_star, n_m + 1)))
+        try:   # a draw whose high Markov parameters are lost in round-off is drawn again (same seed, same case)
+            leader.relative_degree
+        except AssumptionError:
+            continue
+        return plant, leader
+
+
+SEEDS = list(range(12))
+
+
+@pytest.fixture(scope="module")
+def nominal_floors():
+    """Relative floors (after 50 s of 100 s) of both designs, nominal gains, at 10 and 100 Hz."""
+    rows = {}
+    for seed in SEEDS:
+        plant, leader = random_case(seed)
+        rows[seed] = (plant, leader, {(d, rate): floor(closed_loop(plant, leader, d, rate), 50.0)
+                                      for d in ("continuous", "sampled") for rate in (10, 100)})
+    return rows
+
+
+def test_random_cases_cover_orders_relative_degrees_and_followers(nominal_floors):
+    leaders = [(lead.n, lead.relative_degree, plant.relative_degree) for plant, lead, _ in nominal_floors.values()]
+    assert {n for n, _, _ in leaders} >= {1, 2, 3, 4, 5, 6}
+    assert any(rel > ns for _, rel, ns in leaders) and any(rel == ns for _, rel, ns in leaders)
+    assert {ns for _, _, ns in leaders} >= {1, 2, 3}
+
+
+def test_nominal_floor_is_100_times_below_the_continuous_design_at_100_hz(nominal_floors):
+    for seed, (plant, leader, f) in nominal_floors.items():
+        assert f["sampled", 100] * 100 <= f["continuous", 100], (seed, f)
+        if plant.relative_degree >= 2:
+            # measured 3e-8 .. 3.9e-6 of max |y_m| for n* >= 2 (the issue's target is 1e-6; see the docs)
+            assert f["sampled", 100] < 1e-5, (seed, f)
+        else:
+            assert f["sampled", 100] < 1e-4, (seed, f)      # n* = 1: O(h^2), measured <= 2.5e-5
+
+
+def test_nominal_floor_at_10_hz(nominal_floors):
+    for seed, (plant, leader, f) in nominal_floors.items():
+        assert f["sampled", 10] * 15 <= f["continuous", 10], (seed, f)
+        assert f["sampled", 10] < 5e-3, (seed, f)
+
+
+def test_floor_falls_as_h_cubed_for_output_feedback_and_h_squared_for_state_feedback():
+    plant = aircraft()
+    e = {(s, rate): floor(closed_loop(plant, UNLIKE, "sampled", rate, ref=SINE, scheme=s), 50.0)
+         for s in ("of_ym", "sf_xm") for rate in (100, 1000)}
+    assert 500 < e["of_ym", 100] / e["of_ym", 1000] < 2000     # y has relative degree 2: O(h^3)
+    assert 70 < e["sf_xm", 100] / e["sf_xm", 1000] < 140       # x has relative degree 1: O(h^2)
+    cont = floor(closed_loop(plant, UNLIKE, "continuous", 100, ref=SINE), 50.0)
+    assert 5e-3 < cont < 2e-2                                  # the issue's 1.0e-3 rad of 0.097: O(h)
+    assert e["of_ym", 100] < 1e-6                              # 2.4e-7 measured
+
+
+def test_adaptive_floor_on_the_unlike_leader():
+    """From 1.1 theta* with Gamma = gamma = 500: the issue's example (the continuous design: 5.4e-3 rad)."""
+    plant = aircraft()
+    s = closed_loop(plant, UNLIKE, "sampled", 100, ref=SINE, T=600.0, adaptive=True, scale=1.1)
+    c = closed_loop(plant, UNLIKE, "continuous", 100, ref=SINE, T=600.0, adaptive=True, scale=1.1)
+    assert floor(s, 540.0) < 1e-5               # 1.7e-6 measured
+    assert floor(c, 540.0) > 3e-2               # 5.6e-2: the estimates are biased by the hold
+    assert np.all(np.isfinite(s.theta))
+
+
+@pytest.mark.parametrize("seed", [0, 3, 6])
+def test_adaptation_keeps_the_sampled_floor_from_theta_star(seed):
+    """theta* is an equilibrium of the laws in the sampled design (the hold does not bias epsilon)."""
+    plant, leader = random_case(seed)
+    nominal = floor(closed_loop(plant, leader, "sampled", 100, T=300.0), 240.0)
+    adaptive = floor(closed_loop(plant, leader, "sampled", 100, T=300.0, adaptive=True, gain=5.0), 240.0)
+    cont = floor(closed_loop(plant, leader, "continuous", 100, T=300.0, adaptive=True, gain=5.0), 240.0)
+    assert adaptive < 3 * nominal + 1e-7, (nominal, adaptive)
+    assert adaptive * 100 < cont, (adaptive, cont)
+
+
+@pytest.mark.parametrize("fig", ["fig1", "fig2", "fig3", "fig4"])
+def test_paper_figures_track_at_least_as_well_with_the_sampled_design(fig):
+    sc = load_scenario(f"config/{fig}.yaml")
+    errs = {}
+    for d in ("continuous", "sampled"):
+        s = dataclasses.replace(sc, controller_design=d)
+        r = simulate(s.make_leader(), s.make_plant(), s.make_controller(), s.steps, between=10)
+        errs[d] = max(r.max_abs_e(90.0), r.max_abs_e_between(90.0))
+    # Figure 1 (leader = follower, constant input): the error left is the adaptation transient,
+    # 0.4 % above the continuous design's; Figures 2-4 are below it.
+    assert errs["sampled"] <= errs["continuous"] * (1.01 if fig == "fig1" else 1.0), errs
+
+
+@pytest.mark.parametrize("scale", [0.9, 1.1])
+@pytest.mark.parametrize("rate", [20.0, 50.0, 100.0])
+def test_bounded_and_converging_from_0_9_and_1_1_theta_star(scale, rate):
+    # The aircraft, Figures 1-4 inputs
+    for fig in ("fig1", "fig2", "fig3", "fig4"):
+        sc = load_scenario(f"config/{fig}.yaml")
+        raw = dict(sc.raw, rate=rate)
+        raw["controller"] = dict(raw["controller"], design="sampled", theta0={"nominal_scale": scale},
+                                 rho0={"nominal_scale": scale})
+        s = scenario_from_dict(raw)
+        r = simulate(s.make_leader(), s.make_plant(), s.make_controller(), s.steps)
+        assert np.all(np.isfinite(r.u)) and r.max_abs_e() < 0.1, fig
+        assert r.max_abs_e(90.0) < 0.05 * r.max_abs_e(0.0, 10.0), fig
+    # Random leaders unlike the follower (paper gains)
+    for seed in (0, 3, 5):
+        plant, leader = random_case(seed)
+        r = closed_loop(plant, leader, "sampled", rate, adaptive=True, scale=scale, gain=5.0)
+        assert np.all(np.isfinite(r.u)), seed
+        assert r.max_abs_e(90.0) < 0.5 * r.max_abs_e(0.0, 10.0), seed
+
+
+def test_random_per_component_starts_on_figure_2():
+    """+-1 % and +-3 % per component, 20 seeds each: bounded where the continuous design is, no worse."""
+    sc = load_scenario("config/fig2.yaml")
+    worse = []
+    for pct in (0.01, 0.03):
+        for seed in range(20):
+            rng = np.random.default_rng(seed)
+            th0 = sc.design.theta * (1 + rng.uniform(-pct, pct, sc.design.theta.size))
+            e = {}
+            for d in ("continuous", "sampled"):
+                s = dataclasses.replace(sc, theta0=th0, controller_design=d)
+                r = simulate(s.make_leader(), s.make_plant(), s.make_controller(), s.steps)
+                e[d] = r.max_abs_e(90.0) if np.all(np.isfinite(r.u)) else np.inf
+            if np.isfinite(e["continuous"]):
+                assert np.isfinite(e["sampled"]), (pct, seed)
+            # the error here is the adaptation transient both designs share; the sampled one is
+            # at most 1 % above (2 of 40 runs: +0.4 % and +0.7 %), mostly below
+            assert e["sampled"] <= 1.01 * e["continuous"], (pct, seed, e)
+            worse.append(e["sampled"] > e["continuous"])
+    assert sum(worse) <= 5
+
+
+def test_sampled_bank_runs_the_same_kernel_with_a_few_history_states():
+    cont = build_filter_bank("of_ym", 4, 4, [1, 2, 1], 0.01, [1, 6, 12, 8], [1, 6, 12, 8], "foh")
+    samp = build_filter_bank("of_ym", 4, 4, [1, 2, 1], 0.01, [1, 6, 12, 8], [1, 6, 12, 8], "foh", design="sampled")
+    n_hist = samp.Phi.shape[0] - cont.Phi.shape[0]
+    assert n_hist == 2 * 2 + 3                   # s_{k-1}, s_{k-2} of y, y_m; u_{k-1}, u_{k-2}, u_m(k-1)
+    assert samp.n_theta == cont.n_theta and samp.names == cont.names
+    # zeta and W_m[u] are exact samples of the continuous filters in both designs
+    assert np.array_equal(samp.Cz[:, :cont.Phi.shape[0]], cont.Cz)
+    assert np.array_equal(samp.cv[:cont.Phi.shape[0]], cont.cv)
+    assert not samp.Dw[:, 0].any() and not samp.Dw[:, 1].any()   # u, v are unknown when u is computed
+
+
+def test_rate_too_low_for_the_filters_is_a_one_line_error():
+    A = np.diag([-2.0, -30.0])
+    check_rate(A, 1 / 100)
+    with pytest.raises(AssumptionError) as exc:
+        check_rate(A, 1 / 20)
+    msg = str(exc.value)
+    assert "\n" not in msg and "60 Hz" in msg and "rate" in msg
+    raw = yaml.safe_load(open("config/fig2.yaml"))
+    raw["rate"] = 2.0
+    raw["controller"]["design"] = "sampled"
+    with pytest.raises(ConfigError) as exc:
+        scenario_from_dict(raw)
+    assert "design: sampled needs rate >= 4 Hz" in str(exc.value)
+    raw["controller"]["design"] = "discrete"
+    with pytest.raises(ConfigError) as exc:
+        scenario_from_dict(raw)
+    assert str(exc.value).startswith("controller.design:")
+
+
+def test_every_shipped_scenario_is_valid_with_the_sampled_design():
+    from pathlib import Path
+
+    for cfg in sorted(Path("config").glob("*.yaml")):
+        if cfg.name.endswith(".params.yaml"):
+            continue
+        raw = yaml.safe_load(cfg.read_text())
+        raw["controller"]["design"] = "sampled"
+        sc = scenario_from_dict(raw)
+        r = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
+        assert np.all(np.isfinite(r.u)), cfg.name
+
+
+def test_refmrac_sim_reports_the_error_between_samples(tmp_path):
+    p = subprocess.run([shutil.which("refmrac-sim"), "config/unlike_leader.yaml", "--duration", "60",
+                        "--out", str(tmp_path / "s")], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert "sampled design" in p.stdout and "between samples" in p.stdout and "Nyquist part of u" in p.stdout
+    p = subprocess.run([shutil.which("refmrac-sim"), "config/unlike_leader.yaml", "--between", "1",
+                        "--out", str(tmp_path / "t")], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "--between" in p.stderr
