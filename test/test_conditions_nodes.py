@@ -138,3 +138,24 @@ def test_baseline_runs_as_a_node_and_equals_the_simulator(tmp_path):
     diag = read_series(log, T["diagnostics"])
     assert diag.names[-8:] == ["theta_1.0", "theta_1.1", "theta_1.2", "theta_2.0", "theta_2.1", "theta_2.2",
                                "theta_20", "theta_3"]
+
+
+def test_sampled_design_through_the_nodes_equals_the_simulator_bit_for_bit(tmp_path):
+    """config/unlike_leader.yaml (design: sampled, of_ym), 8 s in sim mode, recorded."""
+    raw = yaml.safe_load(open("config/unlike_leader.yaml"))
+    raw.update(name="unlike-nodes", duration=8.0)
+    cfg = tmp_path / "unlike.yaml"
+    cfg.write_text(yaml.safe_dump(raw))
+    run_sim(cfg, tmp_path / "run")
+    sc = load_scenario(cfg)
+    assert sc.controller_design == "sampled"
+    ref = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
+    log = open_log(tmp_path / "run" / "run.mcap")
+    N = sc.steps
+    for name, nodes, sim in (("y", read_series(log, T["follower"]).channel("y"), ref.y),
+                             ("y_m", read_series(log, T["leader"]).channel("y_m"), ref.y_m),
+                             ("u", read_series(log, T["u"]).channel("u"), ref.u)):
+        assert nodes.size >= N, name
+        assert np.array_equal(nodes[:N], sim), name
+    theta = read_series(log, T["diagnostics"]).values[:N, -ref.theta.shape[1]:]
+    assert np.array_equal(theta[:-1], ref.theta[1:])

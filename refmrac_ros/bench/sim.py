@@ -6,6 +6,7 @@ Usage: ``scripts/bench sim [--config config/fig1.yaml] [--repeat 5]``
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import statistics
 import time
@@ -21,18 +22,23 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})  # one core
-    sc = load_scenario(args.config)
-    simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), 10)  # compile or load the cache
-    loop_rates, total_rates = [], []
-    for _ in range(args.repeat):
-        t0 = time.perf_counter()
-        r = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
-        total = time.perf_counter() - t0
-        loop_rates.append(r.steps / r.wall_time)
-        total_rates.append(r.steps / total)
-    print(f"offline simulator, scenario {sc.name} ({sc.scheme}), {sc.steps} steps, one core, {args.repeat} runs")
-    print(f"  closed loop only         median {statistics.median(loop_rates):>12,.0f} steps/s  (best {max(loop_rates):,.0f})")
-    print(f"  with set-up (design etc) median {statistics.median(total_rates):>12,.0f} steps/s")
+    base = load_scenario(args.config)
+    for design in ("continuous", "sampled"):
+        sc = dataclasses.replace(base, controller_design=design)
+        simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), 10)  # compile or load the cache
+        loop_rates, total_rates = [], []
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            c = sc.make_controller()
+            r = simulate(sc.make_leader(), sc.make_plant(), c, sc.steps)
+            total = time.perf_counter() - t0
+            loop_rates.append(r.steps / r.wall_time)
+            total_rates.append(r.steps / total)
+        print(f"offline simulator, scenario {sc.name} ({sc.scheme}, {design} design, {c.bank.Phi.shape[0]} filter "
+              f"states), {sc.steps} steps, one core, {args.repeat} runs")
+        print(f"  closed loop only         median {statistics.median(loop_rates):>12,.0f} steps/s  "
+              f"(best {max(loop_rates):,.0f})")
+        print(f"  with set-up (design etc) median {statistics.median(total_rates):>12,.0f} steps/s")
     print(f"  target                   {100_000:>19,} steps/s")
     return 0
 

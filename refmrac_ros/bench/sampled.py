@@ -1,0 +1,182 @@
+"""Study of the sampled-data design: tracking floors and robustness (tables of docs/sampled_design.md).
+
+Usage: ``scripts/bench sampled [--quick]``.  Prints Markdown tables; every
+number comes from the runs made here (deterministic, offline).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import platform
+import time
+
+import numpy as np
+
+from refmrac_ros.config import load_scenario
+from refmrac_ros.core.aircraft import aircraft
+from refmrac_ros.core.controller import AdaptiveController
+from refmrac_ros.core.design import nominal_design
+from refmrac_ros.core.lti import StateSpace, poly_from_roots, zoh
+from refmrac_ros.core.random_models import random_model
+from refmrac_ros.core.reference import Reference
+from refmrac_ros.core.simulate import simulate
+from refmrac_ros.core.systems import Leader, Plant
+from refmrac_ros.errors import AssumptionError
+
+UNLIKE = StateSpace.from_arrays([[0.0, 1.0], [-6.1379, -4.9549]], [0.0, 1.0], [6.1379, 0.0])
+SINE = Reference("sine", (0.1, 0.4, 0.0))
+TWO_SINES = Reference("sum", (), (Reference("sine", (1.0, 0.4, 0.0)), Reference("sine", (0.5, 0.7, 0.3))))
+RATES = (10, 20, 50, 100, 1000)
+
+
+def random_case(seed: int) -> tuple[StateSpace, StateSpace]:
+    rng = np.random.default_rng(1000 + seed)
+    if seed % 3 == 0:
+        plant = aircraft()
+    else:
+        n = int(rng.integers(2, 5))
+        plant = random_model(rng, n, int(rng.integers(1, min(n, 3) + 1)))
+    ns = plant.relative_degree
+    while True:
+        n_m = int(rng.integers(max(1, ns), 7))
+        leader = random_model(rng, n_m, int(rng.integers(ns, n_m + 1)))
+        try:
+            leader.relative_degree
+        except AssumptionError:
+            continue
+        return plant, leader
+
+
+def run(plant, leader, design, rate, *, ref=TWO_SINES, T=100.0, adaptive=False, scale=1.0, gain=500.0,
+        theta=None):
+    scheme = "of_ym" if leader.n >= 2 else "of_xm"
+    ns = plant.relative_degree
+    P_m = poly_from_roots([-1.0] * ns)
+    Lam = poly_from_roots([-2.0] * (plant.n - 1))
+    Lam_e = poly_from_roots([-2.0] * (leader.n - 1)) if leader.n >= 2 else None
+    nd = nominal_design(scheme, plant, leader, P_m, Lam, Lam_e)
+    th = scale * nd.theta if theta is None else theta(nd.theta)
+    c = AdaptiveController(scheme, plant.n, leader.n, P_m, rate, gain, gain, int(np.sign(nd.rho)), th,
+                           scale * nd.rho, Lam, Lam_e, "foh", adaptive=adaptive, design=design)
+    return simulate(Leader(leader, np.zeros(leader.n), ref, 1 / rate), Plant(plant, 1 / rate), c, int(T * rate),
+                    between=10)
+
+
+def rel(r, t_from: float) -> tuple[float, float]:
+    ym = float(np.max(np.abs(r.y_m)))
+    return r.max_abs_e(t_from) / ym, r.max_abs_e_between(t_from) / ym
+
+
+def floor_table(quick: bool) -> list[str]:
+    out = ["### The issue's example: aircraft follower, second-order leader, `v_m = 0.1 sin 0.4t`, `of_ym`", "",
+           "max |e| in rad (max |y_m| = 0.097); nominal: `theta*`, last 50 s of 100 s; adaptive: from `1.1 theta*`, "
+           "`Gamma = gamma = 500`, last 60 s of 600 s. \"at / between\": at the samples / at 9 instants inside "
+           "every period.", "",
+           "| rate | continuous nominal at / between | sampled nominal at / between | continuous adaptive | "
+           "sampled adaptive | Nyquist part of u (sampled) |",
+           "|---|---|---|---|---|---|"]
+    plant = aircraft()
+    for rate in RATES:
+        cells = []
+        for d in ("continuous", "sampled"):
+            r = run(plant, UNLIKE, d, rate, ref=SINE)
+            cells.append(f"{r.max_abs_e(50):.1e} / {r.max_abs_e_between(50):.1e}")
+            nyq = r.nyquist_u(50)
+        for d in ("continuous", "sampled"):
+            if rate > 100 and quick:
+                cells.append("-")
+                continue
+            r = run(plant, UNLIKE, d, rate, ref=SINE, T=600.0, adaptive=True, scale=1.1)
+            e = max(r.max_abs_e(540), r.max_abs_e_between(540))
+            cells.append(f"{e:.1e}" if np.isfinite(e) else "diverged")
+        out.append(f"| {rate} Hz | " + " | ".join(cells) + f" | {nyq:.1e} |")
+    seeds = range(6 if quick else 18)
+    out += ["", f"### Random leaders unlike the follower ({len(seeds)} cases)", "",
+            "Followers: the aircraft every third case, else random minimum-phase of order 2-4, `n*` 1-3; leaders of "
+            "order 1-6 and relative degree `n*`..`n_m`, no loop of their own, `v_m = sin 0.4t + 0.5 sin(0.7t + 0.3)`. "
+            "Nominal `theta*`, worst of at / between the samples over the last 50 s of 100 s, relative to "
+            "max |y_m|: median and worst case.", "",
+            "| rate | continuous median | continuous worst | sampled median | sampled worst | worst ratio |",
+            "|---|---|---|---|---|---|"]
+    cases = [random_case(s) for s in seeds]
+    for rate in RATES:
+        if quick and rate == 1000:
+            continue
+        c = np.array([max(rel(run(p, lead, "continuous", rate), 50)) for p, lead in cases])
+        s = np.array([max(rel(run(p, lead, "sampled", rate), 50)) for p, lead in cases])
+        out.append(f"| {rate} Hz | {np.median(c):.1e} | {c.max():.1e} | {np.median(s):.1e} | {s.max():.1e} | "
+                   f"{np.min(c / s):.0f}x |")
+    by_ns = {}
+    for (p, lead) in cases:
+        by_ns.setdefault(p.relative_degree, []).append(max(rel(run(p, lead, "sampled", 100), 50)))
+    out += ["", "Sampled design at 100 Hz by the follower's relative degree: " +
+            "; ".join(f"`n* = {k}`: worst {max(v):.1e} ({len(v)} cases)" for k, v in sorted(by_ns.items())) + "."]
+    return out
+
+
+def robustness_table(quick: bool) -> list[str]:
+    out = ["### Initial estimates perturbed per component (Figure 2, 100 Hz, paper gains)", "",
+           "`theta(0) = theta* (1 + delta)`, `delta_i` uniform in `[-p, p]`, 20 seeds each; max |e| over the last "
+           "10 s of 100 s (rad).", "",
+           "| p | design | bounded | median | worst | sampled <= continuous |", "|---|---|---|---|---|---|"]
+    sc = load_scenario("config/fig2.yaml")
+    for pct in (0.01, 0.03) if quick else (0.01, 0.03, 0.10):
+        res = {}
+        for d in ("continuous", "sampled"):
+            errs = []
+            for seed in range(20):
+                rng = np.random.default_rng(seed)
+                th0 = sc.design.theta * (1 + rng.uniform(-pct, pct, sc.design.theta.size))
+                s = dataclasses.replace(sc, theta0=th0, controller_design=d)
+                r = simulate(s.make_leader(), s.make_plant(), s.make_controller(), s.steps)
+                e = r.max_abs_e(90.0)
+                errs.append(e if np.isfinite(e) and e < 10 else np.inf)
+            res[d] = np.array(errs)
+        for d in ("continuous", "sampled"):
+            e = res[d]
+            fin = e[np.isfinite(e)]
+            better = int(np.sum(res["sampled"] <= res["continuous"]))
+            out.append(f"| ±{pct:.0%} | {d} | {fin.size}/20 | {np.median(fin):.1e} | {fin.max():.1e} | "
+                       + (f"{better}/20 (worst ratio {np.max(res['sampled'] / res['continuous']):.4f})"
+                          if d == "sampled" else "") + " |")
+    out += ["", "### Fixed gains off `theta*` (adaptation off): the issue's example at 100 Hz", "",
+            "`theta = theta* (1 + delta)`, 20 seeds per `p`; a run is stable when max |e| stays below 1 rad over 100 s.",
+            "The naive one-step discrete design (`u = [r_m(k) - (c A_d - p c) x] / (c b_d)`, sampled plant, "
+            "`p = e^{-h}`) is given by the largest closed-loop eigenvalue with its gain off by `p` in one direction.", "",
+            "| p | continuous stable | sampled stable | naive discrete max abs eig |", "|---|---|---|---|"]
+    plant = aircraft()
+    h = 0.01
+    Phi, G = zoh(plant.A, plant.b.reshape(-1, 1), h)
+    G = G[:, 0]
+    pz = np.exp(-h)
+    K = (plant.c @ Phi - pz * plant.c) / (plant.c @ G)
+    for pct in (0.01, 0.03, 0.1, 0.3):
+        stable = {}
+        for d in ("continuous", "sampled"):
+            ok = 0
+            for seed in range(20):
+                rng = np.random.default_rng(seed)
+                r = run(plant, UNLIKE, d, 100, ref=SINE, theta=lambda t: t * (1 + rng.uniform(-pct, pct, t.size)))
+                ok += int(np.all(np.isfinite(r.e)) and r.max_abs_e() < 1.0)
+            stable[d] = ok
+        eig = max(np.max(np.abs(np.linalg.eigvals(Phi - np.outer(G, K * (1 + s * pct))))) for s in (-1, 1))
+        out.append(f"| ±{pct:.0%} | {stable['continuous']}/20 | {stable['sampled']}/20 | {eig:.3f} |")
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="bench-sampled", description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer cases and no 1 kHz adaptive runs")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    lines = [f"Generated by `scripts/bench sampled{' --quick' if args.quick else ''}` on {time.strftime('%Y-%m-%d')}, "
+             f"{platform.machine()}, Python {platform.python_version()}.", ""]
+    print("\n".join(lines + ["## Tracking floors", ""] + floor_table(args.quick)), flush=True)
+    print("\n".join(["", "## Robustness", ""] + robustness_table(args.quick)), flush=True)
+    print(f"\n({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

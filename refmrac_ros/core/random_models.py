@@ -1,0 +1,46 @@
+"""Random SISO models for studies and tests: stable, minimum phase, in random coordinates."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from refmrac_ros.core.lti import StateSpace, poly_from_roots
+
+
+def random_stable_roots(rng: np.random.Generator, k: int, lo: float = 0.3, hi: float = 3.0) -> list:
+    """``k`` roots with real parts in ``[-hi, -lo]`` (rad/s), some in complex pairs."""
+    roots: list = []
+    while len(roots) < k:
+        if k - len(roots) >= 2 and rng.random() < 0.4:
+            re, im = -rng.uniform(lo, hi), rng.uniform(0.2, 2.0)
+            roots += [complex(re, im), complex(re, -im)]
+        else:
+            roots.append(-rng.uniform(lo, hi))
+    return roots
+
+
+def random_model(rng: np.random.Generator, n: int, rel_deg: int, stable_zeros: bool = True,
+                 stable_poles: bool = True, gain: float | None = None) -> StateSpace:
+    """A random model of order ``n`` and relative degree ``rel_deg``.
+
+    Poles (and zeros, unless ``stable_zeros`` is False, which puts one zero
+    in the right half plane) from :func:`random_stable_roots`; high-frequency
+    gain ``gain`` or a random ``+-[0.2, 5]``; a random similarity transform.
+    """
+    zeros = random_stable_roots(rng, n - rel_deg) if stable_zeros else \
+        [rng.uniform(0.2, 2.0)] + random_stable_roots(rng, n - rel_deg - 1)
+    poles = random_stable_roots(rng, n) if stable_poles else [rng.uniform(0.05, 1.0)] + random_stable_roots(rng, n - 1)
+    Z = poly_from_roots(zeros) if zeros else np.ones(1)
+    P = poly_from_roots(poles)
+    k = gain if gain is not None else rng.choice([-1, 1]) * rng.uniform(0.2, 5.0)
+    A = np.zeros((n, n))
+    A[:-1, 1:] = np.eye(n - 1)
+    A[-1] = -P[::-1][:-1]
+    b = np.zeros(n)
+    b[-1] = 1.0
+    c = np.zeros(n)
+    c[: len(Z)] = k * Z[::-1]
+    Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    T = Q @ np.diag(rng.uniform(0.5, 2.0, n))
+    Ti = np.linalg.inv(T)
+    return StateSpace.from_arrays(T @ A @ Ti, T @ b, c @ Ti)
