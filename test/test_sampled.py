@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import random_model
 from refmrac_ros.config import load_scenario, scenario_from_dict
 from refmrac_ros.core.aircraft import aircraft
 from refmrac_ros.core.controller import AdaptiveController, build_filter_bank
 from refmrac_ros.core.design import nominal_design
 from refmrac_ros.core.lti import StateSpace, poly_from_roots
+from refmrac_ros.core.random_models import random_leader_follower
 from refmrac_ros.core.reference import Reference
 from refmrac_ros.core.sampled import check_rate
 from refmrac_ros.core.simulate import simulate
@@ -55,23 +55,10 @@ def floor(r, t_from):
     return max(r.max_abs_e(t_from), r.max_abs_e_between(t_from)) / float(np.max(np.abs(r.y_m)))
 
 
-def random_case(seed):
-    """Follower (the aircraft every third case, else random minimum phase) and a random leader unlike it."""
+def random_case(seed: int):
+    """The aircraft follower every third case, else a random one; a random leader unlike it."""
     rng = np.random.default_rng(seed)
-    if seed % 3 == 0:
-        plant = aircraft()
-    else:
-        n = int(rng.integers(2, 5))
-        plant = random_model(rng, n, int(rng.integers(1, min(n, 3) + 1)))
-    n_star = plant.relative_degree
-    while True:
-        n_m = int(rng.integers(max(1, n_star), 7))
-        leader = random_model(rng, n_m, int(rng.integers(n_star, n_m + 1)))
-        try:   # a draw whose high Markov parameters are lost in round-off is drawn again (same seed, same case)
-            leader.relative_degree
-        except AssumptionError:
-            continue
-        return plant, leader
+    return random_leader_follower(rng, aircraft() if seed % 3 == 0 else None)
 
 
 SEEDS = list(range(12))

@@ -18,11 +18,10 @@ from refmrac_ros.core.aircraft import aircraft
 from refmrac_ros.core.controller import AdaptiveController
 from refmrac_ros.core.design import nominal_design
 from refmrac_ros.core.lti import StateSpace, poly_from_roots, zoh
-from refmrac_ros.core.random_models import random_model
+from refmrac_ros.core.random_models import random_leader_follower
 from refmrac_ros.core.reference import Reference
 from refmrac_ros.core.simulate import simulate
 from refmrac_ros.core.systems import Leader, Plant
-from refmrac_ros.errors import AssumptionError
 
 UNLIKE = StateSpace.from_arrays([[0.0, 1.0], [-6.1379, -4.9549]], [0.0, 1.0], [6.1379, 0.0])
 SINE = Reference("sine", (0.1, 0.4, 0.0))
@@ -30,22 +29,10 @@ TWO_SINES = Reference("sum", (), (Reference("sine", (1.0, 0.4, 0.0)), Reference(
 RATES = (10, 20, 50, 100, 1000)
 
 
-def random_case(seed: int) -> tuple[StateSpace, StateSpace]:
+def random_case(seed: int):
+    """The aircraft follower every third case, else a random one; a random leader unlike it."""
     rng = np.random.default_rng(1000 + seed)
-    if seed % 3 == 0:
-        plant = aircraft()
-    else:
-        n = int(rng.integers(2, 5))
-        plant = random_model(rng, n, int(rng.integers(1, min(n, 3) + 1)))
-    ns = plant.relative_degree
-    while True:
-        n_m = int(rng.integers(max(1, ns), 7))
-        leader = random_model(rng, n_m, int(rng.integers(ns, n_m + 1)))
-        try:
-            leader.relative_degree
-        except AssumptionError:
-            continue
-        return plant, leader
+    return random_leader_follower(rng, aircraft() if seed % 3 == 0 else None)
 
 
 def run(plant, leader, design, rate, *, ref=TWO_SINES, T=100.0, adaptive=False, scale=1.0, gain=500.0,

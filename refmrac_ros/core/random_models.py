@@ -44,3 +44,27 @@ def random_model(rng: np.random.Generator, n: int, rel_deg: int, stable_zeros: b
     T = Q @ np.diag(rng.uniform(0.5, 2.0, n))
     Ti = np.linalg.inv(T)
     return StateSpace.from_arrays(T @ A @ Ti, T @ b, c @ Ti)
+
+
+def random_leader_follower(rng: np.random.Generator, follower: StateSpace | None = None,
+                           max_leader_order: int = 6) -> tuple[StateSpace, StateSpace]:
+    """A follower (``follower``, or random of order 2-4 and ``n*`` 1-3) and a random leader unlike it.
+
+    The leader has order ``max(1, n*)`` to ``max_leader_order`` and relative
+    degree ``n*`` up to its order (assumption (A2)); a draw whose high Markov
+    parameters are lost in round-off is drawn again from the same generator.
+    """
+    from refmrac_ros.errors import AssumptionError
+
+    if follower is None:
+        n = int(rng.integers(2, 5))
+        follower = random_model(rng, n, int(rng.integers(1, min(n, 3) + 1)))
+    n_star = follower.relative_degree
+    while True:
+        n_m = int(rng.integers(max(1, n_star), max_leader_order + 1))
+        leader = random_model(rng, n_m, int(rng.integers(n_star, n_m + 1)))
+        try:
+            leader.relative_degree
+        except AssumptionError:
+            continue
+        return follower, leader
