@@ -238,3 +238,24 @@ def test_refmrac_sim_reports_the_error_between_samples(tmp_path):
     p = subprocess.run([shutil.which("refmrac-sim"), "config/unlike_leader.yaml", "--between", "1",
                         "--out", str(tmp_path / "t")], capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "--between" in p.stderr
+
+
+def test_wall_mode_runs_the_sampled_design(tmp_path):
+    """5 s of config/unlike_leader.yaml on wall time: the nodes take `design` and track."""
+    from refmrac_ros.run import lease_domain
+
+    lease = lease_domain()
+    try:
+        p = subprocess.run([shutil.which("refmrac-run"), "config/unlike_leader.yaml", "--clock", "wall",
+                            "--duration", "5", "--out", str(tmp_path / "w"), "--domain-id", str(lease.domain_id),
+                            "--quiet", "--no-record"], capture_output=True, text=True, timeout=120)
+    finally:
+        lease.close()
+    assert p.returncode == 0, p.stderr[-2000:]
+    params = yaml.safe_load((tmp_path / "w" / "params.yaml").read_text())
+    assert params["controller"]["ros__parameters"]["design"] == "sampled"
+    sc = load_scenario("config/unlike_leader.yaml").with_overrides(duration=5.0)
+    ref = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
+    # wall timing is not deterministic; the error stays the size of the offline run's transient
+    final = float(p.stdout.split("final max |e|")[1].split()[0])
+    assert final < 3 * ref.max_abs_e(0.0) + 1e-3
