@@ -145,6 +145,20 @@ def _show(value) -> str:
     return f"{type(value).__name__} {text[:40]}{'...' if len(text) > 40 else ''}"
 
 
+def choice(value, path: str, options) -> str:
+    """One of ``options`` (a closed vocabulary such as ``hold`` or ``design``)."""
+    if not isinstance(value, str) or value not in options:
+        raise ConfigError(path, f"must be one of {', '.join(options)}, got {_show(value)}")
+    return value
+
+
+def boolean(value, path: str) -> bool:
+    """A YAML/ROS bool (never a number or a string)."""
+    if not isinstance(value, bool):
+        raise ConfigError(path, f"must be a bool (true or false), got {_show(value)}")
+    return value
+
+
 def _guard(path: str, fn, *args):
     """Run a core check, re-labelling its error with the config path."""
     try:
@@ -433,9 +447,7 @@ def scenario_from_dict(raw) -> Scenario:
     Gamma = number(Gamma, "controller.Gamma", positive=True) if not isinstance(Gamma, list) else \
         array(Gamma, "controller.Gamma", 2 if Gamma and isinstance(Gamma[0], list) else 1)
     gamma = number(c["gamma"], "controller.gamma", positive=True)
-    hold = c.get("hold", "foh")
-    if hold not in HOLDS:
-        raise ConfigError("controller.hold", f"must be one of {', '.join(HOLDS)}, got {_show(hold)}")
+    hold = choice(c.get("hold", "foh"), "controller.hold", HOLDS)
     diff_tau = None
     if is_baseline(scheme):
         if "diff_tau" not in c:
@@ -446,12 +458,8 @@ def scenario_from_dict(raw) -> Scenario:
                               f"got {diff_tau:g}")
     elif "diff_tau" in c:
         raise ConfigError("controller.diff_tau", "only the of_mrac baseline has a differentiator")
-    adaptive = c.get("adaptive", True)
-    if not isinstance(adaptive, bool):
-        raise ConfigError("controller.adaptive", f"must be true or false, got {_show(adaptive)}")
-    ctrl_design = c.get("design", "continuous")
-    if ctrl_design not in DESIGNS:
-        raise ConfigError("controller.design", f"must be one of {', '.join(DESIGNS)}, got {_show(ctrl_design)}")
+    adaptive = boolean(c.get("adaptive", True), "controller.adaptive")
+    ctrl_design = choice(c.get("design", "continuous"), "controller.design", DESIGNS)
     robust = _robust(c.get("robust", {}))
     noise = parse_noise(p["noise"], "plant.noise") if "noise" in p else MeasurementNoise()
     dist_desc = p.get("input_disturbance")

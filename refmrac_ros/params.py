@@ -15,7 +15,7 @@ import math
 import numpy as np
 import yaml
 
-from refmrac_ros.config import Scenario, number, parse_changes
+from refmrac_ros.config import Scenario, boolean, choice, number, parse_changes
 from refmrac_ros.core.controller import DESIGNS, HOLDS, AdaptiveController
 from refmrac_ros.core.design import CONTROLLERS, is_baseline, uses_leader_observer, uses_state_feedback
 from refmrac_ros.core.disturbance import MeasurementNoise, parse_input_disturbance, parse_seed
@@ -231,9 +231,7 @@ def build_controller(p: dict) -> AdaptiveController:
     for key, v in (("n", n), ("n_m", n_m)):
         if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 20:
             raise ConfigError(key, f"must be an integer from 1 to 20, got {v!r:.40}")
-    hold = p.get("hold", "foh")
-    if hold not in HOLDS:
-        raise ConfigError("hold", f"must be one of {', '.join(HOLDS)}, got {hold!r:.40}")
+    hold = choice(p.get("hold", "foh"), "hold", HOLDS)
     sign = _get(p, "sign_kp")
     if sign not in (-1, 1) or isinstance(sign, bool):
         raise ConfigError("sign_kp", f"must be -1 or +1, got {sign!r:.40}")
@@ -241,12 +239,8 @@ def build_controller(p: dict) -> AdaptiveController:
     Lam = _vec(p, "Lambda") if not uses_state_feedback(scheme) else None
     Lam_e = _vec(p, "Lambda_e") if uses_leader_observer(scheme) else None
     diff_tau = number(_get(p, "diff_tau"), "diff_tau", positive=True) if is_baseline(scheme) else None
-    adaptive = p.get("adaptive", True)
-    if not isinstance(adaptive, bool):
-        raise ConfigError("adaptive", f"must be a bool, got {adaptive!r:.40}")
-    design = p.get("design", "continuous")
-    if design not in DESIGNS:
-        raise ConfigError("design", f"must be one of {', '.join(DESIGNS)}, got {design!r:.40}")
+    adaptive = boolean(p.get("adaptive", True), "adaptive")
+    design = choice(p.get("design", "continuous"), "design", DESIGNS)
     robust_kw = {}
     for key in RobustLaw().as_dict():
         robust_kw[key] = number(p.get(key, 0.0), key, lo=0.0)
