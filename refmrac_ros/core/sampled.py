@@ -182,53 +182,43 @@ def _regressor_map(ctx: dict, tau: float, derivative: bool) -> tuple[np.ndarray,
     w_h1 = (0.0, -4.0 / (2 * h), -2.0 / h ** 2)
     w_h2 = (0.0, 1.0 / (2 * h), 1.0 / h ** 2)
     P, E0, E1, E2 = polynomial_input_response(A, B, tau)
-    # State z(t_k + tau) = P z_k + Zs s_k + Za aug_k; input s(t_k + tau) = Sd s_k + Sa aug_k.
-    Zs = np.zeros((N, ns))
-    Za = np.zeros((N, Na))
-    Za[:, :N] = P
-    Sd = np.zeros((ns, ns))
-    Sa = np.zeros((ns, Na))
-    held_map = {}                                 # channel -> (s_k weight, {aug index: weight})
-    for c in ctx["held"]:
-        held_map[c] = (1.0, {})
+    held_map = {c: (1.0, {}) for c in ctx["held"]}   # channel -> (weight of s_k, {aug index: weight})
     if tau >= 0:
         held_map[ch_u] = (0.0, {U1: 2.0, U2: -1.0})
     else:
         held_map[ch_u] = (0.0, {U1: 1.0})
         held_map[ch_um] = (0.0, {UM1: 1.0})
+
+    def inputs(poly, with_held: bool) -> tuple[np.ndarray, np.ndarray]:
+        """``s(t_k + tau)`` (``poly`` = 1, tau, tau^2/2) or its slope (0, 1, tau) as ``Sd s_k + Sa aug_k``."""
+        Sd = np.zeros((ns, ns))
+        Sa = np.zeros((ns, Na))
+        if with_held:
+            for c, (wk, aug) in held_map.items():
+                Sd[c, c] += wk
+                for j, wj in aug.items():
+                    Sa[c, j] += wj
+        for i, c in enumerate(meas):
+            Sd[c, c] = sum(w_now[j] * poly[j] for j in range(3))
+            Sa[c, H1 + i] = sum(w_h1[j] * poly[j] for j in range(3))
+            Sa[c, H2 + i] = sum(w_h2[j] * poly[j] for j in range(3))
+        return Sd, Sa
+
+    # State z(t_k + tau) = Za aug_k + Zs s_k (Za includes P z_k).
+    Zs = np.zeros((N, ns))
+    Za = np.zeros((N, Na))
+    Za[:, :N] = P
     for c, (wk, aug) in held_map.items():
         Zs[:, c] += wk * E0[:, c]
-        Sd[c, c] += wk
         for j, wj in aug.items():
             Za[:, j] += wj * E0[:, c]
-            Sa[c, j] += wj
-    poly = (1.0, tau, tau * tau / 2) if not derivative else (0.0, 1.0, tau)
     for j, Ej in enumerate((E0, E1, E2)):
         Zs[:, meas] += w_now[j] * Ej[:, meas]
         Za[:, H1:H1 + m] += w_h1[j] * Ej[:, meas]
         Za[:, H2:H2 + m] += w_h2[j] * Ej[:, meas]
-    for i, c in enumerate(meas):
-        Sd[c, c] = sum(w_now[j] * poly[j] for j in range(3))
-        Sa[c, H1 + i] = sum(w_h1[j] * poly[j] for j in range(3))
-        Sa[c, H2 + i] = sum(w_h2[j] * poly[j] for j in range(3))
+    Sd, Sa = inputs((1.0, tau, tau * tau / 2), with_held=True)
     if not derivative:
         return Cw @ Za + Dw @ Sa, Cw @ Zs + Dw @ Sd
     # d omega / dt = Cw (A z + B s) + Dw ds/dt; held channels have zero slope inside a period.
-    Sd_dot = np.zeros((ns, ns))
-    Sa_dot = np.zeros((ns, Na))
-    Sd_dot[meas, meas] = np.diag(Sd)[meas]
-    Sa_dot[meas] = Sa[meas]
-    Sd_val = np.zeros((ns, ns))
-    Sa_val = np.zeros((ns, Na))
-    pval = (1.0, tau, tau * tau / 2)
-    for c, (wk, aug) in held_map.items():
-        Sd_val[c, c] += wk
-        for j, wj in aug.items():
-            Sa_val[c, j] += wj
-    for i, c in enumerate(meas):
-        Sd_val[c, c] = sum(w_now[j] * pval[j] for j in range(3))
-        Sa_val[c, H1 + i] = sum(w_h1[j] * pval[j] for j in range(3))
-        Sa_val[c, H2 + i] = sum(w_h2[j] * pval[j] for j in range(3))
-    Ca = Cw @ (A @ Za + B @ Sa_val) + Dw @ Sa_dot
-    Cd = Cw @ (A @ Zs + B @ Sd_val) + Dw @ Sd_dot
-    return Ca, Cd
+    Sd_dot, Sa_dot = inputs((0.0, 1.0, tau), with_held=False)
+    return Cw @ (A @ Za + B @ Sa) + Dw @ Sa_dot, Cw @ (A @ Zs + B @ Sd) + Dw @ Sd_dot
