@@ -62,6 +62,9 @@ class FilterBank:
         The continuous-time filters ``dz/dt = A z + B s`` before discretisation.
     names : list of str
         Paper names of the entries of ``theta`` (``theta_1.0``, ``k_22`` ...).
+    nz : ndarray of int64
+        Where the matrices above are nonzero (:func:`sparsity`), so that the
+        kernel skips the zeros; computed on construction.
     """
 
     Phi: np.ndarray
@@ -75,9 +78,32 @@ class FilterBank:
     A: np.ndarray | None = None
     B: np.ndarray | None = None
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "nz", sparsity(self.Phi, self.G0, self.G1, self.Cw, self.Dw, self.Cz))
+
     @property
     def n_theta(self) -> int:
         return self.Cw.shape[0]
+
+
+def sparsity(Phi, G0, G1, Cw, Dw, Cz) -> np.ndarray:
+    """Nonzero pattern of a filter bank, row by row, for :func:`kernels.controller_step`.
+
+    Four row-compressed patterns packed into one int64 array: the columns of
+    ``Phi``, of ``G0`` or ``G1``, of ``Cw`` or ``Cz``, and of ``Dw``.  The
+    first 4 entries are the offsets of the four patterns; each pattern is
+    ``rows + 1`` pointers followed by the column indices, ascending (the
+    kernel then adds the same nonzero terms in the same order as a dense
+    product, so results are bit for bit those of the dense step).
+    """
+    parts = []
+    for rows in ((Phi != 0), (G0 != 0) | (G1 != 0), (Cw != 0) | (Cz != 0), (Dw != 0)):
+        ptr = np.zeros(rows.shape[0] + 1, dtype=np.int64)
+        ptr[1:] = np.cumsum(rows.sum(axis=1))
+        idx = np.nonzero(rows)[1].astype(np.int64)  # row-major, so row by row, columns ascending
+        parts.append(np.concatenate([ptr, idx]))
+    offsets = np.cumsum([4] + [p.size for p in parts[:-1]]).astype(np.int64)
+    return np.concatenate([offsets] + parts)
 
 
 def regressor_layout(scheme: str, n: int, n_m: int) -> list[tuple[str, str, int, int]]:
@@ -351,9 +377,9 @@ class AdaptiveController:
         """
         kernels.controller_step(self.meas.copy(), self.z.copy(), self.s_prev.copy(), self.s_now.copy(),
                                 self.theta.copy(), self.rho.copy(), self.bank.Phi, self.bank.G0, self.bank.G1,
-                                self.bank.Cw, self.bank.Dw, self.bank.Cz, self.bank.cv, self.Gam, float(self.gamma),
-                                float(self.sign_kp), self.h, 1, self.mods, self.omega.copy(), self.zeta.copy(),
-                                self.diag.copy(), 0, 0.0)
+                                self.bank.Cw, self.bank.Dw, self.bank.Cz, self.bank.cv, self.bank.nz, self.Gam,
+                                float(self.gamma), float(self.sign_kp), self.h, 1, self.mods, self.omega.copy(),
+                                self.zeta.copy(), self.diag.copy(), 0, 0.0)
 
     @property
     def theta_names(self) -> list[str]:
@@ -423,7 +449,7 @@ class AdaptiveController:
         """
         u = kernels.controller_step(meas, self.z, self.s_prev, self.s_now, self.theta, self.rho,
                                     self.bank.Phi, self.bank.G0, self.bank.G1, self.bank.Cw, self.bank.Dw,
-                                    self.bank.Cz, self.bank.cv, self.Gam, float(self.gamma),
+                                    self.bank.Cz, self.bank.cv, self.bank.nz, self.Gam, float(self.gamma),
                                     float(self.sign_kp), self.h, 1 if adapt and self.adaptive else 0, self.mods,
                                     self.omega, self.zeta, self.diag,
                                     0 if override is None else 1, 0.0 if override is None else float(override))

@@ -56,7 +56,7 @@ def leader_input(x_m, k_1m, v_m):
 
 
 @njit(cache=True)
-def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz, cv,
+def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz, cv, nz,
                     Gam, gam, sgn, h, adapt, mods, omega, zeta, diag, override, u_safe):
     """One sample of the unified adaptive controller (Section 5).
 
@@ -75,6 +75,10 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
         Estimate of ``rho* = k_p``, updated by eq. (4.20).
     Phi, G0, G1 : exact discretisation of the filter bank (G1 = 0 for ZOH).
     Cw, Dw, Cz, cv : output maps to ``omega``, ``zeta`` and ``W_m[theta^T omega]``.
+    nz : ndarray of int64
+        Nonzero pattern of ``Phi``, ``G0|G1``, ``Cw|Cz``, ``Dw``
+        (:func:`refmrac_ros.core.controller.sparsity`); only those terms are
+        added, in the order of the dense products, so the result is the same.
     Gam : ndarray, shape (n_theta, n_theta)
         Adaptation gain ``Gamma = Gamma^T > 0``.
     gam : float
@@ -104,12 +108,15 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
     s_now[0] = 0.0
     s_now[1] = 0.0
     N = z.shape[0]
+    o_phi, o_g, o_c, o_d = nz[0], nz[1], nz[2], nz[3]
     tmp = np.empty(N)
     for i in range(N):
         acc = 0.0
-        for j in range(N):
+        for q in range(nz[o_phi + i], nz[o_phi + i + 1]):
+            j = nz[o_phi + N + 1 + q]
             acc += Phi[i, j] * z[j]
-        for j in range(ns):
+        for q in range(nz[o_g + i], nz[o_g + i + 1]):
+            j = nz[o_g + N + 1 + q]
             acc += G0[i, j] * s_prev[j] + G1[i, j] * s_now[j]
         tmp[i] = acc
     z[:] = tmp
@@ -120,10 +127,12 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
     for i in range(nt):
         acc = 0.0
         accz = 0.0
-        for j in range(N):
+        for q in range(nz[o_c + i], nz[o_c + i + 1]):
+            j = nz[o_c + nt + 1 + q]
             acc += Cw[i, j] * z[j]
             accz += Cz[i, j] * z[j]
-        for j in range(ns):
+        for q in range(nz[o_d + i], nz[o_d + i + 1]):
+            j = nz[o_d + nt + 1 + q]
             acc += Dw[i, j] * s_now[j]
         omega[i] = acc
         zeta[i] = accz
