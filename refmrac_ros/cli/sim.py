@@ -53,7 +53,7 @@ def _between(r: SimResult) -> dict | None:
         return None
     t_end = float(r.t[-1])
     w = min(10.0, t_end)
-    return {"points_per_period": r.between,
+    return {"points_per_period": r.between, "window_s": w,
             "max_abs_e_between_last_window": r.max_abs_e_between(t_end - w),
             "max_abs_e_between": r.max_abs_e_between(),
             "nyquist_u_last_window": r.nyquist_u(t_end - w)}
@@ -73,9 +73,9 @@ def summary_text(s: dict) -> str:
     ]
     b = s.get("between")
     if b:
-        lines.append(f"  between samples     max |e| last {m['window_s']:g} s {b['max_abs_e_between_last_window']:.3e} rad "
+        lines.append(f"  between samples     max |e| last {b['window_s']:g} s {b['max_abs_e_between_last_window']:.3e} rad "
                      f"({b['points_per_period']} points per period)")
-        lines.append(f"  Nyquist part of u   {b['nyquist_u_last_window']:.3e} (last {m['window_s']:g} s)")
+        lines.append(f"  Nyquist part of u   {b['nyquist_u_last_window']:.3e} (last {b['window_s']:g} s)")
     if s.get("steps_per_s"):
         lines.append(f"  simulator speed     {s['steps_per_s']:,.0f} steps/s")
     return "\n".join(lines)

@@ -18,20 +18,22 @@ Three changes against the continuous design (:func:`build_filter_bank`):
 2. **Regressor for the control.**  The control applied over
    ``[t_k, t_k + h)`` is ``u_k = theta^T omega_hat_k`` with
 
-   ``omega_hat_k = L[omega(t_k + .)],  L[f] = 2 f(h/2) - (1/h) int_0^h f``
+   ``omega_hat_k = mean_{[t_k, t_k + h]} omega - (h/12) (omega'(t_k + h/2) - omega'(t_k - h/2))``
 
-   evaluated (Simpson's rule, ``L[f] = (-f(0) + 8 f(h/2) - f(h)) / 6``) on
-   the regressor predicted over the coming period: measured signals
-   continue their parabola, ``u_m`` is held (as the leader holds it), and
-   ``u`` is extrapolated linearly from ``u_{k-1}, u_{k-2}``.  ``L`` is the
-   weight that makes a piecewise-constant signal act on any smooth
-   low-pass filter like ``v(t)`` to ``O(h^4)``; the plain design's
-   ``u_k = v(t_k)`` does so only to ``O(h)``.
+   (the mean by Simpson's rule, ``omega'`` the slope inside a period)
+   evaluated on the regressor predicted over the coming period and
+   reconstructed over the last one: measured signals follow their
+   parabola, ``u_m`` is held (as the leader holds it), and ``u`` is
+   extrapolated linearly from ``u_{k-1}, u_{k-2}``.  This weight makes the
+   piecewise-constant ``u`` act through ``W_m`` like the continuous
+   ``v(t)`` up to ``O(h^3)`` even though ``u`` and ``u_m`` make the slopes
+   of the filtered signals jump at every sample (derivation (S1) in the
+   docs); the plain design's ``u_k = v(t_k)`` does so only to ``O(h)``.
 3. **Adaptive laws.**  Unchanged, and on the *continuous* regressor:
    ``zeta_k = W_m[omega](t_k)`` and ``W_m[u](t_k)`` are exact samples of
    the continuous filters under the held ``u``, so the linear error form
-   ``epsilon = rho* (theta - theta*)^T zeta + (rho - rho*) xi`` (eq. (5.x),
-   Section 5) holds for whatever ``u`` is applied.  The hold error no longer
+   ``epsilon = rho* (theta - theta*)^T zeta + (rho - rho*) xi`` (the linear
+   error form of Sections 3-5) holds for whatever ``u`` is applied.  The hold error no longer
    biases the estimates.
 
 Everything is a linear map of the filter-bank state, so the sampled design
