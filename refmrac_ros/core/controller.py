@@ -23,6 +23,7 @@ from refmrac_ros.core.design import (
     uses_state_feedback,
 )
 from refmrac_ros.core.lti import a_vector_poly, companion, foh, output_row, poly_from_roots, zoh
+from refmrac_ros.core.laws import GRADIENT, AdaptiveLaw
 from refmrac_ros.core.robust import PAPER, RobustLaw
 from refmrac_ros.core.sampled import sampled_matrices
 from refmrac_ros.errors import AssumptionError, DimensionError
@@ -311,6 +312,8 @@ class AdaptiveController:
         False gives the fixed controller ``u = theta(0)^T omega`` (the laws never run).
     design : {"continuous", "sampled"}
         Sampled-data implementation (see :func:`build_filter_bank`).
+    law : AdaptiveLaw
+        Gradient (the paper's, default) or least squares, and the step (:mod:`refmrac_ros.core.laws`).
     """
 
     scheme: str
@@ -330,6 +333,7 @@ class AdaptiveController:
     diff_tau: float | None = None
     adaptive: bool = True
     design: str = "continuous"
+    law: AdaptiveLaw = GRADIENT
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.rate) and self.rate > 0):
@@ -351,7 +355,12 @@ class AdaptiveController:
         if not isinstance(self.robust, RobustLaw):
             raise AssumptionError("robust", "must be a RobustLaw")
         self.robust.check_initial(theta0, float(self.rho0), self.sign_kp)
+        if not isinstance(self.law, AdaptiveLaw):
+            raise AssumptionError("law", "must be an AdaptiveLaw")
+        self.P0 = self.law.covariance(theta0, float(self.rho0)) if self.law.kind == "least_squares" else np.zeros((0, 0))
+        self.P = self.P0.copy()
         self.mods = self.robust.vector()
+        self.law.fill(self.mods, self.h, self.Gam, float(self.gamma), float(self.rho0), self.P0)
         self.theta = theta0.copy()
         self.rho = np.array([float(self.rho0)])
         N = self.bank.Phi.shape[0]
@@ -378,7 +387,7 @@ class AdaptiveController:
         kernels.controller_step(self.meas.copy(), self.z.copy(), self.s_prev.copy(), self.s_now.copy(),
                                 self.theta.copy(), self.rho.copy(), self.bank.Phi, self.bank.G0, self.bank.G1,
                                 self.bank.Cw, self.bank.Dw, self.bank.Cz, self.bank.cv, self.bank.nz, self.Gam,
-                                float(self.gamma), float(self.sign_kp), self.h, 1, self.mods, self.omega.copy(),
+                                self.P.copy(), self.P0, float(self.gamma), float(self.sign_kp), self.h, 1, self.mods, self.omega.copy(),
                                 self.zeta.copy(), self.diag.copy(), 0, 0.0)
 
     @property
@@ -449,7 +458,8 @@ class AdaptiveController:
         """
         u = kernels.controller_step(meas, self.z, self.s_prev, self.s_now, self.theta, self.rho,
                                     self.bank.Phi, self.bank.G0, self.bank.G1, self.bank.Cw, self.bank.Dw,
-                                    self.bank.Cz, self.bank.cv, self.bank.nz, self.Gam, float(self.gamma),
+                                    self.bank.Cz, self.bank.cv, self.bank.nz, self.Gam, self.P, self.P0,
+                                    float(self.gamma),
                                     float(self.sign_kp), self.h, 1 if adapt and self.adaptive else 0, self.mods,
                                     self.omega, self.zeta, self.diag,
                                     0 if override is None else 1, 0.0 if override is None else float(override))

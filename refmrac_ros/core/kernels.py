@@ -24,7 +24,14 @@ N_DIAG = 7
 #: Indices into the robust-modification vector ``mods`` (all zero = the paper's laws;
 #: see :mod:`refmrac_ros.core.robust` for the formulas).
 M_THETA_MAX, M_RHO_MIN, M_RHO_MAX, M_SIGMA, M_SIGMA_M0, M_SIGMA_M0_RHO, M_DEADZONE = range(7)
-N_MODS = 7
+#: The adaptive law and its discretisation (see :mod:`refmrac_ros.core.laws`): ``M_LAW`` 0 gradient,
+#: 1 least squares; ``M_KBAR`` > 0 takes the implicit theta step with that bound on ``|k_p|``;
+#: ``M_RHO_IMPLICIT`` 1 takes the implicit rho step; ``M_RESET`` the covariance-resetting
+#: threshold on ``min diag P``; ``M_FORGET`` the forgetting rate (1/s), active while
+#: ``trace P < M_PMAX``.
+#: ``M_KAPPA_MIN`` floors ``|rho|`` in the least-squares regressor ``rho zeta``.
+M_LAW, M_KBAR, M_RHO_IMPLICIT, M_RESET, M_FORGET, M_PMAX, M_KAPPA_MIN = range(7, 14)
+N_MODS = 14
 
 
 @njit(cache=True)
@@ -57,7 +64,7 @@ def leader_input(x_m, k_1m, v_m):
 
 @njit(cache=True)
 def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz, cv, nz,
-                    Gam, gam, sgn, h, adapt, mods, omega, zeta, diag, override, u_safe):
+                    Gam, P, P0, gam, sgn, h, adapt, mods, omega, zeta, diag, override, u_safe):
     """One sample of the unified adaptive controller (Section 5).
 
     Parameters
@@ -80,7 +87,9 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
         (:func:`refmrac_ros.core.controller.sparsity`); only those terms are
         added, in the order of the dense products, so the result is the same.
     Gam : ndarray, shape (n_theta, n_theta)
-        Adaptation gain ``Gamma = Gamma^T > 0``.
+        Adaptation gain ``Gamma = Gamma^T > 0`` (gradient law).
+    P, P0 : ndarray, shape (n_theta, n_theta)
+        Least squares: the covariance (updated in place) and its reset value.
     gam : float
         Adaptation gain ``gamma > 0``.
     sgn : float
@@ -156,7 +165,7 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
     diag[D_V] = u
     diag[D_WV] = wv
     if adapt and finite:
-        _adapt(theta, rho, zeta, eps, xi, m2, Gam, gam, sgn, h, mods)
+        _adapt(theta, rho, zeta, eps, xi, m2, Gam, P, P0, gam, sgn, h, mods)
     s_now[0] = applied
     s_now[1] = u if finite else applied  # never feed a non-finite value to the filters
     s_prev[:] = s_now
@@ -174,34 +183,78 @@ def _switching_sigma(norm, sigma0, M0):
 
 
 @njit(cache=True)
-def _adapt(theta, rho, zeta, eps, xi, m2, Gam, gam, sgn, h, mods):
+def _adapt(theta, rho, zeta, eps, xi, m2, Gam, P, P0, gam, sgn, h, mods):
     """Adaptive laws (4.19)-(4.20) by forward Euler, with the optional robust modifications.
 
     With ``mods`` all zero every branch below is skipped and the arithmetic
     is exactly the paper's laws (the zero leakage terms add exact zeros).
+    Least squares (:func:`_adapt_ls`) and the implicit steps are described in
+    :mod:`refmrac_ros.core.laws`.
     """
+    if mods[M_LAW] == 1.0:
+        _adapt_ls(theta, rho, zeta, eps, xi, m2, P, P0, sgn, h, mods)
+        return
     nt = theta.shape[0]
-    f = eps / m2
-    g0 = mods[M_DEADZONE]
-    if g0 > 0.0:
-        m = np.sqrt(m2)
-        if abs(eps) <= g0 * m:
-            return
-        f = (eps - g0 * m * np.sign(eps)) / m2
-    sig = 0.0
-    sig_rho = 0.0
-    if mods[M_SIGMA] > 0.0:
-        sig = _switching_sigma(np.sqrt(np.dot(theta, theta)), mods[M_SIGMA], mods[M_SIGMA_M0])
-        sig_rho = _switching_sigma(abs(rho[0]), mods[M_SIGMA], mods[M_SIGMA_M0_RHO])
+    kbar = mods[M_KBAR]
+    active, e_eff = _dead_zone(eps, m2, mods[M_DEADZONE])
+    if not active:
+        return
+    den = m2
+    if kbar > 0.0:                     # implicit step: h k_bar lambda_max(Gamma) > 1
+        den = m2 + h * kbar * _quad(Gam, zeta)
+    f = e_eff / den
+    sig, sig_rho = _sigmas(theta, rho, mods)
     dth = np.empty(nt)
     for i in range(nt):
         acc = 0.0
         for j in range(nt):
             acc += Gam[i, j] * (sgn * zeta[j] * f + sig * theta[j])
         dth[i] = -h * acc
+    _step_theta(theta, dth, Gam, mods)
+    f_rho = e_eff / m2 if mods[M_RHO_IMPLICIT] == 0.0 else e_eff / (m2 + h * gam * xi * xi)
+    drho = -h * gam * (xi * f_rho + sig_rho * rho[0])
+    _step_rho(rho, drho, sgn, mods)
+
+
+@njit(cache=True)
+def _quad(A, x):
+    """``x^T A x``."""
+    q = 0.0
+    for i in range(x.shape[0]):
+        acc = 0.0
+        for j in range(x.shape[0]):
+            acc += A[i, j] * x[j]
+        q += x[i] * acc
+    return q
+
+
+@njit(cache=True)
+def _dead_zone(eps, m2, g0):
+    """Relative dead zone: ``(False, 0)`` while ``|epsilon| <= g0 m``, else ``(True, epsilon`` moved in by ``g0 m)``."""
+    if g0 > 0.0:
+        m = np.sqrt(m2)
+        if abs(eps) <= g0 * m:
+            return False, 0.0
+        return True, eps - g0 * m * np.sign(eps)
+    return True, eps
+
+
+@njit(cache=True)
+def _sigmas(theta, rho, mods):
+    """Switching-sigma leakage rates of ``theta`` and ``rho`` (0 when off)."""
+    if mods[M_SIGMA] > 0.0:
+        return (_switching_sigma(np.sqrt(np.dot(theta, theta)), mods[M_SIGMA], mods[M_SIGMA_M0]),
+                _switching_sigma(abs(rho[0]), mods[M_SIGMA], mods[M_SIGMA_M0_RHO]))
+    return 0.0, 0.0
+
+
+@njit(cache=True)
+def _step_theta(theta, dth, G, mods):
+    """``theta += dth``, projected onto ``||theta|| <= theta_max`` in the metric ``G`` when set."""
+    nt = theta.shape[0]
     tmax = mods[M_THETA_MAX]
     if tmax > 0.0:
-        _project_ball(theta, dth, Gam, tmax)
+        _project_ball(theta, dth, G, tmax)
     for i in range(nt):
         theta[i] += dth[i]
     if tmax > 0.0:
@@ -209,7 +262,11 @@ def _adapt(theta, rho, zeta, eps, xi, m2, Gam, gam, sgn, h, mods):
         if nrm > tmax:  # back onto the ball: the closest point
             for i in range(nt):
                 theta[i] *= tmax / nrm
-    drho = -h * gam * (xi * f + sig_rho * rho[0])
+
+
+@njit(cache=True)
+def _step_rho(rho, drho, sgn, mods):
+    """``rho += drho``, held inside ``[rho_min, rho_max]`` (in ``sign[k_p] rho``) when set."""
     rmin = mods[M_RHO_MIN]
     rmax = mods[M_RHO_MAX]
     if rmin > 0.0 or rmax > 0.0:
@@ -223,6 +280,90 @@ def _adapt(theta, rho, zeta, eps, xi, m2, Gam, gam, sgn, h, mods):
         elif rmax > 0.0 and r > rmax:
             drho = sgn * rmax - rho[0]
     rho[0] += drho
+
+
+@njit(cache=True)
+def _adapt_ls(theta, rho, zeta, eps, xi, m2, P, P0, sgn, h, mods):
+    """Normalised least squares on ``vartheta = [theta; rho]`` (see :mod:`refmrac_ros.core.laws`).
+
+    ``epsilon = rho* (theta - theta*)^T zeta + (rho - rho*) xi`` is linear in
+    ``vartheta`` with regressor ``psi = [rho_bar zeta; xi]``, ``rho_bar`` the
+    estimate of ``rho* = k_p`` with ``|rho_bar| >= M_KAPPA_MIN``.  One step,
+    ``P`` of shape (n_theta + 1, n_theta + 1)::
+
+        D = m^2 + h psi^T P psi
+        vartheta <- vartheta - h P psi epsilon / D
+        P <- P - h (P psi)(P psi)^T / D
+    """
+    nt = theta.shape[0]
+    active, e_eff = _dead_zone(eps, m2, mods[M_DEADZONE])
+    if not active:
+        return
+    rbar = sgn * max(abs(rho[0]), mods[M_KAPPA_MIN])
+    n1 = nt + 1
+    psi = np.empty(n1)
+    for i in range(nt):
+        psi[i] = rbar * zeta[i]
+    psi[nt] = xi
+    pp = np.empty(n1)                 # P psi
+    for i in range(n1):
+        acc = 0.0
+        for j in range(n1):
+            acc += P[i, j] * psi[j]
+        pp[i] = acc
+    q = np.dot(psi, pp)
+    den = m2 + h * q
+    f = e_eff / den
+    sig, sig_rho = _sigmas(theta, rho, mods)
+    dth = np.empty(nt)
+    for i in range(nt):
+        acc = 0.0
+        if sig > 0.0:
+            for j in range(nt):
+                acc += P[i, j] * theta[j]
+        dth[i] = -h * (pp[i] * f + sig * acc)
+    _step_theta(theta, dth, P[:nt, :nt], mods)
+    _step_rho(rho, -h * (pp[nt] * f + sig_rho * P[nt, nt] * rho[0]), sgn, mods)
+    _covariance(P, P0, psi, pp, q, den, h, mods)
+
+
+@njit(cache=True)
+def _covariance(P, P0, psi, pp, q, den, h, mods):
+    """``P <- P - h (P psi)(P psi)^T / (m^2 + h psi^T P psi)``, then forgetting and resetting.
+
+    ``pp = P psi`` and ``q = psi^T P psi`` before the step, ``den`` the
+    denominator.  The matrix-inversion-lemma form keeps ``P`` positive
+    definite for any step, and it is written exactly symmetric.  Resetting
+    fires when the gain along the current regressor has fallen below
+    ``M_RESET`` times its value under ``P(0)``: directions the input never
+    excites keep ``P(0)``, so a test on ``lambda_min(P)`` would never fire.
+    A non-finite or non-positive diagonal (rounding with a huge ``P``) also
+    resets.
+    """
+    n1 = P.shape[0]
+    k = h / den
+    for i in range(n1):
+        for j in range(i, n1):
+            P[i, j] -= (pp[i] * pp[j]) * k
+            P[j, i] = P[i, j]        # exactly symmetric, whatever the rounding
+    beta = mods[M_FORGET]
+    if beta > 0.0:
+        tr = 0.0
+        for i in range(n1):
+            tr += P[i, i]
+        if tr < mods[M_PMAX]:
+            for i in range(n1):
+                for j in range(n1):
+                    P[i, j] *= 1.0 + h * beta
+    reset = mods[M_RESET]
+    if reset > 0.0:
+        if q < reset * _quad(P0, psi):
+            P[:, :] = P0
+            return
+    for i in range(n1):
+        if not (P[i, i] > 0.0 and P[i, i] < np.inf):
+            P[:, :] = P0
+            return
 
 
 @njit(cache=True)
