@@ -79,5 +79,12 @@ controller:
     M0: 0.0
     M0_rho: 0.0
     dead_zone: 0.0
+    law: gradient
+    P0_scale: 0.0
+    P0: [0.0]
+    reset: 0.0
+    forgetting: 0.0
+    P_max_factor: 1.0
+    k_bar: 0.0
     Lambda: [1.0, 6.0, 12.0, 8.0]
     Lambda_e: [1.0, 6.0, 12.0, 8.0]

@@ -37,6 +37,16 @@ from refmrac_ros.core.disturbance import (
 )
 from refmrac_ros.core.lti import StateSpace, poly_from_roots
 from refmrac_ros.core.reference import MAX_ABS, Reference, parse_reference
+from refmrac_ros.core.laws import (
+    DEFAULT_NOISE,
+    DEFAULT_PRIOR,
+    GRADIENT,
+    LAWS,
+    LEAST_SQUARES,
+    AdaptiveLaw,
+    prior_scale,
+    scaled_gain,
+)
 from refmrac_ros.core.robust import PAPER, RobustLaw
 from refmrac_ros.core.systems import Leader, Plant
 from refmrac_ros.errors import ConfigError, RefmracError
@@ -55,13 +65,28 @@ _PLANT = dict(_MODEL, noise=False, input_disturbance=False, changes=False)
 _LEADER = dict(_MODEL, k_1m=True, reference=True, noise=False)
 _CTRL = {"P_m": True, "Lambda": False, "Lambda_e": False, "Gamma": True, "gamma": True,
          "sign_kp": True, "theta0": True, "rho0": True, "hold": False, "diff_tau": False, "adaptive": False,
-         "robust": False, "design": False}
+         "robust": False, "design": False, "law": False}
 _ROBUST = {"projection": False, "sigma": False, "dead_zone": False}
 
 
 # ---------------------------------------------------------------------------
 # Field readers
 # ---------------------------------------------------------------------------
+
+class _Loader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that also reads ``1e-3`` and ``1e12`` as numbers (YAML 1.2),
+    where YAML 1.1 would read them as strings and the config would refuse them."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"), list("-+0123456789"))
+
+
+def load_yaml(text: str):
+    """Plain data from YAML text (safe: no objects are ever built)."""
+    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+
 
 def check_keys(value, path: str, allowed: dict[str, bool]) -> dict:
     """``value`` must be a mapping with the required keys and no unknown ones."""
@@ -90,8 +115,9 @@ def number(value, path: str, *, positive: bool = False, lo: float | None = None,
     v = float(value)
     if not math.isfinite(v):
         raise ConfigError(path, f"must be finite, got {v}")
-    if abs(v) > MAX_ABS:
-        raise ConfigError(path, f"magnitude {v:g} is beyond {MAX_ABS:g}")
+    limit = MAX_ABS if hi is None else max(MAX_ABS, hi)   # a field may allow more (e.g. a prior scale)
+    if abs(v) > limit:
+        raise ConfigError(path, f"magnitude {v:g} is beyond {limit:g}")
     if positive and v <= 0:
         raise ConfigError(path, f"must be positive, got {v:g}")
     if lo is not None and v < lo:
@@ -211,6 +237,8 @@ class Scenario:
     leader_noise: MeasurementNoise = field(default_factory=MeasurementNoise)
     #: ``controller.design``: ``continuous`` (the paper's design) or ``sampled``.
     controller_design: str = "continuous"
+    #: ``controller.law``: the paper's gradient law (default) or least squares.
+    law: AdaptiveLaw = GRADIENT
 
     @property
     def h(self) -> float:
@@ -235,7 +263,8 @@ class Scenario:
     def make_controller(self) -> AdaptiveController:
         return AdaptiveController(self.scheme, self.plant.n, self.leader.n, self.P_m, self.rate, self.Gamma,
                                   self.gamma, self.sign_kp, self.theta0, self.rho0, self.Lambda, self.Lambda_e,
-                                  self.hold, self.robust, self.diff_tau, self.adaptive, self.controller_design)
+                                  self.hold, self.robust, self.diff_tau, self.adaptive, self.controller_design,
+                                  self.law)
 
     def with_overrides(self, *, rate: float | None = None, duration: float | None = None,
                        scheme: str | None = None) -> "Scenario":
@@ -299,8 +328,19 @@ def _k_1m(value, leader: StateSpace) -> np.ndarray:
     return k
 
 
-def _initial(value, path: str, nominal, what: str):
+def _initial(value, path: str, nominal, what: str, assumed=None):
+    """``theta0``/``rho0``: numbers, ``{nominal_scale: s}`` (``s`` times the true leader's
+    nominal design) or ``{nominal_of: follower}`` (the nominal design for a leader
+    assumed to fly like the follower's own model: the realistic start when the
+    leader is unknown)."""
     if isinstance(value, dict):
+        if "nominal_of" in value:
+            check_keys(value, path, {"nominal_of": True})
+            if value["nominal_of"] != "follower":
+                raise ConfigError(f"{path}.nominal_of", f"must be follower, got {_show(value['nominal_of'])}")
+            if isinstance(assumed, ConfigError):
+                raise assumed
+            return assumed.theta.copy() if what == "vector" else assumed.rho
         check_keys(value, path, {"nominal_scale": True})
         s = number(value["nominal_scale"], f"{path}.nominal_scale")
         return s * nominal
@@ -310,6 +350,59 @@ def _initial(value, path: str, nominal, what: str):
             raise ConfigError(path, f"must have n_theta = {nominal.size} entries, got {v.size}")
         return v
     return number(value, path)
+
+
+def _assumed_design(scheme, plant, leader, P_m, Lambda, Lambda_e, path: str):
+    """The nominal design for a leader equal to the follower's model, or the error saying why not."""
+    if plant.n != leader.n:
+        return ConfigError(f"{path}.nominal_of", f"follower needs a leader of the follower's order n = {plant.n} "
+                           f"(the leader has n_m = {leader.n}): theta has another size")
+    try:
+        return nominal_design(scheme, plant, plant, P_m, Lambda, Lambda_e)
+    except RefmracError as exc:
+        return ConfigError(f"{path}.nominal_of", getattr(exc, "reason", str(exc)))
+
+
+#: Settings of each adaptive law in ``controller.law: {kind: {...}}``.
+_LAW_KEYS = {"gradient": {"k_bar": False},
+             "least_squares": {"P0": False, "reset": False, "forgetting": False, "P_max_factor": False}}
+
+
+def _law(value, h: float) -> AdaptiveLaw:
+    """``controller.law``: ``gradient`` | ``least_squares`` or ``{kind: {settings}}`` (:mod:`refmrac_ros.core.laws`)."""
+    path = "controller.law"
+    if isinstance(value, str):
+        kind = choice(value, path, LAWS)
+        value = {kind: {}}
+    if not isinstance(value, dict) or len(value) != 1:
+        raise ConfigError(path, f"must be one of {', '.join(LAWS)} or a mapping of one of them to its settings")
+    (kind, settings), = value.items()
+    choice(kind, path, LAWS)
+    settings = check_keys({} if settings is None else settings, f"{path}.{kind}", _LAW_KEYS[kind])
+    kw = (GRADIENT if kind == "gradient" else LEAST_SQUARES).as_dict()
+    if kind == "least_squares" and "P0" not in settings:
+        kw["P0_scale"] = prior_scale(DEFAULT_PRIOR, DEFAULT_NOISE, h)
+    for key, v in settings.items():
+        where = f"{path}.{kind}.{key}"
+        if key == "P0":
+            if isinstance(v, dict) and "scaled" in v:
+                check_keys(v, where, {"scaled": True})
+                kw["P0_scale"] = number(v["scaled"], f"{where}.scaled", positive=True, hi=1e12)
+            elif isinstance(v, dict):
+                check_keys(v, where, {"prior": False, "noise": False})
+                kw["P0_scale"] = prior_scale(
+                    number(v.get("prior", DEFAULT_PRIOR), f"{where}.prior", positive=True, hi=1e3),
+                    number(v.get("noise", DEFAULT_NOISE), f"{where}.noise", lo=1e-12, hi=1e3), h)
+            else:
+                kw["P0"] = number(v, where, positive=True, hi=1e15) if not isinstance(v, list) else \
+                    array(v, where, 1).tolist()
+                kw["P0_scale"] = 0.0
+        else:
+            kw[key] = number(v, where, lo=0.0, hi=1e12)
+    try:
+        return AdaptiveLaw(**kw)
+    except RefmracError as exc:
+        raise ConfigError(f"{path}.{kind}.{getattr(exc, 'what', '')}", getattr(exc, "reason", str(exc))) from None
 
 
 def _robust(value) -> RobustLaw:
@@ -444,8 +537,13 @@ def scenario_from_dict(raw) -> Scenario:
     _guard("leader", check_leader, leader, n_star, ym)
     _guard("controller.sign_kp", check_plant, plant, sign)
     Gamma = c["Gamma"]
-    Gamma = number(Gamma, "controller.Gamma", positive=True) if not isinstance(Gamma, list) else \
-        array(Gamma, "controller.Gamma", 2 if Gamma and isinstance(Gamma[0], list) else 1)
+    Gamma_scaled = None
+    if isinstance(Gamma, dict):
+        check_keys(Gamma, "controller.Gamma", {"scaled": True})
+        Gamma_scaled = number(Gamma["scaled"], "controller.Gamma.scaled", positive=True, hi=1e12)
+    else:
+        Gamma = number(Gamma, "controller.Gamma", positive=True) if not isinstance(Gamma, list) else \
+            array(Gamma, "controller.Gamma", 2 if Gamma and isinstance(Gamma[0], list) else 1)
     gamma = number(c["gamma"], "controller.gamma", positive=True)
     hold = choice(c.get("hold", "foh"), "controller.hold", HOLDS)
     diff_tau = None
@@ -461,6 +559,7 @@ def scenario_from_dict(raw) -> Scenario:
     adaptive = boolean(c.get("adaptive", True), "controller.adaptive")
     ctrl_design = choice(c.get("design", "continuous"), "controller.design", DESIGNS)
     robust = _robust(c.get("robust", {}))
+    law = _law(c.get("law", "gradient"), 1.0 / rate)
     noise = parse_noise(p["noise"], "plant.noise") if "noise" in p else MeasurementNoise()
     dist_desc = p.get("input_disturbance")
     if dist_desc is not None:
@@ -468,8 +567,15 @@ def scenario_from_dict(raw) -> Scenario:
     changes = parse_changes(p.get("changes", []), plant, sign, duration)
 
     design = _guard("design", nominal_design, scheme, plant, leader, P_m, Lambda, Lambda_e)
-    theta0 = _initial(c["theta0"], "controller.theta0", design.theta, "vector")
-    rho0 = _initial(c["rho0"], "controller.rho0", design.rho, "scalar")
+    assumed = None
+    if any(isinstance(c[k], dict) and "nominal_of" in c[k] for k in ("theta0", "rho0")):
+        assumed = _assumed_design(scheme, plant, leader, P_m, Lambda, Lambda_e, "controller.theta0")
+    theta0 = _initial(c["theta0"], "controller.theta0", design.theta, "vector", assumed)
+    if isinstance(assumed, ConfigError):
+        assumed = ConfigError(assumed.field.replace("theta0", "rho0"), assumed.reason)
+    rho0 = _initial(c["rho0"], "controller.rho0", design.rho, "scalar", assumed)
+    if Gamma_scaled is not None:
+        Gamma = scaled_gain(np.asarray(theta0, float), Gamma_scaled)
     if sign * rho0 <= 0:
         raise ConfigError("controller.rho0", f"must have the sign of k_p ({sign:+d}), got {rho0:g}")
     try:
@@ -479,7 +585,7 @@ def scenario_from_dict(raw) -> Scenario:
     sc = Scenario(name, scheme, rate, duration, plant, plant_x0, leader, leader_x0, k_1m, reference,
                   ld["reference"], P_m, Lambda, Lambda_e, Gamma, gamma, sign, np.asarray(theta0, float),
                   float(rho0), hold, desc, raw, design, robust, diff_tau, adaptive, changes, noise,
-                  dist_desc, leader_noise, ctrl_design)
+                  dist_desc, leader_noise, ctrl_design, law)
     _guard("controller", sc.make_controller)  # gains of the right size, positive definite
     return sc
 
@@ -496,7 +602,7 @@ def load_scenario(path) -> Scenario:
     if len(text) > 1_000_000:
         raise ConfigError(str(path), "is larger than 1 MB")
     try:
-        raw = yaml.safe_load(text)  # safe_load builds plain data only, never objects
+        raw = load_yaml(text)  # plain data only, never objects
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark else ""

@@ -15,10 +15,11 @@ import math
 import numpy as np
 import yaml
 
-from refmrac_ros.config import Scenario, boolean, choice, number, parse_changes
+from refmrac_ros.config import Scenario, boolean, choice, load_yaml, number, parse_changes
 from refmrac_ros.core.controller import DESIGNS, HOLDS, AdaptiveController
 from refmrac_ros.core.design import CONTROLLERS, is_baseline, uses_leader_observer, uses_state_feedback
 from refmrac_ros.core.disturbance import MeasurementNoise, parse_input_disturbance, parse_seed
+from refmrac_ros.core.laws import LAWS, AdaptiveLaw
 from refmrac_ros.core.lti import StateSpace
 from refmrac_ros.core.reference import parse_reference
 from refmrac_ros.core.robust import RobustLaw
@@ -80,7 +81,7 @@ def controller_params(sc: Scenario) -> dict:
          "theta0": _flat(sc.theta0), "rho0": float(sc.rho0), "hold": sc.hold,
          "stale_periods": 5.0, "safe_mode": "hold", "u_safe": 0.0, "metrics_window": 10.0,
          "adaptive": bool(sc.adaptive), "design": sc.controller_design,
-         **{k: float(v) for k, v in sc.robust.as_dict().items()}}
+         **{k: float(v) for k, v in sc.robust.as_dict().items()}, **law_params(sc.law, sc.theta0, sc.rho0)}
     if sc.diff_tau is not None:
         p["diff_tau"] = float(sc.diff_tau)
     if sc.Lambda is not None:
@@ -88,6 +89,29 @@ def controller_params(sc: Scenario) -> dict:
     if sc.Lambda_e is not None:
         p["Lambda_e"] = _flat(sc.Lambda_e)
     return p
+
+
+def law_params(law: AdaptiveLaw, theta0: np.ndarray, rho0: float) -> dict:
+    """Node parameters of the adaptive law (the node rebuilds ``P(0)`` from ``theta0``,
+    ``rho0`` and ``P0_scale`` with the same function, so it runs the same ``P(0)`` bit for bit)."""
+    ls = law.kind == "least_squares"
+    P0 = np.diag(law.covariance(theta0, rho0)) if ls and not law.P0_scale else np.zeros(1)
+    return {"law": law.kind, "P0_scale": float(law.P0_scale), "P0": _flat(P0), "reset": float(law.reset),
+            "forgetting": float(law.forgetting), "P_max_factor": float(law.P_max_factor), "k_bar": float(law.k_bar)}
+
+
+def build_law(p: dict) -> AdaptiveLaw:
+    """The adaptive law from the node parameters of :func:`law_params`."""
+    kind = choice(p.get("law", "gradient"), "law", LAWS)
+    kw = {key: number(p.get(key, default), key, lo=0.0, hi=1e12)
+          for key, default in (("P0_scale", 0.0), ("reset", 0.0), ("forgetting", 0.0), ("P_max_factor", 1.0),
+                               ("k_bar", 0.0))}
+    if kind == "least_squares" and not kw["P0_scale"]:
+        kw["P0"] = _vec(p, "P0").tolist()
+    try:
+        return AdaptiveLaw(kind, **kw)
+    except RefmracError as exc:
+        raise ConfigError(getattr(exc, "what", "law"), getattr(exc, "reason", str(exc))) from None
 
 
 def params_for(sc: Scenario, clock: str = "sim", steps: int | None = None, nodes=NODE_NAMES[:3],
@@ -182,7 +206,7 @@ def _json_param(p: dict, key: str):
     if not isinstance(text, str) or len(text) > 200_000:
         raise ConfigError(key, "must be a YAML/JSON string of at most 200000 characters")
     try:
-        return yaml.safe_load(text)
+        return load_yaml(text)
     except yaml.YAMLError:
         raise ConfigError(key, "is not valid YAML/JSON") from None
 
@@ -212,7 +236,7 @@ def build_leader(p: dict) -> Leader:
     if not isinstance(text, str) or len(text) > 20_000:
         raise ConfigError("reference", "must be a YAML/JSON string of at most 20000 characters")
     try:
-        desc = yaml.safe_load(text)  # plain data only; never evaluated
+        desc = load_yaml(text)  # plain data only; never evaluated
     except yaml.YAMLError:
         raise ConfigError("reference", "is not valid YAML/JSON") from None
     ref = parse_reference(desc, "reference")
@@ -249,6 +273,7 @@ def build_controller(p: dict) -> AdaptiveController:
     except RefmracError as exc:
         raise ConfigError(getattr(exc, "what", "robust"), getattr(exc, "reason", str(exc))) from None
     gamma = number(_get(p, "gamma"), "gamma", positive=True)
+    law = build_law(p)
     rho0 = number(_get(p, "rho0"), "rho0")
     if sign * rho0 <= 0:
         raise ConfigError("rho0", f"must have the sign of k_p ({sign:+d}), got {rho0:g}")
@@ -266,7 +291,7 @@ def build_controller(p: dict) -> AdaptiveController:
         raise ConfigError("Gamma", f"must have 1, n_theta = {nt} or n_theta^2 entries, got {G.size}")
     try:
         return AdaptiveController(scheme, n, n_m, _vec(p, "P_m"), rate_of(p), Gamma, gamma, int(sign), theta0,
-                                  rho0, Lam, Lam_e, hold, robust, diff_tau, adaptive, design)
+                                  rho0, Lam, Lam_e, hold, robust, diff_tau, adaptive, design, law)
     except ConfigError:
         raise
     except RefmracError as exc:

@@ -140,22 +140,34 @@ def test_baseline_runs_as_a_node_and_equals_the_simulator(tmp_path):
                                "theta_20", "theta_3"]
 
 
-def test_sampled_design_through_the_nodes_equals_the_simulator_bit_for_bit(tmp_path):
-    """config/unlike_leader.yaml (design: sampled, of_ym), 8 s in sim mode, recorded."""
-    raw = yaml.safe_load(open("config/unlike_leader.yaml"))
-    raw.update(name="unlike-nodes", duration=8.0)
-    cfg = tmp_path / "unlike.yaml"
+def _nodes_equal_simulator(config, name, tmp_path, duration=8.0):
+    """Run ``config`` for ``duration`` s through the nodes (sim mode); y, y_m, u, theta equal the simulator's."""
+    raw = yaml.safe_load(open(config))
+    raw.update(name=name, duration=duration)
+    cfg = tmp_path / f"{name}.yaml"
     cfg.write_text(yaml.safe_dump(raw))
     run_sim(cfg, tmp_path / "run")
     sc = load_scenario(cfg)
-    assert sc.controller_design == "sampled"
     ref = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
     log = open_log(tmp_path / "run" / "run.mcap")
     N = sc.steps
-    for name, nodes, sim in (("y", read_series(log, T["follower"]).channel("y"), ref.y),
+    for what, nodes, sim in (("y", read_series(log, T["follower"]).channel("y"), ref.y),
                              ("y_m", read_series(log, T["leader"]).channel("y_m"), ref.y_m),
                              ("u", read_series(log, T["u"]).channel("u"), ref.u)):
-        assert nodes.size >= N, name
-        assert np.array_equal(nodes[:N], sim), name
+        assert nodes.size >= N, what
+        assert np.array_equal(nodes[:N], sim), what
     theta = read_series(log, T["diagnostics"]).values[:N, -ref.theta.shape[1]:]
     assert np.array_equal(theta[:-1], ref.theta[1:])
+    return sc
+
+
+def test_sampled_design_through_the_nodes_equals_the_simulator_bit_for_bit(tmp_path):
+    """config/unlike_leader.yaml (design: sampled, of_ym), 8 s in sim mode, recorded."""
+    sc = _nodes_equal_simulator("config/unlike_leader.yaml", "unlike-nodes", tmp_path)
+    assert sc.controller_design == "sampled"
+
+
+def test_least_squares_through_the_nodes_equals_the_simulator_bit_for_bit(tmp_path):
+    """config/unknown_leader_20_fig2.yaml (least squares from the follower's own model), 8 s in sim mode."""
+    sc = _nodes_equal_simulator("config/unknown_leader_20_fig2.yaml", "ls-nodes", tmp_path)
+    assert sc.law.kind == "least_squares"

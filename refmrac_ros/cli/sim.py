@@ -43,6 +43,7 @@ def summarize(sc, r: SimResult) -> dict:
                        "input_disturbance": sc.disturbance_desc, "changes_at_s": [c.at for c in sc.changes]},
         "steps_per_s": r.steps / r.wall_time if r.wall_time > 0 else None,
         "design": sc.controller_design,
+        "law": sc.law.as_dict(),
         "between": _between(r),
     }
 
@@ -62,7 +63,8 @@ def _between(r: SimResult) -> dict | None:
 def summary_text(s: dict) -> str:
     m = s["metrics"]
     lines = [
-        f"scenario {s['scenario']} ({s['scheme']}, {s['design']} design), {s['steps']} samples at {s['rate_hz']:g} Hz",
+        f"scenario {s['scenario']} ({s['scheme']}, {s['design']} design, {s.get('law', {}).get('kind', 'gradient')} "
+        f"law), {s['steps']} samples at {s['rate_hz']:g} Hz",
         f"  y_m at end          {s['y_m_final']:+.6f} rad",
         f"  max |e| overall     {m['max_abs_e']:.3e} rad",
         f"  max |e| first {m['window_s']:g} s  {m['max_abs_e_first_window']:.3e} rad",

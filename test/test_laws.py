@@ -1,0 +1,265 @@
+"""Adaptive laws (refmrac_ros.core.laws): least squares, per-parameter scaling, the step bound, a realistic start."""
+
+import dataclasses
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+import yaml
+
+from refmrac_ros.config import load_scenario, scenario_from_dict
+from refmrac_ros.core import kernels
+from refmrac_ros.core.design import nominal_design
+from refmrac_ros.core.laws import LEAST_SQUARES, AdaptiveLaw, scaled_gain
+from refmrac_ros.core.simulate import simulate
+from refmrac_ros.errors import ConfigError
+
+
+def _mods(law, nt, h=0.01, Gam=None, gamma=5.0, rho0=-0.02, P0=None):
+    m = np.zeros(kernels.N_MODS)
+    law.fill(m, h, np.eye(nt) * 5.0 if Gam is None else Gam, gamma, rho0, P0 if P0 is not None else np.eye(nt))
+    return m
+
+
+def test_least_squares_step_is_the_matrix_inversion_lemma():
+    """One kernel step on [theta; rho]: P+ = (P^-1 + h psi psi^T / m^2)^-1 with psi = [rho zeta; xi]."""
+    rng = np.random.default_rng(0)
+    nt, h, sgn, rho = 6, 0.01, -1.0, -0.3
+    A = rng.normal(size=(nt + 1, nt + 1))
+    P = A @ A.T + np.eye(nt + 1)
+    P0 = P.copy()
+    theta, zeta = rng.normal(size=nt), rng.normal(size=nt) * 10
+    eps, xi = 0.7, 0.2
+    m2 = 1.0 + zeta @ zeta + xi * xi
+    mods = _mods(AdaptiveLaw("least_squares"), nt, h=h, rho0=rho, P0=P0)
+    th, r, Pk = theta.copy(), np.array([rho]), P.copy()
+    kernels._adapt(th, r, zeta, eps, xi, m2, np.eye(nt), Pk, P0, 5.0, sgn, h, mods)
+    psi = np.append(rho * zeta, xi)
+    P_ref = np.linalg.inv(np.linalg.inv(P) + h * np.outer(psi, psi) / m2)
+    assert np.allclose(Pk, P_ref, rtol=1e-9, atol=1e-12)
+    assert np.array_equal(Pk, Pk.T)
+    assert np.all(np.linalg.eigvalsh(Pk) > 0)
+    step = -h * P @ psi * eps / (m2 + h * psi @ P @ psi)
+    assert np.allclose(th, theta + step[:nt], rtol=1e-12)
+    assert r[0] == pytest.approx(rho + step[nt], rel=1e-12)
+
+
+def test_covariance_stays_positive_definite_for_any_step():
+    """Huge P and regressors, 10,000 steps: P stays symmetric, finite and positive definite."""
+    rng = np.random.default_rng(1)
+    nt = 15
+    P0 = np.diag(10.0 ** rng.uniform(0, 12, nt + 1))
+    P = P0.copy()
+    mods = _mods(AdaptiveLaw("least_squares"), nt, P0=P0, rho0=-1.0)
+    theta, rho = np.zeros(nt), np.array([-1.0])
+    for _ in range(10_000):
+        zeta = rng.normal(size=nt) * 10.0 ** rng.uniform(-3, 3)
+        m2 = 1.0 + zeta @ zeta
+        kernels._adapt(theta, rho, zeta, rng.normal(), 0.0, m2, np.eye(nt), P, P0, 5.0, -1.0, 0.01, mods)
+    assert np.all(np.isfinite(P)) and np.array_equal(P, P.T)
+    assert np.min(np.linalg.eigvalsh(P)) > 0
+    assert np.all(np.isfinite(theta)) and np.isfinite(rho[0])
+
+
+def test_covariance_resetting_fires_along_the_regressor():
+    nt = 4
+    P0 = np.eye(nt + 1) * 100.0
+    zeta = np.array([1.0, 0.0, 0.0, 0.0])
+    mods = _mods(AdaptiveLaw("least_squares", reset=0.1), nt, P0=P0, rho0=-1.0)
+    P = P0.copy()
+    P[0, 0] = 1.0                   # the gain along e_1 has shrunk to 1 % of P(0)
+    kernels._adapt(np.zeros(nt), np.array([-1.0]), zeta, 0.1, 0.0, 2.0, np.eye(nt), P, P0, 5.0, -1.0, 0.01, mods)
+    assert np.array_equal(P, P0)
+    P = P0.copy()
+    P[1, 1] = 1.0                   # shrunk along another direction: no reset
+    kernels._adapt(np.zeros(nt), np.array([-1.0]), zeta, 0.1, 0.0, 2.0, np.eye(nt), P, P0, 5.0, -1.0, 0.01, mods)
+    assert P[1, 1] == 1.0 and P[0, 0] < 100.0
+
+
+def test_bounded_forgetting_stops_at_the_trace_bound():
+    nt = 3
+    P0 = np.eye(nt + 1)
+    law = AdaptiveLaw("least_squares", forgetting=1.0, P_max_factor=2.0)
+    mods = _mods(law, nt, P0=P0, rho0=-1.0)
+    P = P0.copy()
+    zeta = np.zeros(nt)             # no excitation: forgetting alone
+    for _ in range(2000):
+        kernels._adapt(np.zeros(nt), np.array([-1.0]), zeta, 0.0, 0.0, 1.0, np.eye(nt), P, P0, 5.0, -1.0, 0.01, mods)
+    assert 2.0 * np.trace(P0) <= np.trace(P) <= 2.0 * np.trace(P0) * 1.011
+
+
+def test_scaled_gain_keeps_the_mean_and_follows_the_sizes():
+    th = np.array([1.0, -10.0, 1e4, 0.0])
+    G = scaled_gain(th, 50.0)
+    assert G.mean() == pytest.approx(50.0)
+    assert G[2] / G[1] == pytest.approx(1e6)
+    assert G[3] > 0
+
+
+def _fig2(**controller):
+    raw = yaml.safe_load(open("config/fig2.yaml"))
+    raw["controller"].update(controller)
+    return raw
+
+
+@pytest.mark.parametrize("controller, field", [
+    ({"law": "newton"}, "controller.law:"),
+    ({"law": {"least_squares": {"reset": 1.5}}}, "controller.law.least_squares.reset:"),
+    ({"law": {"least_squares": {"P0": -1.0}}}, "controller.law.least_squares.P0:"),
+    ({"law": {"least_squares": {"P0": {"scaled": 0}}}}, "controller.law.least_squares.P0.scaled:"),
+    ({"law": {"least_squares": {"P0": [1.0, 2.0]}}}, "controller:"),
+    ({"law": {"least_squares": {"step": 1}}}, "controller.law.least_squares.step:"),
+    ({"law": {"gradient": {"P0": 1}}}, "controller.law.gradient.P0:"),
+    ({"law": {"gradient": {}, "least_squares": {}}}, "controller.law:"),
+    ({"theta0": {"nominal_of": "leader"}}, "controller.theta0.nominal_of:"),
+    ({"Gamma": {"scaled": -1}}, "controller.Gamma.scaled:"),
+])
+def test_bad_law_settings_are_one_line_errors(controller, field):
+    with pytest.raises(ConfigError) as exc:
+        scenario_from_dict(_fig2(**controller))
+    assert str(exc.value).startswith(field), str(exc.value)
+    assert "\n" not in str(exc.value)
+
+
+def test_nominal_of_follower_needs_a_leader_of_the_follower_order():
+    raw = yaml.safe_load(open("config/unlike_leader.yaml"))
+    raw["controller"]["theta0"] = {"nominal_of": "follower"}
+    with pytest.raises(ConfigError) as exc:
+        scenario_from_dict(raw)
+    assert str(exc.value).startswith("controller.theta0.nominal_of:") and "order" in str(exc.value)
+
+
+def test_nominal_of_follower_is_the_design_for_a_leader_like_the_follower():
+    sc = load_scenario("config/unknown_leader_20_fig2.yaml")
+    own = nominal_design(sc.scheme, sc.plant, sc.plant, sc.P_m, sc.Lambda, sc.Lambda_e)
+    assert np.array_equal(sc.theta0, own.theta) and sc.rho0 == own.rho
+    assert not np.allclose(sc.theta0, sc.design.theta, rtol=1e-3)   # the true leader is another
+    assert sc.law == LEAST_SQUARES
+
+
+def test_scaled_gamma_in_a_scenario():
+    sc = scenario_from_dict(_fig2(Gamma={"scaled": 500.0}))
+    assert np.array_equal(sc.Gamma, scaled_gain(sc.theta0, 500.0))
+
+
+def test_default_law_is_the_papers_gradient_law():
+    sc = load_scenario("config/fig2.yaml")
+    c = sc.make_controller()
+    assert c.law.kind == "gradient"
+    assert np.all(c.mods == 0.0)      # every branch of the kernel is the paper's law
+
+
+# ---------------------------------------------------------------------------
+# Closed loop: the unknown-leader scenarios (config/unknown_leader_*.yaml)
+# ---------------------------------------------------------------------------
+
+def _run(sc, T=None, **controller):
+    if T is not None or controller:
+        raw = dict(sc.raw)
+        raw["controller"] = dict(raw["controller"], **controller)
+        if T is not None:
+            raw["duration"] = float(T)
+        sc = scenario_from_dict(raw)
+    return sc, simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
+
+
+@pytest.mark.parametrize("pct, by", [(5, 30.0), (10, 30.0), (20, 60.0)])
+@pytest.mark.parametrize("fig", [1, 2, 3, 4])
+def test_least_squares_from_the_followers_own_model_tracks_an_unknown_leader(fig, pct, by):
+    """Below 1e-4 rad by 30 s (+-5, 10 %) or 60 s (+-20 %), and it stays there."""
+    sc = load_scenario(f"config/unknown_leader_{pct}_fig{fig}.yaml")
+    _, r = _run(sc, T=by + 20.0)
+    assert r.max_abs_e(by) < 1e-4
+    _, g = _run(sc, T=by + 20.0, law="gradient")      # the paper's law from the same start
+    assert r.max_abs_e(by) < g.max_abs_e(by)
+
+
+@pytest.fixture(scope="module")
+def settled():
+    """300 s of each +-20 % scenario with least squares and with the nominal controller of that leader."""
+    out = {}
+    for fig in (1, 2, 3, 4):
+        sc = load_scenario(f"config/unknown_leader_20_fig{fig}.yaml")
+        _, r = _run(sc)
+        c = dataclasses.replace(sc, theta0=sc.design.theta, rho0=sc.design.rho, adaptive=False)
+        n = simulate(c.make_leader(), c.make_plant(), c.make_controller(), c.steps)
+        out[fig] = (r.max_abs_e(290.0), n.max_abs_e(290.0))
+    return out
+
+
+@pytest.mark.parametrize("fig", [2, 3, 4])
+def test_least_squares_settles_within_twice_the_nominal_controller(settled, fig):
+    adaptive, nominal = settled[fig]
+    assert adaptive <= 2.0 * nominal, (adaptive, nominal)
+
+
+def test_least_squares_on_a_constant_input_settles_far_below_the_target(settled):
+    """Figure 1 (a step): the nominal error decays to rounding (1e-14); the adaptive one reaches 1e-9."""
+    adaptive, nominal = settled[1]
+    assert adaptive < 1e-8 and nominal < 1e-12
+
+
+def test_random_per_component_starts_least_squares_beats_the_gradient_law_tenfold():
+    """+-3 % per component of theta* (20 seeds), Figure 2 at 100 Hz: all bounded, median 10x below."""
+    sc = load_scenario("config/fig2.yaml")
+    th = sc.design.theta
+    e = {"gradient": [], "least_squares": []}
+    for seed in range(20):
+        th0 = th * (1 + np.random.default_rng(seed).uniform(-0.03, 0.03, th.size))
+        for law in e:
+            s = dataclasses.replace(sc, theta0=th0, rho0=sc.design.rho, law=scenario_from_dict(
+                dict(sc.raw, controller=dict(sc.raw["controller"], law=law))).law, controller_design="sampled")
+            r = simulate(s.make_leader(), s.make_plant(), s.make_controller(), s.steps)
+            assert np.all(np.isfinite(r.u)) and np.max(np.abs(r.e)) < 1.0
+            e[law].append(r.max_abs_e(90.0))
+    assert np.median(e["least_squares"]) * 10 <= np.median(e["gradient"])
+
+
+def test_noise_least_squares_set_for_the_noise_is_no_worse_than_the_gradient_law():
+    """Noise 1e-3 rad on y, +-20 % leader: true error after 100 s, P stays positive definite."""
+    raw = yaml.safe_load(open("config/unknown_leader_20_fig2.yaml"))
+    raw.update(duration=600.0)
+    raw["plant"]["noise"] = {"std": 1.0e-3, "seed": 7}
+    raw["controller"]["law"] = {"least_squares": {"P0": {"prior": 0.2, "noise": 1.0e-3}}}
+    sc = scenario_from_dict(raw)
+    c = sc.make_controller()
+    r = simulate(sc.make_leader(), sc.make_plant(), c, sc.steps)
+    _, g = _run(sc, law="gradient")
+    assert np.all(np.isfinite(r.theta))
+    assert r.max_abs_e(100.0) <= 2.0 * g.max_abs_e(100.0)
+    assert np.array_equal(c.P, c.P.T) and np.min(np.linalg.eigvalsh(c.P)) > 0
+    assert np.trace(c.P) <= np.trace(c.P0)
+
+
+@pytest.mark.parametrize("gain", [5000.0, 5.0e6])
+def test_gradient_gains_beyond_the_step_bound_stay_bounded(gain):
+    """The issue's Gamma = gamma = 5000 case (it diverged with forward Euler), and 1000 times more."""
+    sc = load_scenario("config/unknown_leader_20_fig2.yaml")
+    sc, r = _run(sc, T=100.0, law="gradient", Gamma=gain, gamma=gain)
+    c = sc.make_controller()
+    assert c.mods[kernels.M_KBAR] > 0 and c.mods[kernels.M_RHO_IMPLICIT] == 1.0
+    assert np.all(np.isfinite(r.u)) and np.max(np.abs(r.e)) < 0.05
+
+
+def test_within_the_step_bound_the_gradient_law_is_forward_euler():
+    c = load_scenario("config/fig2.yaml").make_controller()
+    assert c.mods[kernels.M_KBAR] == 0 and c.mods[kernels.M_RHO_IMPLICIT] == 0
+
+
+def test_least_squares_works_with_the_robust_modifications_and_the_continuous_design():
+    sc = load_scenario("config/unknown_leader_20_fig2.yaml")
+    th = float(np.linalg.norm(sc.theta0))
+    robust = {"projection": {"theta_max": 1.2 * th, "rho_min": 0.01, "rho_max": 0.05},
+              "sigma": {"sigma0": 0.1, "M0": 1.1 * th, "M0_rho": 0.04}, "dead_zone": 1.0e-7}
+    for design in ("continuous", "sampled"):
+        _, r = _run(sc, T=60.0, robust=robust, design=design)
+        assert np.all(np.isfinite(r.u)) and r.max_abs_e(50.0) < 1e-4, design
+        assert np.all(np.linalg.norm(r.theta, axis=1) <= 1.2 * th * (1 + 1e-9))
+
+
+def test_refmrac_sim_runs_a_least_squares_scenario(tmp_path):
+    p = subprocess.run([shutil.which("refmrac-sim"), "config/unknown_leader_20_fig2.yaml", "--duration", "30",
+                        "--out", str(tmp_path / "s")], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert "least_squares" in p.stdout
