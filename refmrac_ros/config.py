@@ -368,8 +368,11 @@ _LAW_KEYS = {"gradient": {"k_bar": False},
              "least_squares": {"P0": False, "reset": False, "forgetting": False, "P_max_factor": False}}
 
 
-def _law(value, h: float) -> AdaptiveLaw:
-    """``controller.law``: ``gradient`` | ``least_squares`` or ``{kind: {settings}}`` (:mod:`refmrac_ros.core.laws`)."""
+def _law(value, h: float, noise: float = DEFAULT_NOISE) -> AdaptiveLaw:
+    """``controller.law``: ``gradient`` | ``least_squares`` or ``{kind: {settings}}`` (:mod:`refmrac_ros.core.laws`).
+
+    ``noise`` is the default of ``P0.noise``: the scenario's measurement noise when it declares one.
+    """
     path = "controller.law"
     if isinstance(value, str):
         kind = choice(value, path, LAWS)
@@ -381,7 +384,7 @@ def _law(value, h: float) -> AdaptiveLaw:
     settings = check_keys({} if settings is None else settings, f"{path}.{kind}", _LAW_KEYS[kind])
     kw = (GRADIENT if kind == "gradient" else LEAST_SQUARES).as_dict()
     if kind == "least_squares" and "P0" not in settings:
-        kw["P0_scale"] = prior_scale(DEFAULT_PRIOR, DEFAULT_NOISE, h)
+        kw["P0_scale"] = prior_scale(DEFAULT_PRIOR, noise, h)
     for key, v in settings.items():
         where = f"{path}.{kind}.{key}"
         if key == "P0":
@@ -392,7 +395,7 @@ def _law(value, h: float) -> AdaptiveLaw:
                 check_keys(v, where, {"prior": False, "noise": False})
                 kw["P0_scale"] = prior_scale(
                     number(v.get("prior", DEFAULT_PRIOR), f"{where}.prior", positive=True, hi=1e3),
-                    number(v.get("noise", DEFAULT_NOISE), f"{where}.noise", lo=1e-12, hi=1e3), h)
+                    number(v.get("noise", noise), f"{where}.noise", lo=1e-12, hi=1e3), h)
             else:
                 kw["P0"] = number(v, where, positive=True, hi=1e15) if not isinstance(v, list) else \
                     array(v, where, 1).tolist()
@@ -559,8 +562,9 @@ def scenario_from_dict(raw) -> Scenario:
     adaptive = boolean(c.get("adaptive", True), "controller.adaptive")
     ctrl_design = choice(c.get("design", "continuous"), "controller.design", DESIGNS)
     robust = _robust(c.get("robust", {}))
-    law = _law(c.get("law", "gradient"), 1.0 / rate)
     noise = parse_noise(p["noise"], "plant.noise") if "noise" in p else MeasurementNoise()
+    # Least squares takes the declared measurement noise as its default noise level.
+    law = _law(c.get("law", "gradient"), 1.0 / rate, max(DEFAULT_NOISE, noise.std, leader_noise.std))
     dist_desc = p.get("input_disturbance")
     if dist_desc is not None:
         parse_input_disturbance(dist_desc, "plant.input_disturbance")

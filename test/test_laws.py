@@ -216,18 +216,23 @@ def test_random_per_component_starts_least_squares_beats_the_gradient_law_tenfol
     assert np.median(e["least_squares"]) * 10 <= np.median(e["gradient"])
 
 
-def test_noise_least_squares_set_for_the_noise_is_no_worse_than_the_gradient_law():
-    """Noise 1e-3 rad on y, +-20 % leader: true error after 100 s, P stays positive definite."""
-    raw = yaml.safe_load(open("config/unknown_leader_20_fig2.yaml"))
+@pytest.mark.parametrize("fig", [2, 3])
+def test_noise_least_squares_no_worse_than_the_gradient_law_and_no_drift(fig):
+    """Noise 1e-3 rad on y, +-20 % leader, 600 s, default settings (they take the declared noise):
+    true error after 100 s at most 2x the gradient law's, ||theta(600) - theta(100)|| < 1 %, P bounded."""
+    raw = yaml.safe_load(open(f"config/unknown_leader_20_fig{fig}.yaml"))
     raw.update(duration=600.0)
     raw["plant"]["noise"] = {"std": 1.0e-3, "seed": 7}
-    raw["controller"]["law"] = {"least_squares": {"P0": {"prior": 0.2, "noise": 1.0e-3}}}
+    raw["controller"]["law"] = "least_squares"
     sc = scenario_from_dict(raw)
+    assert sc.law.P0_scale == pytest.approx(0.03 ** 2 / (1e-3 ** 2 * 0.01))
     c = sc.make_controller()
     r = simulate(sc.make_leader(), sc.make_plant(), c, sc.steps)
     _, g = _run(sc, law="gradient")
     assert np.all(np.isfinite(r.theta))
     assert r.max_abs_e(100.0) <= 2.0 * g.max_abs_e(100.0)
+    k = int(100 * sc.rate)
+    assert np.linalg.norm(r.theta[-1] - r.theta[k]) < 0.01 * np.linalg.norm(r.theta[k])
     assert np.array_equal(c.P, c.P.T) and np.min(np.linalg.eigvalsh(c.P)) > 0
     assert np.trace(c.P) <= np.trace(c.P0)
 
@@ -263,3 +268,21 @@ def test_refmrac_sim_runs_a_least_squares_scenario(tmp_path):
                         "--out", str(tmp_path / "s")], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     assert "least_squares" in p.stdout
+
+
+@pytest.mark.parametrize("settings", [{"forgetting": 0.05, "P_max_factor": 1.0}, {"reset": 0.01}])
+def test_resetting_and_forgetting_keep_p_bounded_under_noise(settings):
+    raw = yaml.safe_load(open("config/unknown_leader_20_fig2.yaml"))
+    raw.update(duration=300.0)
+    raw["plant"]["noise"] = {"std": 1.0e-3, "seed": 7}
+    raw["controller"]["law"] = {"least_squares": settings}
+    sc = scenario_from_dict(raw)
+    c = sc.make_controller()
+    ctrl_P = []
+    L, Pl = sc.make_leader(), sc.make_plant()
+    for _ in range(30):
+        r = simulate(L, Pl, c, sc.steps // 30)
+        assert np.all(np.isfinite(r.u))
+        ctrl_P.append(np.trace(c.P))
+        assert np.array_equal(c.P, c.P.T) and np.min(np.linalg.eigvalsh(c.P)) > 0
+    assert max(ctrl_P) <= np.trace(c.P0) * (1 + 0.01 * settings.get("forgetting", 0.0)) * (1 + 1e-12)

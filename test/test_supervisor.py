@@ -44,3 +44,18 @@ def test_safe_value_mode_and_non_finite_u_is_never_output():
     assert math.isfinite(u) and sup2.counters.nonfinite_u == 1
     assert np.all(np.isfinite(sup2.ctrl.z))                     # filters never see a non-finite value
     assert np.all(sup2.ctrl.theta == 1e308) and np.isfinite(sup2.ctrl.rho[0])   # restored, not corrupted
+
+
+def test_a_discarded_step_also_restores_the_least_squares_covariance():
+    sc = load_scenario("config/unknown_leader_20_fig2.yaml")
+    sup = SupervisedController(sc.make_controller())
+    leader, plant = sc.make_leader(), sc.make_plant()
+    for _ in range(200):
+        y_m, u_m, _ = leader.step()
+        plant.advance(sup.step(plant.output(), y_m, u_m))
+    assert not np.array_equal(sup.ctrl.P, sup.ctrl.P0)          # it has learnt something
+    sup.ctrl.P[:] *= 1e300          # u stays finite, but the step overflows theta (and P)
+    P = sup.ctrl.P.copy()
+    y_m, u_m, _ = leader.step()
+    assert math.isfinite(sup.step(plant.output() + 1.0, y_m, u_m)) and sup.counters.nonfinite_u == 1
+    assert np.array_equal(sup.ctrl.P, P) and np.all(np.isfinite(sup.ctrl.theta))

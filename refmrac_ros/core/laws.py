@@ -169,7 +169,7 @@ def scaled_gain(theta0: np.ndarray, g: float) -> np.ndarray:
 
 #: Defaults of ``P0: {prior: ..., noise: ...}``: the initial estimates may be 20 % off;
 #: the measurements are clean (1e-7 rad is the simulator's rounding, not a sensor).
-DEFAULT_PRIOR = 0.2
+DEFAULT_PRIOR = 0.03
 DEFAULT_NOISE = 1e-7
 #: Bound on the prior scale: beyond it ``P(0)`` only adds rounding error.
 MAX_PRIOR_SCALE = 1e12
