@@ -7,11 +7,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import os
 import statistics
 import time
 
-from refmrac_ros.config import load_scenario
+from refmrac_ros.config import load_scenario, scenario_from_dict
 from refmrac_ros.core.simulate import simulate
 
 
@@ -23,8 +24,10 @@ def main(argv=None) -> int:
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})  # one core
     base = load_scenario(args.config)
-    for design in ("continuous", "sampled"):
-        sc = dataclasses.replace(base, controller_design=design)
+    least_squares = scenario_from_dict(dict(base.raw, controller=dict(base.raw["controller"],
+                                                                      law="least_squares"))).law
+    for design, law in itertools.product(("continuous", "sampled"), (base.law, least_squares)):
+        sc = dataclasses.replace(base, controller_design=design, law=law)
         simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), 10)  # compile or load the cache
         loop_rates, total_rates = [], []
         for _ in range(args.repeat):
@@ -34,8 +37,8 @@ def main(argv=None) -> int:
             total = time.perf_counter() - t0
             loop_rates.append(r.steps / r.wall_time)
             total_rates.append(r.steps / total)
-        print(f"offline simulator, scenario {sc.name} ({sc.scheme}, {design} design, {c.bank.Phi.shape[0]} filter "
-              f"states), {sc.steps} steps, one core, {args.repeat} runs")
+        print(f"offline simulator, scenario {sc.name} ({sc.scheme}, {design} design, {law.kind} law, "
+              f"{c.n_theta} parameters, {c.bank.Phi.shape[0]} filter states), {sc.steps} steps, one core, {args.repeat} runs")
         print(f"  closed loop only         median {statistics.median(loop_rates):>12,.0f} steps/s  "
               f"(best {max(loop_rates):,.0f})")
         print(f"  with set-up (design etc) median {statistics.median(total_rates):>12,.0f} steps/s")
