@@ -286,3 +286,18 @@ def test_resetting_and_forgetting_keep_p_bounded_under_noise(settings):
         ctrl_P.append(np.trace(c.P))
         assert np.array_equal(c.P, c.P.T) and np.min(np.linalg.eigvalsh(c.P)) > 0
     assert max(ctrl_P) <= np.trace(c.P0) * (1 + 0.01 * settings.get("forgetting", 0.0)) * (1 + 1e-12)
+
+
+def test_least_squares_runs_the_traditional_mrac_baseline():
+    """of_mrac (differentiated y_m) with least squares; the differentiator's error counts as noise."""
+    from refmrac_ros.bench.conditions import variant
+
+    for design in ("continuous", "sampled"):
+        raw = variant("fig2", duration=100.0, scheme="of_mrac", diff_tau=0.05, name="baseline").raw
+        raw["controller"] = dict(raw["controller"], design=design)
+        grad = scenario_from_dict(raw)
+        raw["controller"]["law"] = {"least_squares": {"P0": {"noise": 1.0e-3}}}
+        ls = scenario_from_dict(raw)
+        g, r = (simulate(s.make_leader(), s.make_plant(), s.make_controller(), s.steps) for s in (grad, ls))
+        assert np.all(np.isfinite(r.u)) and r.max_abs_e() < 2.0 * g.max_abs_e()
+        assert r.max_abs_e(90.0) < g.max_abs_e(90.0)

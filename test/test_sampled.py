@@ -21,6 +21,7 @@ from refmrac_ros.core.aircraft import aircraft
 from refmrac_ros.core.controller import AdaptiveController, build_filter_bank
 from refmrac_ros.core.design import nominal_design
 from refmrac_ros.core.lti import StateSpace, poly_from_roots
+from refmrac_ros.core.laws import GRADIENT, LEAST_SQUARES
 from refmrac_ros.core.random_models import random_leader_follower
 from refmrac_ros.core.reference import Reference
 from refmrac_ros.core.sampled import check_rate
@@ -35,7 +36,7 @@ TWO_SINES = Reference("sum", (), (Reference("sine", (1.0, 0.4, 0.0)), Reference(
 
 
 def closed_loop(plant, leader, design, rate, *, ref=TWO_SINES, T=100.0, adaptive=False, scale=1.0, gain=500.0,
-                scheme=None):
+                scheme=None, law=GRADIENT):
     """Simulate follower ``plant`` behind ``leader`` (no loop of its own) with nominal gains times ``scale``."""
     n_star = plant.relative_degree
     scheme = scheme or ("of_ym" if leader.n >= 2 else "of_xm")
@@ -44,7 +45,7 @@ def closed_loop(plant, leader, design, rate, *, ref=TWO_SINES, T=100.0, adaptive
     Lam_e = poly_from_roots([-2.0] * (leader.n - 1)) if leader.n >= 2 else None
     nd = nominal_design(scheme, plant, leader, P_m, Lam, Lam_e)
     c = AdaptiveController(scheme, plant.n, leader.n, P_m, rate, gain, gain, int(np.sign(nd.rho)), scale * nd.theta,
-                           scale * nd.rho, Lam, Lam_e, "foh", adaptive=adaptive, design=design)
+                           scale * nd.rho, Lam, Lam_e, "foh", adaptive=adaptive, design=design, law=law)
     r = simulate(Leader(leader, np.zeros(leader.n), ref, 1 / rate), Plant(plant, 1 / rate), c, int(T * rate),
                  between=10)
     return r
@@ -117,6 +118,18 @@ def test_adaptive_floor_on_the_unlike_leader():
     assert floor(s, 540.0) < 1e-5               # 1.7e-6 measured
     assert floor(c, 540.0) > 3e-2               # 5.6e-2: the estimates are biased by the hold
     assert np.all(np.isfinite(s.theta))
+
+
+def test_least_squares_reaches_the_adaptive_floor_on_random_leaders(nominal_floors):
+    """From 1.1 theta*, 600 s at 100 Hz, last 60 s: below 1e-5 of max |y_m| where the nominal floor allows
+    (the n* = 1 followers have an O(h^2) nominal floor), and within 1.5x of the nominal floor everywhere."""
+    for seed in SEEDS:
+        plant, leader, floors = nominal_floors[seed]
+        r = closed_loop(plant, leader, "sampled", 100, T=600.0, adaptive=True, scale=1.1, law=LEAST_SQUARES)
+        a, n = floor(r, 540.0), floors[("sampled", 100)]
+        assert a < 1.5 * n + 1e-9, (seed, a, n)
+        if n < 5e-6:
+            assert a < 1e-5, (seed, a, n)
 
 
 @pytest.mark.parametrize("seed", [0, 3, 6])
