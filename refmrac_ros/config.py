@@ -19,15 +19,7 @@ import yaml
 from refmrac_ros.core import aircraft as _aircraft
 from refmrac_ros.core.assumptions import check_leader, check_plant, check_stable_poly
 from refmrac_ros.core.controller import DESIGNS, HOLDS, AdaptiveController
-from refmrac_ros.core.design import (
-    CONTROLLERS,
-    NominalDesign,
-    is_baseline,
-    lqr_gain,
-    nominal_design,
-    uses_leader_observer,
-    uses_state_feedback,
-)
+from refmrac_ros.core.design import NominalDesign, lqr_gain, nominal_design
 from refmrac_ros.core.disturbance import (
     InputDisturbance,
     MeasurementNoise,
@@ -35,8 +27,6 @@ from refmrac_ros.core.disturbance import (
     parse_input_disturbance,
     parse_noise,
 )
-from refmrac_ros.core.lti import StateSpace, poly_from_roots
-from refmrac_ros.core.reference import MAX_ABS, Reference, parse_reference
 from refmrac_ros.core.laws import (
     DEFAULT_NOISE,
     DEFAULT_PRIOR,
@@ -47,7 +37,10 @@ from refmrac_ros.core.laws import (
     prior_scale,
     scaled_gain,
 )
+from refmrac_ros.core.lti import StateSpace, poly_from_roots
+from refmrac_ros.core.reference import MAX_ABS, Reference, parse_reference
 from refmrac_ros.core.robust import PAPER, RobustLaw
+from refmrac_ros.core.schemes import CONTROLLERS, is_baseline, uses_leader_observer, uses_state_feedback
 from refmrac_ros.core.systems import Leader, Plant
 from refmrac_ros.errors import ConfigError, RefmracError
 
@@ -75,7 +68,8 @@ _ROBUST = {"projection": False, "sigma": False, "dead_zone": False}
 
 class _Loader(yaml.SafeLoader):
     """``yaml.SafeLoader`` that also reads ``1e-3`` and ``1e12`` as numbers (YAML 1.2),
-    where YAML 1.1 would read them as strings and the config would refuse them."""
+    where YAML 1.1 would read them as strings and the config would refuse them.
+    """
 
 
 _Loader.add_implicit_resolver(
@@ -267,7 +261,7 @@ class Scenario:
                                   self.law)
 
     def with_overrides(self, *, rate: float | None = None, duration: float | None = None,
-                       scheme: str | None = None) -> "Scenario":
+                       scheme: str | None = None) -> Scenario:
         """The same scenario with a different rate, duration or scheme (re-validated)."""
         raw = dict(self.raw)
         if rate is not None:
@@ -332,7 +326,8 @@ def _initial(value, path: str, nominal, what: str, assumed=None):
     """``theta0``/``rho0``: numbers, ``{nominal_scale: s}`` (``s`` times the true leader's
     nominal design) or ``{nominal_of: follower}`` (the nominal design for a leader
     assumed to fly like the follower's own model: the realistic start when the
-    leader is unknown)."""
+    leader is unknown).
+    """
     if isinstance(value, dict):
         if "nominal_of" in value:
             check_keys(value, path, {"nominal_of": True})

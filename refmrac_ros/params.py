@@ -17,12 +17,12 @@ import yaml
 
 from refmrac_ros.config import Scenario, boolean, choice, load_yaml, number, parse_changes
 from refmrac_ros.core.controller import DESIGNS, HOLDS, AdaptiveController
-from refmrac_ros.core.design import CONTROLLERS, is_baseline, uses_leader_observer, uses_state_feedback
 from refmrac_ros.core.disturbance import MeasurementNoise, parse_input_disturbance, parse_seed
 from refmrac_ros.core.laws import LAWS, AdaptiveLaw
 from refmrac_ros.core.lti import StateSpace
 from refmrac_ros.core.reference import parse_reference
 from refmrac_ros.core.robust import RobustLaw
+from refmrac_ros.core.schemes import CONTROLLERS, is_baseline, uses_leader_observer, uses_state_feedback
 from refmrac_ros.core.systems import Leader, Plant
 from refmrac_ros.errors import ConfigError, RefmracError
 
@@ -93,7 +93,8 @@ def controller_params(sc: Scenario) -> dict:
 
 def law_params(law: AdaptiveLaw, theta0: np.ndarray, rho0: float) -> dict:
     """Node parameters of the adaptive law (the node rebuilds ``P(0)`` from ``theta0``,
-    ``rho0`` and ``P0_scale`` with the same function, so it runs the same ``P(0)`` bit for bit)."""
+    ``rho0`` and ``P0_scale`` with the same function, so it runs the same ``P(0)`` bit for bit).
+    """
     ls = law.kind == "least_squares"
     P0 = np.diag(law.covariance(theta0, rho0)) if ls and not law.P0_scale else np.zeros(1)
     return {"law": law.kind, "P0_scale": float(law.P0_scale), "P0": _flat(P0), "reset": float(law.reset),

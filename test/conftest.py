@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-import numpy as np
-
-from refmrac_ros.core.random_models import random_model, random_stable_roots  # noqa: F401 (used by tests)
-
-
 import os
 import sys
+
+from refmrac_ros.core.random_models import random_model, random_stable_roots  # noqa: F401 (used by tests)
 
 # Every process the tests start stays on this machine (see README).
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"

@@ -9,12 +9,15 @@ import time
 from array import array
 
 import numpy as np
+import pytest
 import yaml
 
 from refmrac_ros.config import load_scenario
 from refmrac_ros.ros.cdr import JointStateCodec
 from refmrac_ros.ros.topics import SAMPLE_QOS, follower_channels, leader_channels, sample_topics
 from refmrac_ros.testing import Probe
+
+pytestmark = pytest.mark.ros  # needs rclpy (and most start ROS processes)
 
 T = sample_topics()
 N = 300
@@ -131,5 +134,5 @@ def test_controller_survives_hostile_samples(domain, tmp_path):
         assert np.array_equal(theta[k], theta[k - 1])
         assert vals[k, names.index("u")] == vals[k - 1, names.index("u")]   # held output
     assert np.any(theta[-1] != theta[0])  # and adapted again afterwards
-    warnings = [l for l in out.splitlines() if "WARN" in l]
+    warnings = [ln for ln in out.splitlines() if "WARN" in ln]
     assert 1 <= len(warnings) <= 12      # throttled, not one per sample

@@ -8,6 +8,8 @@ from sensor_msgs.msg import JointState
 
 from refmrac_ros.ros.cdr import CdrError, JointStateCodec, decode_joint_state
 
+pytestmark = pytest.mark.ros  # needs rclpy (and most start ROS processes)
+
 
 @pytest.mark.parametrize("names", [["u"], ["y_m", "u_m", "x_m.0", "x_m.1", "x_m.2", "x_m.3"], ["y", "x.0", "xyz"], []])
 @pytest.mark.parametrize("t_ns", [0, 10_000_000, 1_734_000_123_456_789])

@@ -6,6 +6,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.ros  # needs rclpy (and most start ROS processes)
+
 EXECUTABLES = ["refmrac-leader", "refmrac-follower", "refmrac-controller", "refmrac-run", "refmrac-sim",
                "refmrac-params"]
 

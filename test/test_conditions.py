@@ -8,7 +8,7 @@ import scipy.signal
 
 from refmrac_ros.bench.conditions import variant
 from refmrac_ros.config import load_scenario, scenario_from_dict
-from refmrac_ros.core.design import nominal_closed_loop
+from refmrac_ros.core.controller import nominal_closed_loop
 from refmrac_ros.core.disturbance import (
     BLOCK,
     BandLimitedNoise,

@@ -14,6 +14,8 @@ from refmrac_ros.record.mcapio import open_log
 from refmrac_ros.report.report import read_series, report
 from refmrac_ros.ros.topics import sample_topics
 
+pytestmark = pytest.mark.ros  # needs rclpy (and most start ROS processes)
+
 T = sample_topics()
 CONDITIONS = {
     "plant": {"noise": {"std": 1.0e-3, "seed": 7},
@@ -118,7 +120,7 @@ def test_compare_bad_input_is_one_line(tmp_path, args, msg):
     p = subprocess.run([shutil.which("refmrac-compare"), *args, "--out", str(tmp_path / "c")], capture_output=True,
                        text=True, timeout=60)
     assert p.returncode == 2 and "Traceback" not in p.stderr
-    lines = [l for l in p.stderr.splitlines() if l.strip()]
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and msg in lines[0], p.stderr
     assert not (tmp_path / "c").exists()
 

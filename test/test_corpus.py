@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.ros  # needs rclpy (and most start ROS processes)
+
 CONFIGS = sorted(Path("test/corpus/configs").glob("*.yaml"))
 PWNED = Path("/tmp/refmrac-pwned")
 
@@ -30,7 +32,7 @@ def test_corpus_is_large_enough():
 def check_rejection(rc, stdout, stderr, path, out):
     field, reason = expectation(path)
     assert rc == 2, (rc, stderr)
-    lines = [l for l in stderr.splitlines() if l.strip()]
+    lines = [ln for ln in stderr.splitlines() if ln.strip()]
     assert len(lines) == 1, stderr
     line = lines[0]
     assert "Traceback" not in stderr
@@ -116,7 +118,7 @@ def test_malformed_parameter_is_rejected_with_one_line(domain, tmp_path, exe, ar
     PWNED.unlink(missing_ok=True)
     p = subprocess.run([shutil.which(exe), "--ros-args", "--params-file", "config/fig1.params.yaml", *extra, *args],
                        capture_output=True, text=True, timeout=60, env=env)
-    lines = [l for l in p.stderr.splitlines() if l.strip()]
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert p.returncode == 2 and len(lines) == 1, p.stderr
     assert "Traceback" not in p.stderr
     assert f"parameter {field}:" in lines[0] and reason in lines[0], lines[0]

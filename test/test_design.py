@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from refmrac_ros.core.aircraft import aircraft, k_1m
-from refmrac_ros.core.design import alpha, closed_loop, nominal_design, reduced_observer, SCHEMES
+from refmrac_ros.core.design import alpha, closed_loop, nominal_design, reduced_observer
 from refmrac_ros.core.lti import poly_from_roots
+from refmrac_ros.core.schemes import SCHEMES
 
 P_M = [1.0, 2.0, 1.0]            # (s+1)^2
 LAMBDA = [1.0, 6.0, 12.0, 8.0]   # (s+2)^3

@@ -219,7 +219,8 @@ def test_random_per_component_starts_least_squares_beats_the_gradient_law_tenfol
 @pytest.mark.parametrize("fig", [2, 3])
 def test_noise_least_squares_no_worse_than_the_gradient_law_and_no_drift(fig):
     """Noise 1e-3 rad on y, +-20 % leader, 600 s, default settings (they take the declared noise):
-    true error after 100 s at most 2x the gradient law's, ||theta(600) - theta(100)|| < 1 %, P bounded."""
+    true error after 100 s at most 2x the gradient law's, ||theta(600) - theta(100)|| < 1 %, P bounded.
+    """
     raw = yaml.safe_load(open(f"config/unknown_leader_20_fig{fig}.yaml"))
     raw.update(duration=600.0)
     raw["plant"]["noise"] = {"std": 1.0e-3, "seed": 7}

@@ -8,10 +8,12 @@ W_m(s), checked as polynomial identities and on the assembled closed loop.
 
 import numpy as np
 import pytest
-
 from conftest import random_model, random_stable_roots
-from refmrac_ros.core.design import SCHEMES, alpha, nominal_design, nominal_closed_loop
+
+from refmrac_ros.core.controller import nominal_closed_loop
+from refmrac_ros.core.design import alpha, nominal_design
 from refmrac_ros.core.lti import a_vector_poly, adjugate_coeffs, poly_add, poly_from_roots
+from refmrac_ros.core.schemes import SCHEMES
 
 CASES = []
 for seed in range(24):

@@ -1,18 +1,20 @@
 """Integration tests of the node set, started without launch, each test on its own domain."""
 
 import os
+import shutil
 import signal
 import subprocess
-import shutil
 import time
 
 import numpy as np
 import pytest
 
-from refmrac_ros.testing import Probe
 from refmrac_ros.config import load_scenario
 from refmrac_ros.core.simulate import simulate
 from refmrac_ros.ros.topics import sample_topics
+from refmrac_ros.testing import Probe
+
+pytestmark = pytest.mark.ros  # needs rclpy (and most start ROS processes)
 
 TOPICS = sample_topics()
 RUN = shutil.which("refmrac-run")
@@ -94,7 +96,7 @@ def test_wall_mode_tracks_without_missing_samples(domain, tmp_path):
 
 def _descendants_alive(marker: str) -> list[str]:
     out = subprocess.run(["pgrep", "-af", marker], capture_output=True, text=True).stdout
-    return [l for l in out.splitlines() if "pgrep" not in l]
+    return [ln for ln in out.splitlines() if "pgrep" not in ln]
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
@@ -145,6 +147,6 @@ def test_bad_node_parameter_is_one_line_exit_2(domain, exe, args, field):
     p = subprocess.run([shutil.which(exe), "--ros-args", "--params-file", "config/fig1.params.yaml", *args],
                        capture_output=True, text=True, timeout=60, env=env)
     assert p.returncode == 2, p.stderr
-    lines = [l for l in p.stderr.splitlines() if l.strip()]
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "Traceback" not in p.stderr
     assert f"parameter {field}:" in lines[0]

@@ -20,8 +20,8 @@ from refmrac_ros.config import load_scenario, scenario_from_dict
 from refmrac_ros.core.aircraft import aircraft
 from refmrac_ros.core.controller import AdaptiveController, build_filter_bank
 from refmrac_ros.core.design import nominal_design
-from refmrac_ros.core.lti import StateSpace, poly_from_roots
 from refmrac_ros.core.laws import GRADIENT, LEAST_SQUARES
+from refmrac_ros.core.lti import StateSpace, poly_from_roots
 from refmrac_ros.core.random_models import random_leader_follower
 from refmrac_ros.core.reference import Reference
 from refmrac_ros.core.sampled import check_rate
@@ -84,7 +84,7 @@ def test_random_cases_cover_orders_relative_degrees_and_followers(nominal_floors
 
 
 def test_nominal_floor_is_100_times_below_the_continuous_design_at_100_hz(nominal_floors):
-    for seed, (plant, leader, f) in nominal_floors.items():
+    for seed, (plant, _leader, f) in nominal_floors.items():
         assert f["sampled", 100] * 100 <= f["continuous", 100], (seed, f)
         if plant.relative_degree >= 2:
             # measured 3e-8 .. 3.9e-6 of max |y_m| for n* >= 2 (the issue's target is 1e-6; see the docs)
@@ -94,7 +94,7 @@ def test_nominal_floor_is_100_times_below_the_continuous_design_at_100_hz(nomina
 
 
 def test_nominal_floor_at_10_hz(nominal_floors):
-    for seed, (plant, leader, f) in nominal_floors.items():
+    for seed, (_plant, _leader, f) in nominal_floors.items():
         assert f["sampled", 10] * 15 <= f["continuous", 10], (seed, f)
         assert f["sampled", 10] < 5e-3, (seed, f)
 
@@ -122,7 +122,8 @@ def test_adaptive_floor_on_the_unlike_leader():
 
 def test_least_squares_reaches_the_adaptive_floor_on_random_leaders(nominal_floors):
     """From 1.1 theta*, 600 s at 100 Hz, last 60 s: below 1e-5 of max |y_m| where the nominal floor allows
-    (the n* = 1 followers have an O(h^2) nominal floor), and within 1.5x of the nominal floor everywhere."""
+    (the n* = 1 followers have an O(h^2) nominal floor), and within 1.5x of the nominal floor everywhere.
+    """
     for seed in SEEDS:
         plant, leader, floors = nominal_floors[seed]
         r = closed_loop(plant, leader, "sampled", 100, T=600.0, adaptive=True, scale=1.1, law=LEAST_SQUARES)
@@ -253,6 +254,7 @@ def test_refmrac_sim_reports_the_error_between_samples(tmp_path):
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "--between" in p.stderr
 
 
+@pytest.mark.ros
 def test_wall_mode_runs_the_sampled_design(tmp_path):
     """5 s of config/unlike_leader.yaml on wall time: the nodes take `design` and track."""
     from refmrac_ros.run import lease_domain

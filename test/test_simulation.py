@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from refmrac_ros.config import load_scenario
-from refmrac_ros.core.design import SCHEMES
+from refmrac_ros.core.schemes import SCHEMES
 from refmrac_ros.core.simulate import simulate
 
 FIGS = ("fig1", "fig2", "fig3", "fig4")

@@ -16,7 +16,7 @@ def make():
 def test_invalid_inputs_freeze_theta_and_hold_u():
     sc, sup = make()
     leader, plant = sc.make_leader(), sc.make_plant()
-    for k in range(300):
+    for _k in range(300):
         y_m, u_m, _ = leader.step()
         u = sup.step(plant.output(), y_m, u_m)
         plant.advance(u)

@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from refmrac_ros.config import load_scenario
-from refmrac_ros.run import Orchestrator, lease_domain
 from refmrac_ros.ros.topics import sample_topics
+from refmrac_ros.run import Orchestrator, lease_domain
 
 
 def bench_sim(repeat: int, record: bool = False, config: str = "config/fig1.yaml") -> None:

@@ -165,7 +165,7 @@ def robustness_table(quick: bool) -> list[str]:
             ok = 0
             for seed in range(20):
                 rng = np.random.default_rng(seed)
-                r = run(plant, UNLIKE, d, 100, ref=SINE, theta=lambda t: t * (1 + rng.uniform(-pct, pct, t.size)))
+                r = run(plant, UNLIKE, d, 100, ref=SINE, theta=lambda t, rng=rng, pct=pct: t * (1 + rng.uniform(-pct, pct, t.size)))
                 ok += int(np.all(np.isfinite(r.e)) and r.max_abs_e() < 1.0)
             stable[d] = ok
         eig = max(np.max(np.abs(np.linalg.eigvals(Phi - np.outer(G, K * (1 + s * pct))))) for s in (-1, 1))

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from refmrac_ros.core.lti import StateSpace, as_poly, is_hurwitz_poly
+from refmrac_ros.core.schemes import check_scheme, uses_leader_observer, uses_state_feedback
 from refmrac_ros.errors import AssumptionError, DimensionError
 
 
@@ -51,8 +52,6 @@ def check_leader(leader: StateSpace, n_star: int, need_observer: bool) -> None:
 
 def check_assumptions(scheme: str, plant: StateSpace, leader: StateSpace, P_m, Lambda=None, Lambda_e=None) -> None:
     """All checks needed before a nominal design or a controller of ``scheme``."""
-    from refmrac_ros.core.design import check_scheme, uses_leader_observer, uses_state_feedback
-
     check_scheme(scheme)
     check_plant(plant)
     n_star = plant.relative_degree

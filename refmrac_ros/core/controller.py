@@ -15,17 +15,17 @@ import numpy as np
 
 from refmrac_ros.core import kernels
 from refmrac_ros.core.assumptions import check_stable_poly
-from refmrac_ros.core.design import (
+from refmrac_ros.core.laws import GRADIENT, AdaptiveLaw
+from refmrac_ros.core.lti import StateSpace, a_vector_poly, companion, foh, output_row, poly_from_roots, zoh
+from refmrac_ros.core.robust import PAPER, RobustLaw
+from refmrac_ros.core.sampled import sampled_matrices
+from refmrac_ros.core.schemes import (
     check_scheme,
     is_baseline,
     uses_leader_observer,
     uses_leader_state,
     uses_state_feedback,
 )
-from refmrac_ros.core.lti import a_vector_poly, companion, foh, output_row, poly_from_roots, zoh
-from refmrac_ros.core.laws import GRADIENT, AdaptiveLaw
-from refmrac_ros.core.robust import PAPER, RobustLaw
-from refmrac_ros.core.sampled import sampled_matrices
 from refmrac_ros.errors import AssumptionError, DimensionError
 
 #: Channel indices in the controller's signal vector (see :mod:`kernels`).
@@ -78,12 +78,14 @@ class FilterBank:
     names: list[str] = field(default_factory=list)
     A: np.ndarray | None = None
     B: np.ndarray | None = None
+    nz: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "nz", sparsity(self.Phi, self.G0, self.G1, self.Cw, self.Dw, self.Cz))
 
     @property
     def n_theta(self) -> int:
+        """Number of parameters ``n_theta`` (rows of ``Cw``)."""
         return self.Cw.shape[0]
 
 
@@ -216,7 +218,7 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
     Cz = np.zeros((n_theta, N))
     cv = np.zeros(N)
     where = {}
-    for c, F, g, off, den in blocks:
+    for c, F, g, off, _den in blocks:
         d = F.shape[0]
         A[off:off + d, off:off + d] = F
         B[off:off + d, c] = g
@@ -227,6 +229,7 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
         if isinstance(num, str) and num == "diff":
             # r = P_m/(tau s + 1)^{n*} [y_m] = tau^-n* P_m^2 / (D P_m) [y_m] with D = (s + 1/tau)^{n*}:
             # biproper, so split off the direct term q = tau^-n*; zeta = W_m[r] = tau^-n* P_m/(D P_m) [y_m].
+            assert diff_tau is not None                      # checked for the baseline above
             gain = diff_tau ** (-n_star)
             den = np.polymul(den_of[c], P_m)
             num_full = gain * np.polymul(P_m, P_m)
@@ -376,6 +379,7 @@ class AdaptiveController:
 
     @property
     def n_theta(self) -> int:
+        """Number of parameters ``n_theta`` of this scheme."""
         return self.bank.n_theta
 
     def warm_up(self) -> None:
@@ -392,30 +396,37 @@ class AdaptiveController:
 
     @property
     def theta_names(self) -> list[str]:
+        """Names of the entries of ``theta`` (e.g. ``theta_1.0``), length ``n_theta``."""
         return self.bank.names
 
     @property
     def needs_x(self) -> bool:
+        """True when the scheme needs the follower's state ``x`` (state feedback)."""
         return uses_state_feedback(self.scheme)
 
     @property
     def needs_x_m(self) -> bool:
+        """True when the scheme needs the leader's state ``x_m`` (the ``x_m`` schemes)."""
         return uses_leader_state(self.scheme)
 
     @property
     def e(self) -> float:
+        """Tracking error ``e = y - y_m`` of the last sample (rad)."""
         return float(self.diag[kernels.D_E])
 
     @property
     def epsilon(self) -> float:
+        """Estimation error ``epsilon = e + rho xi`` of the last sample, eq. (4.17)."""
         return float(self.diag[kernels.D_EPS])
 
     @property
     def xi(self) -> float:
+        """``xi = theta^T zeta - W_m[theta^T omega]`` of the last sample."""
         return float(self.diag[kernels.D_XI])
 
     @property
     def m2(self) -> float:
+        """Normalisation ``m^2 = 1 + zeta^T zeta + xi^2`` of the last sample."""
         return float(self.diag[kernels.D_M2])
 
     def step(self, y: float, y_m: float, u_m: float, x=None, x_m=None, adapt: bool = True) -> float:
@@ -465,3 +476,52 @@ class AdaptiveController:
                                     0 if override is None else 1, 0.0 if override is None else float(override))
         self.k += 1
         return u
+
+
+def nominal_closed_loop(scheme: str, plant: StateSpace, leader: StateSpace, theta: np.ndarray, P_m,
+                        Lambda=None, Lambda_e=None, diff_tau=None):
+    """Continuous closed loop of the plant and the controller ``u = theta^T omega``.
+
+    The leader is open loop with ``u_m`` as the input, so that the transfer
+    function from ``u_m`` to ``e = y - y_m`` is zero exactly when the
+    controller with ``theta = theta*`` gives ``y = W_m[r_m] = y_m``.
+
+    Returns
+    -------
+    (A, B, C) : ndarrays
+        ``dX/dt = A X + B u_m``, ``[y, y_m] = C X`` with ``X = [x, x_m, z]``.
+    """
+    n, n_m = plant.n, leader.n
+    bank = build_filter_bank(scheme, n, n_m, P_m, 1.0, Lambda, Lambda_e, diff_tau=diff_tau)
+    assert bank.A is not None and bank.B is not None   # the continuous filters are always kept
+    N = bank.A.shape[0]
+    ns = 5 + n + n_m
+    nx = n + n_m + N
+    # s = S X + s_um u_m + s_u u, with u = theta^T (Cw z + Dw s) (Dw has no u, v columns)
+    S = np.zeros((ns, nx))
+    S[CH_Y, :n] = plant.c
+    S[CH_YM, n:n + n_m] = leader.c
+    S[5:5 + n, :n] = np.eye(n)
+    S[5 + n:, n:n + n_m] = np.eye(n_m)
+    s_um = np.zeros(ns)
+    s_um[CH_UM] = 1.0
+    Kx = theta @ bank.Dw @ S
+    Kx[n + n_m:] += theta @ bank.Cw
+    ku = float(theta @ bank.Dw @ s_um)       # u = Kx X + ku u_m
+    s_u = np.zeros(ns)
+    s_u[CH_U] = s_u[CH_V] = 1.0
+    A = np.zeros((nx, nx))
+    B = np.zeros(nx)
+    A[:n, :n] = plant.A
+    A[:n] += np.outer(plant.b, Kx)
+    B[:n] = plant.b * ku
+    A[n:n + n_m, n:n + n_m] = leader.A
+    B[n:n + n_m] = leader.b
+    Sfull = S + np.outer(s_u, Kx)
+    A[n + n_m:, n + n_m:] = bank.A
+    A[n + n_m:] += bank.B @ Sfull
+    B[n + n_m:] = bank.B @ (s_um + s_u * ku)
+    C = np.zeros((2, nx))
+    C[0, :n] = plant.c
+    C[1, n:n + n_m] = leader.c
+    return A, B, C

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from refmrac_ros.core.assumptions import check_assumptions
 from refmrac_ros.core.lti import (
     StateSpace,
     TransferFunction,
@@ -25,48 +26,18 @@ from refmrac_ros.core.lti import (
     poly_add,
     poly_of_matrix,
 )
+from refmrac_ros.core.schemes import (  # noqa: F401  (re-exported: the design's vocabulary)
+    BASELINES,
+    CONTROLLERS,
+    SCHEME_TITLES,
+    SCHEMES,
+    check_scheme,
+    is_baseline,
+    uses_leader_observer,
+    uses_leader_state,
+    uses_state_feedback,
+)
 from refmrac_ros.errors import AssumptionError, DimensionError
-
-#: The four schemes of Sections 3 and 4: (feedback, leader signal).
-SCHEMES = ("sf_xm", "sf_ym", "of_xm", "of_ym")
-#: Baselines for comparison: the traditional output-feedback MRAC of
-#: Section 2 (eq. (2.1)) with ``r_m = P_m(s)[y_m]`` from filtered derivatives.
-BASELINES = ("of_mrac",)
-#: Every controller a scenario or node can choose.
-CONTROLLERS = SCHEMES + BASELINES
-SCHEME_TITLES = {
-    "sf_xm": "state feedback using x_m (Section 3.1)",
-    "sf_ym": "state feedback using y_m (Section 3.2)",
-    "of_xm": "output feedback using x_m (Section 4.1)",
-    "of_ym": "output feedback using y_m (Section 4.2)",
-    "of_mrac": "traditional output-feedback MRAC with differentiated y_m (Section 2, baseline)",
-}
-
-
-def check_scheme(scheme: str) -> str:
-    if scheme not in CONTROLLERS:
-        raise AssumptionError("scheme", f"unknown scheme {scheme!r}; choose one of {', '.join(CONTROLLERS)}")
-    return scheme
-
-
-def uses_state_feedback(scheme: str) -> bool:
-    return check_scheme(scheme).startswith("sf")
-
-
-def uses_leader_state(scheme: str) -> bool:
-    """True for the ``x_m`` schemes (the controller needs the leader's state)."""
-    return check_scheme(scheme).endswith("xm")
-
-
-def uses_leader_observer(scheme: str) -> bool:
-    """True for the ``y_m`` schemes, whose filters ``a(s)/Lambda_e(s)`` estimate ``x_m`` (eq. (3.26))."""
-    return check_scheme(scheme).endswith("ym")
-
-
-def is_baseline(scheme: str) -> bool:
-    """True for the traditional MRAC baseline (needs the differentiator's time constant)."""
-    return check_scheme(scheme) in BASELINES
-
 
 # ---------------------------------------------------------------------------
 # Leader closed loop (Section 6, eq. (6.5))
@@ -169,6 +140,7 @@ class ReducedObserver:
 
     @property
     def Q_m(self) -> np.ndarray:
+        """``Q_m = T^-1``, shape (n_m, n_m): back from the observer's coordinates."""
         return np.linalg.inv(self.T)
 
 
@@ -201,7 +173,7 @@ def reduced_observer(leader: StateSpace, Lambda_e) -> ReducedObserver:
     B1, B2 = B_bar[0], B_bar[1:]
     d = n - 1
     # Ackermann for the observer pair (A22, A12): L = Lambda_e(A22) O^-1 e_d.
-    O = np.vstack([A12 @ np.linalg.matrix_power(A22, i) for i in range(d)])
+    O = np.vstack([A12 @ np.linalg.matrix_power(A22, i) for i in range(d)])  # noqa: E741 (the observability matrix)
     e_d = np.zeros(d)
     e_d[-1] = 1.0
     L_r = poly_of_matrix(Lambda_e, A22) @ np.linalg.solve(O, e_d)
@@ -339,8 +311,6 @@ def nominal_design(scheme: str, plant: StateSpace, leader: StateSpace, P_m, Lamb
     Lambda : array_like, degree n - 1 (output feedback only)
     Lambda_e : array_like, degree n_m - 1 (y_m schemes only)
     """
-    from refmrac_ros.core.assumptions import check_assumptions
-
     check_assumptions(scheme, plant, leader, P_m, Lambda, Lambda_e)
     tf = plant.transfer_function()
     n_star = tf.relative_degree
@@ -364,53 +334,3 @@ def nominal_design(scheme: str, plant: StateSpace, leader: StateSpace, P_m, Lamb
         match = output_matching(tf, Lambda, P_m)
         theta = np.r_[match.theta_1, match.theta_2, match.theta_20, match.theta_3 * leader_part]
     return NominalDesign(scheme, theta, float(tf.k_p), a1, a2, obs, bet, match, k1, k2)
-
-
-def nominal_closed_loop(scheme: str, plant: StateSpace, leader: StateSpace, theta: np.ndarray, P_m,
-                        Lambda=None, Lambda_e=None, diff_tau=None):
-    """Continuous closed loop of the plant and the controller ``u = theta^T omega``.
-
-    The leader is open loop with ``u_m`` as the input, so that the transfer
-    function from ``u_m`` to ``e = y - y_m`` is zero exactly when the
-    controller with ``theta = theta*`` gives ``y = W_m[r_m] = y_m``.
-
-    Returns
-    -------
-    (A, B, C) : ndarrays
-        ``dX/dt = A X + B u_m``, ``[y, y_m] = C X`` with ``X = [x, x_m, z]``.
-    """
-    from refmrac_ros.core.controller import CH_U, CH_UM, CH_V, CH_Y, CH_YM, build_filter_bank
-
-    n, n_m = plant.n, leader.n
-    bank = build_filter_bank(scheme, n, n_m, P_m, 1.0, Lambda, Lambda_e, diff_tau=diff_tau)
-    N = bank.A.shape[0]
-    ns = 5 + n + n_m
-    nx = n + n_m + N
-    # s = S X + s_um u_m + s_u u, with u = theta^T (Cw z + Dw s) (Dw has no u, v columns)
-    S = np.zeros((ns, nx))
-    S[CH_Y, :n] = plant.c
-    S[CH_YM, n:n + n_m] = leader.c
-    S[5:5 + n, :n] = np.eye(n)
-    S[5 + n:, n:n + n_m] = np.eye(n_m)
-    s_um = np.zeros(ns)
-    s_um[CH_UM] = 1.0
-    Kx = theta @ bank.Dw @ S
-    Kx[n + n_m:] += theta @ bank.Cw
-    ku = float(theta @ bank.Dw @ s_um)       # u = Kx X + ku u_m
-    s_u = np.zeros(ns)
-    s_u[CH_U] = s_u[CH_V] = 1.0
-    A = np.zeros((nx, nx))
-    B = np.zeros(nx)
-    A[:n, :n] = plant.A
-    A[:n] += np.outer(plant.b, Kx)
-    B[:n] = plant.b * ku
-    A[n:n + n_m, n:n + n_m] = leader.A
-    B[n:n + n_m] = leader.b
-    Sfull = S + np.outer(s_u, Kx)
-    A[n + n_m:, n + n_m:] = bank.A
-    A[n + n_m:] += bank.B @ Sfull
-    B[n + n_m:] = bank.B @ (s_um + s_u * ku)
-    C = np.zeros((2, nx))
-    C[0, :n] = plant.c
-    C[1, n:n + n_m] = leader.c
-    return A, B, C

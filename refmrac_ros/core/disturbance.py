@@ -76,6 +76,7 @@ class MeasurementNoise:
 
     @property
     def active(self) -> bool:
+        """True when the noise is on (``std > 0``)."""
         return self.std > 0
 
     def sequence(self, k0: int, count: int) -> np.ndarray:
@@ -120,7 +121,7 @@ class BandLimitedNoise:
             out[0] = self.std * w[0]
             _ar1(w[1:], a, gain, out[0], out[1:])
         else:
-            _ar1(w, a, gain, float(d_prev), out)
+            _ar1(w, a, gain, float(d_prev if d_prev is not None else 0.0), out)
         return out
 
 
@@ -139,9 +140,11 @@ class InputDisturbance:
 
     @property
     def active(self) -> bool:
+        """True when any part of the disturbance is on."""
         return bool(self.deterministic or self.noise)
 
     def sequence(self, h: float, k0: int, count: int) -> np.ndarray:
+        """Disturbance at samples ``k0 .. k0 + count - 1`` of period ``h`` (s), shape (count,)."""
         t = (k0 + np.arange(count)) * h
         out = np.zeros(count)
         for ref in self.deterministic:
@@ -197,7 +200,8 @@ def parse_input_disturbance(desc, field: str = "plant.input_disturbance", depth:
         body = desc["sum"]
         if not isinstance(body, list) or not body or len(body) > 64:
             raise ConfigError(f"{field}.sum", "must be a list of 1 to 64 descriptions")
-        det, noise = [], []
+        det: list[Reference] = []
+        noise: list[BandLimitedNoise] = []
         for i, d in enumerate(body):
             part = parse_input_disturbance(d, f"{field}.sum[{i}]", depth + 1)
             det += part.deterministic

@@ -111,7 +111,6 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
     float
         ``u = theta^T omega`` (eq. (4.16)), computed with ``theta`` of this sample.
     """
-    ns = s_now.shape[0]
     for i in range(meas.shape[0]):
         s_now[2 + i] = meas[i]
     s_now[0] = 0.0

@@ -140,6 +140,7 @@ class AdaptiveLaw:
             mods[kernels.M_KAPPA_MIN] = 0.1 * abs(rho0)
 
     def as_dict(self) -> dict:
+        """The settings as plain data (for summaries and node parameters)."""
         p = np.asarray(self.P0, dtype=float)
         return {"kind": self.kind, "P0": float(p) if p.ndim == 0 else p.tolist(), "P0_scale": self.P0_scale,
                 "reset": self.reset, "forgetting": self.forgetting, "P_max_factor": self.P_max_factor,

@@ -93,17 +93,21 @@ class TransferFunction:
 
     @property
     def zeros(self) -> np.ndarray:
+        """Zeros of ``G(s)``, shape (n - n*,)."""
         return np.roots(self.Z) if len(self.Z) > 1 else np.zeros(0)
 
     @property
     def poles(self) -> np.ndarray:
+        """Poles of ``G(s)``, shape (n,)."""
         return np.roots(self.P)
 
     def numerator(self) -> np.ndarray:
+        """Numerator coefficients ``k_p Z(s)``, highest power first."""
         return self.k_p * self.Z
 
     def __call__(self, s: complex) -> complex:
-        return self.k_p * np.polyval(self.Z, s) / np.polyval(self.P, s)
+        """``G(s)`` at the complex frequency ``s``."""
+        return complex(self.k_p * np.polyval(self.Z, s) / np.polyval(self.P, s))
 
 
 @dataclass(frozen=True)
@@ -122,7 +126,7 @@ class StateSpace:
     c: np.ndarray
 
     @classmethod
-    def from_arrays(cls, A, b, c, name: str = "model") -> "StateSpace":
+    def from_arrays(cls, A, b, c, name: str = "model") -> StateSpace:
         """Validate shapes and finiteness and build a model."""
         A = np.asarray(A, dtype=float)
         b = np.asarray(b, dtype=float).reshape(-1)
@@ -144,6 +148,7 @@ class StateSpace:
 
     @property
     def n(self) -> int:
+        """Order ``n`` (states)."""
         return self.A.shape[0]
 
     def markov(self, i: int) -> float:
@@ -154,7 +159,7 @@ class StateSpace:
     def relative_degree(self) -> int:
         """Smallest ``n*`` with ``c A^(n*-1) b != 0``; raises if ``G(s) = 0``."""
         scale = np.linalg.norm(self.c) * np.linalg.norm(self.b)
-        anorm = max(np.linalg.norm(self.A, 2), 1e-300)
+        anorm = max(float(np.linalg.norm(self.A, 2)), 1e-300)
         Ab = self.b.copy()
         for i in range(self.n):
             if abs(self.c @ Ab) > MARKOV_RTOL * scale * anorm**i:
@@ -179,15 +184,19 @@ class StateSpace:
         return TransferFunction(float(k_p), Z, P)
 
     def controllability(self) -> np.ndarray:
+        """Controllability matrix ``[b, A b, ..., A^(n-1) b]``, shape (n, n)."""
         return np.column_stack([np.linalg.matrix_power(self.A, i) @ self.b for i in range(self.n)])
 
     def observability(self) -> np.ndarray:
+        """Observability matrix ``[c; c A; ...; c A^(n-1)]``, shape (n, n)."""
         return np.vstack([self.c @ np.linalg.matrix_power(self.A, i) for i in range(self.n)])
 
     def is_controllable(self) -> bool:
+        """True when ``(A, b)`` is controllable."""
         return _full_rank(self.controllability())
 
     def is_observable(self) -> bool:
+        """True when ``(A, c)`` is observable."""
         return _full_rank(self.observability())
 
     def discretize(self, h: float) -> tuple[np.ndarray, np.ndarray]:

@@ -64,7 +64,7 @@ def random_leader_follower(rng: np.random.Generator, follower: StateSpace | None
         n_m = int(rng.integers(max(1, n_star), max_leader_order + 1))
         leader = random_model(rng, n_m, int(rng.integers(n_star, n_m + 1)))
         try:
-            leader.relative_degree
+            _ = leader.relative_degree  # raises for a leader without a defined relative degree
         except AssumptionError:
             continue
         return follower, leader

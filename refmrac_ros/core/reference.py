@@ -41,6 +41,7 @@ class Reference:
     terms: tuple = ()
 
     def __call__(self, t) -> np.ndarray:
+        """Value at the times ``t`` (s), same shape as ``t``."""
         t = np.asarray(t, dtype=float)
         if self.kind == "constant":
             return np.full_like(t, self.params[0])

@@ -158,6 +158,7 @@ class RobustLaw:
             raise AssumptionError("rho_max", f"sign[k_p] rho(0) = {sign_kp * rho0:.6g} is above {self.rho_max:g}")
 
     def as_dict(self) -> dict:
+        """The settings as plain data (for summaries and node parameters)."""
         return {k: getattr(self, k) for k in ("theta_max", "rho_min", "rho_max", "sigma0", "M0", "M0_rho",
                                                "dead_zone")}
 

@@ -185,7 +185,8 @@ def _regressor_map(ctx: dict, tau: float, derivative: bool) -> tuple[np.ndarray,
     w_h1 = (0.0, -4.0 / (2 * h), -2.0 / h ** 2)
     w_h2 = (0.0, 1.0 / (2 * h), 1.0 / h ** 2)
     P, E0, E1, E2 = polynomial_input_response(A, B, tau)
-    held_map = {c: (1.0, {}) for c in ctx["held"]}   # channel -> (weight of s_k, {aug index: weight})
+    # channel -> (weight of s_k, {aug index: weight})
+    held_map: dict[int, tuple[float, dict[int, float]]] = {c: (1.0, {}) for c in ctx["held"]}
     if tau >= 0:
         held_map[ch_u] = (0.0, {U1: 2.0, U2: -1.0})
     else:

@@ -74,6 +74,7 @@ class SimResult:
 
     @property
     def steps(self) -> int:
+        """Number of samples in the run."""
         return self.t.size
 
     def max_abs_e(self, t_from: float = 0.0, t_to: float | None = None) -> float:
@@ -210,7 +211,7 @@ def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps
     cuts = [k - k0 for k, *_ in plant.segments if k0 < k < k0 + steps]
     bounds = [0] + cuts + [steps]
     start = time.perf_counter()
-    for a, e in zip(bounds[:-1], bounds[1:]):
+    for a, e in zip(bounds[:-1], bounds[1:], strict=False):
         plant.k = k0 + a
         plant.sync_model()
         Phb, Gpb = _between_maps(plant.segments[plant.current_segment][4], h, between)

@@ -34,6 +34,7 @@ class Counters:
     reasons: dict = field(default_factory=dict)
 
     def note(self, reason: str) -> None:
+        """Count one more sample rejected for ``reason``."""
         self.reasons[reason] = self.reasons.get(reason, 0) + 1
 
 

@@ -62,8 +62,8 @@ class Plant:
         # Fixed for the plant's life: decided once, not per sample.
         self._noisy = self.noise.active
         self._disturbed = self.disturbance.active
-        self._chunk_k0 = None
-        self._n = self._d = None
+        self._chunk_k0: int | None = None
+        self._n = self._d = np.zeros(0)
 
     def _discrete(self, model: StateSpace) -> tuple:
         Phi, G = model.discretize(self.h)
@@ -92,6 +92,7 @@ class Plant:
 
     @property
     def t(self) -> float:
+        """Time of the current sample (s)."""
         return self.k * self.h
 
     def output(self) -> float:
@@ -152,6 +153,7 @@ class Leader(Plant):
         self.reference = reference
 
     def warm_up(self) -> None:
+        """Compile (or load) the step kernels, the leader's own loop included."""
         super().warm_up()
         kernels.leader_input(self.x, self.k_1m, 0.0)
 

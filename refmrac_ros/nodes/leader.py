@@ -19,7 +19,6 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from refmrac_ros.errors import ConfigError
-
 from refmrac_ros.params import build_leader
 from refmrac_ros.ros.base import MODEL_PARAMS, SampleNode, run_node
 from refmrac_ros.ros.cdr import JointStateCodec

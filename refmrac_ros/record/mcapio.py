@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mcap.reader import make_reader
-from mcap.stream_reader import StreamReader
 from mcap.records import Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from refmrac_ros import __version__
@@ -135,8 +135,7 @@ class RunLog:
 def _stream_records(f):
     """Records of a possibly truncated MCAP file, up to the first damaged one."""
     try:
-        for rec in StreamReader(f, skip_magic=False, emit_chunks=False).records:
-            yield rec
+        yield from StreamReader(f, skip_magic=False, emit_chunks=False).records
     except Exception:  # noqa: BLE001 - the truncated tail raises whatever the parser meets
         return
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 import os
 import re
 import sys
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 from refmrac_ros.errors import RefmracError
@@ -46,7 +46,7 @@ def share_dirs() -> list[Path]:
     return out
 
 
-@lru_cache(maxsize=None)
+@cache
 def msg_text(datatype: str) -> str:
     """The ``.msg`` text of ``pkg/msg/Type`` (or ``pkg/Type``)."""
     pkg, _, name = _split(datatype)
@@ -87,7 +87,7 @@ def dependencies(datatype: str) -> list[str]:
     return out
 
 
-@lru_cache(maxsize=None)
+@cache
 def full_definition(datatype: str) -> str:
     """``datatype``'s ``.msg`` text followed by all its dependencies (depth first)."""
     order: list[str] = []

@@ -129,7 +129,7 @@ def table_text(rows: list[dict], t_after: float, window: float = 10.0) -> str:
         st = r["settling_time_1e-3"]
         lines.append(f"{r['label'][:28]:<28} {r['scheme'][:8]:<8} {r['max_abs_e']:9.2e} {r['max_abs_e_after']:9.2e} "
                      f"{r['max_abs_e_last_window']:9.2e} {r['rms_e_after']:9.2e} "
-                     f"{('%.1f' % st) if np.isfinite(st) else 'never':>7} {r['theta_change_after']:9.2e} "
+                     f"{(f'{st:.1f}') if np.isfinite(st) else 'never':>7} {r['theta_change_after']:9.2e} "
                      f"{r['rho_change_after']:+10.2e} {r['rho_final']:+10.5f}")
     lines.append(f"max|e| in rad; settle = time after which |e| < 1e-3; |dtheta|, drho: change of the "
                  f"estimates from t = {t_after:g} s to the end")
@@ -165,11 +165,11 @@ def plot_compare(out: Path, runs: list[Trajectory], title: str = "") -> list[Pat
     for tr in runs:
         axes[0].plot(tr.t, np.linalg.norm(tr.theta, axis=1), lw=0.9, label=tr.label)
         axes[1].plot(tr.t, tr.rho, lw=0.9, label=tr.label)
-        for ax, name in zip(axes[2:], shared):
+        for ax, name in zip(axes[2:], shared, strict=False):
             ax.plot(tr.t, tr.theta[:, tr.theta_names.index(name)], lw=0.8, label=tr.label)
     axes[0].set_ylabel("||theta(t)||")
     axes[1].set_ylabel("rho(t)")
-    for ax, name in zip(axes[2:], shared):
+    for ax, name in zip(axes[2:], shared, strict=False):
         ax.set_ylabel(name, fontsize=8)
     for ax in axes:
         ax.grid(True, alpha=0.3)
@@ -218,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
     if not (args.window > 0):
         raise ConfigError("--window", "must be positive")
     labels = args.label + [None] * (len(args.runs) - len(args.label))
-    runs = [load_run(p, lab) for p, lab in zip(args.runs, labels)]
+    runs = [load_run(p, lab) for p, lab in zip(args.runs, labels, strict=False)]
     _, text = compare(runs, args.out, args.after, args.window, args.title, not args.no_plots)
     print(text)
     print(f"wrote {args.out}/compare.txt, compare.json" + ("" if args.no_plots else ", compare_e.png, compare_theta.png"))

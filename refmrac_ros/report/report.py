@@ -71,8 +71,8 @@ def true_error(diag: Series, foll: Series, lead: Series, foll_truth: Series | No
         return None
     y_src = foll_truth if foll_truth is not None else foll
     ym_src = lead_truth if lead_truth is not None else lead
-    y = dict(zip(y_src.stamps.tolist(), y_src.channel("y")))
-    y_m = dict(zip(ym_src.stamps.tolist(), ym_src.channel("y_m")))
+    y = dict(zip(y_src.stamps.tolist(), y_src.channel("y"), strict=False))
+    y_m = dict(zip(ym_src.stamps.tolist(), ym_src.channel("y_m"), strict=False))
     out = np.full(diag.stamps.size, np.nan)
     for i, st in enumerate(diag.stamps.tolist()):
         if st in y and st in y_m:

@@ -19,15 +19,15 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException
-from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from std_msgs.msg import Header
 
 from refmrac_ros.errors import ConfigError
-from refmrac_ros.ros.executor import SampleExecutor
 from refmrac_ros.params import COMMON_DEFAULTS, clock_of, rate_of, steps_of
+from refmrac_ros.ros.executor import SampleExecutor
 from refmrac_ros.ros.messages import period_ns, stamp_ns
 from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, LATCHED_QOS, START_TOPIC, sample_topics
 
