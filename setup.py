@@ -27,11 +27,11 @@ setup(
     entry_points={
         "console_scripts": [
             "refmrac-sim = refmrac_ros.cli.sim:entry",
-            "refmrac-run = refmrac_ros.run:entry",
+            "refmrac-run = refmrac_ros.cli.run:entry",
             "refmrac-params = refmrac_ros.cli.params:entry",
-            "refmrac-report = refmrac_ros.report.report:entry",
-            "refmrac-compare = refmrac_ros.report.compare:entry",
-            "refmrac-replay = refmrac_ros.replay:entry",
+            "refmrac-report = refmrac_ros.cli.report:entry",
+            "refmrac-compare = refmrac_ros.cli.compare:entry",
+            "refmrac-replay = refmrac_ros.cli.replay:entry",
             "refmrac-recover = refmrac_ros.cli.recover:entry",
             "refmrac-leader = refmrac_ros.nodes.leader:entry",
             "refmrac-follower = refmrac_ros.nodes.follower:entry",

@@ -1,7 +1,7 @@
 """Helpers for launch-free integration tests of a run.
 
 :class:`Probe` is an outside rclpy node, on its own context and domain, that
-records sample topics in a background thread; :func:`refmrac_ros.run.lease_domain`
+records sample topics in a background thread; :func:`refmrac_ros.orchestration.domains.lease_domain`
 gives each test its own ``ROS_DOMAIN_ID``::
 
     lease = lease_domain()

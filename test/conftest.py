@@ -20,7 +20,7 @@ import pytest  # noqa: E402
 @pytest.fixture
 def domain():
     """A ROS domain id held for this test only (lock file shared with refmrac-run)."""
-    from refmrac_ros.run import lease_domain
+    from refmrac_ros.orchestration.domains import lease_domain
 
     lease = lease_domain()
     yield lease.domain_id

@@ -29,7 +29,7 @@ CONDITIONS = {
 
 def run_sim(cfg, out):
     """``refmrac-run cfg --clock sim`` on a domain of its own (recorded into ``out``)."""
-    from refmrac_ros.run import lease_domain
+    from refmrac_ros.orchestration.domains import lease_domain
 
     lease = lease_domain()
     try:

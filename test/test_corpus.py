@@ -49,7 +49,7 @@ def test_malformed_config_is_rejected_with_one_line(path, tmp_path, capsys):
     # In-process through the same entry point as the console script (run_cli + main);
     # the subprocess test below checks the installed executable end to end.
     from refmrac_ros.cli import run_cli
-    from refmrac_ros.run import main
+    from refmrac_ros.cli.run import main
 
     out = tmp_path / "run"
     PWNED.unlink(missing_ok=True)

@@ -29,7 +29,7 @@ SAMPLE = [T["leader"], T["follower"], T["u"], T["diagnostics"]]
 
 def record(args):
     """A recorded run on a domain of its own."""
-    from refmrac_ros.run import lease_domain
+    from refmrac_ros.orchestration.domains import lease_domain
 
     lease = lease_domain()
     try:

@@ -257,7 +257,7 @@ def test_refmrac_sim_reports_the_error_between_samples(tmp_path):
 @pytest.mark.ros
 def test_wall_mode_runs_the_sampled_design(tmp_path):
     """5 s of config/unlike_leader.yaml on wall time: the nodes take `design` and track."""
-    from refmrac_ros.run import lease_domain
+    from refmrac_ros.orchestration.domains import lease_domain
 
     lease = lease_domain()
     try:

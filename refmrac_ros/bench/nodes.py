@@ -20,9 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
+from refmrac_ros.cli.run import Orchestrator
 from refmrac_ros.config import load_scenario
+from refmrac_ros.orchestration.domains import lease_domain
 from refmrac_ros.ros.topics import sample_topics
-from refmrac_ros.run import Orchestrator, lease_domain
 
 
 def bench_sim(repeat: int, record: bool = False, config: str = "config/fig1.yaml") -> None:

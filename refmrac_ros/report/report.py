@@ -13,15 +13,12 @@ as Figures 1-4) and ``estimates.png`` (``theta(t)``, ``u(t)``).
 
 from __future__ import annotations
 
-import argparse
 import json
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from refmrac_ros.cli import run_cli
 from refmrac_ros.record.mcapio import RUN_METADATA, LogError, open_log
 from refmrac_ros.report.metrics import tracking_metrics
 from refmrac_ros.report.plots import plot_estimates, plot_tracking
@@ -164,22 +161,3 @@ def report(path, out: Path | None = None, leader_ns="/leader", follower_ns="/fol
             u_m = np.interp(tu, tl, lead.channel("u_m"))
             plot_estimates(out / "estimates.png", td, theta, theta_names, u.channel("u"), u_m, title, t_u=tu)
     return rep
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="refmrac-report", description=__doc__.splitlines()[0])
-    ap.add_argument("log", help="run.mcap written by the recorder")
-    ap.add_argument("--out", type=Path, default=None, help="folder for the report (default: the log's folder)")
-    ap.add_argument("--leader-ns", default="/leader")
-    ap.add_argument("--follower-ns", default="/follower")
-    ap.add_argument("--controller-ns", default="/controller")
-    args = ap.parse_args(argv)
-    out = args.out or Path(args.log).resolve().parent
-    rep = report(args.log, out, args.leader_ns, args.follower_ns, args.controller_ns)
-    print(rep.text())
-    print(f"wrote {out}/report.txt, report.json, tracking.png, estimates.png")
-    return 0
-
-
-def entry() -> None:
-    sys.exit(run_cli("refmrac-report", main))

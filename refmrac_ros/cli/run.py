@@ -11,255 +11,23 @@ message naming it and a non-zero exit status.
 from __future__ import annotations
 
 import argparse
-import ctypes
-import fcntl
 import json
 import os
-import random
 import signal
-import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from refmrac_ros.cli import run_cli
 from refmrac_ros.config import Scenario, load_scenario
-from refmrac_ros.errors import ConfigError, RefmracError
+from refmrac_ros.errors import ConfigError
+from refmrac_ros.orchestration.children import Child, start_child, stop_children
+from refmrac_ros.orchestration.domains import DISCOVERY_RANGES, RunError, child_env, lease_domain
+from refmrac_ros.orchestration.summary import RunSummary, git_revision
 from refmrac_ros.params import dump_params, params_for
+from refmrac_ros.ros.monitor import Monitor
+from refmrac_ros.ros.topics import CLOCK_TOPIC, sample_topics
 
-NODE_MODULES = {
-    "leader": "refmrac_ros.nodes.leader",
-    "follower": "refmrac_ros.nodes.follower",
-    "controller": "refmrac_ros.nodes.controller",
-    "recorder": "refmrac_ros.nodes.recorder",
-}
-DOMAIN_LOCK_DIR = Path(os.environ.get("REFMRAC_DOMAIN_LOCKS", "/tmp/refmrac-domains"))
-#: Domain ids whose DDS ports stay clear of Linux's ephemeral port range.
-DOMAIN_RANGE = range(1, 102)
-DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "SYSTEM_DEFAULT", "OFF")
-
-
-class RunError(RefmracError):
-    """The run failed (a node died, stalled or discovery timed out)."""
-
-
-# ---------------------------------------------------------------------------
-# Domain ids
-# ---------------------------------------------------------------------------
-
-class DomainLease:
-    """A ROS domain id held for this run through a lock file (released on close)."""
-
-    def __init__(self, domain_id: int, fd: int | None) -> None:
-        self.domain_id = domain_id
-        self._fd = fd
-
-    def close(self) -> None:
-        if self._fd is not None:
-            os.close(self._fd)
-            self._fd = None
-
-
-def lease_domain(requested: int | None = None) -> DomainLease:
-    """The requested domain id, or a free one from 1-101 that no other run holds."""
-    if requested is not None:
-        if not 0 <= requested <= 232:
-            raise ConfigError("--domain-id", f"must be 0-232, got {requested}")
-        return DomainLease(requested, None)
-    DOMAIN_LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    ids = list(DOMAIN_RANGE)
-    random.shuffle(ids)
-    for d in ids:
-        fd = os.open(DOMAIN_LOCK_DIR / f"{d}.lock", os.O_CREAT | os.O_RDWR, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            os.close(fd)
-            continue
-        return DomainLease(d, fd)
-    raise RunError("no free ROS domain id in 1-101 (every one is held by another run)")
-
-
-def child_env(domain_id: int, discovery_range: str = "LOCALHOST") -> dict:
-    """Environment of the children: their own domain, discovery on this machine unless told otherwise."""
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(domain_id)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = discovery_range
-    env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated, and it would override the range
-    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
-
-
-# ---------------------------------------------------------------------------
-# Children
-# ---------------------------------------------------------------------------
-
-def _die_with_parent() -> None:
-    """In the child: get SIGTERM when the orchestrator dies, so no orphan survives it."""
-    try:
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-    except OSError:
-        pass
-
-
-@dataclass
-class Child:
-    name: str
-    proc: subprocess.Popen
-    log: Path
-    stopping: bool = False
-
-    def alive(self) -> bool:
-        return self.proc.poll() is None
-
-    def tail(self, lines: int = 3) -> str:
-        try:
-            text = self.log.read_text(errors="replace").strip().splitlines()
-        except OSError:
-            return ""
-        text = [t for t in text if t.strip()]
-        return " | ".join(text[-lines:])
-
-
-def start_child(name: str, params_file: Path, logs: Path, env: dict, extra_args: list[str] | None = None,
-                nice: int = 0) -> Child:
-    log = logs / f"{name}.log"
-    fh = open(log, "wb")
-    cmd = [sys.executable, "-m", NODE_MODULES[name], *(extra_args or []),
-           "--ros-args", "--params-file", str(params_file), "-r", f"__node:={name}"]
-
-    def setup() -> None:
-        _die_with_parent()
-        if nice:
-            try:
-                os.nice(nice)
-            except OSError:  # raising priority needs the privilege; run as is
-                pass
-
-    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=fh, stderr=subprocess.STDOUT, env=env,
-                            start_new_session=True, preexec_fn=setup)
-    fh.close()
-    return Child(name, proc, log)
-
-
-def stop_children(children: list[Child], grace: float = 8.0) -> None:
-    """SIGINT every child, then SIGTERM, then SIGKILL; reap them all."""
-    for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
-        live = [c for c in children if c.alive()]
-        if not live:
-            return
-        for c in live:
-            c.stopping = True
-            try:
-                os.killpg(c.proc.pid, sig)
-            except ProcessLookupError:
-                pass
-        deadline = time.monotonic() + wait
-        while time.monotonic() < deadline and any(c.alive() for c in live):
-            time.sleep(0.02)
-    for c in children:
-        try:
-            c.proc.wait(timeout=1.0)
-        except subprocess.TimeoutExpired:
-            pass
-
-
-# ---------------------------------------------------------------------------
-# Monitor (the orchestrator's own rclpy node)
-# ---------------------------------------------------------------------------
-
-@dataclass
-class RunSummary:
-    scenario: str
-    scheme: str
-    clock: str
-    rate_hz: float
-    steps: int
-    samples: int = 0
-    wall_s: float = float("nan")
-    real_time_factor: float = float("nan")
-    max_abs_e: float = float("nan")
-    max_abs_e_last_window: float = float("nan")
-    window_s: float = float("nan")
-    domain_id: int = -1
-    counters: dict = field(default_factory=dict)
-    published: dict = field(default_factory=dict)
-    recorded: dict = field(default_factory=dict)
-    exit_codes: dict = field(default_factory=dict)
-
-    def text(self) -> str:
-        return "\n".join([
-            f"run {self.scenario} ({self.scheme}), clock {self.clock}, domain {self.domain_id}",
-            f"  steps               {self.samples} of {self.steps} at {self.rate_hz:g} Hz",
-            f"  final max |e|       {self.max_abs_e_last_window:.3e} rad over the last {self.window_s:g} s",
-            f"  max |e| overall     {self.max_abs_e:.3e} rad",
-            f"  wall time           {self.wall_s:.3f} s",
-            f"  real-time factor    {self.real_time_factor:.1f}x",
-            "  events              " + ", ".join(f"{k} {v}" for k, v in self.counters.items()),
-        ])
-
-
-class Monitor:
-    """Discovery, the start message and progress, seen from an rclpy node in the run's domain."""
-
-    def __init__(self, domain_id: int, expect: dict[str, tuple[int, int]]) -> None:
-        import rclpy
-        import rclpy.executors
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.context import Context
-        from rclpy.signals import SignalHandlerOptions
-        from std_msgs.msg import Header
-
-        from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, LATCHED_QOS, START_TOPIC
-
-        self.rclpy = rclpy
-        self.ctx = Context()
-        rclpy.init(context=self.ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("refmrac_run", context=self.ctx, start_parameter_services=False)
-        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.ctx)
-        self.executor.add_node(self.node)
-        self.status: dict[str, dict] = {}
-        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diag, 50)
-        self.start_pub = self.node.create_publisher(Header, START_TOPIC, LATCHED_QOS)
-        self.expect = expect
-        self.Header = Header
-
-    def _on_diag(self, msg) -> None:
-        for st in msg.status:
-            if st.name.startswith("refmrac/"):
-                self.status[st.name.split("/", 1)[1]] = {kv.key: kv.value for kv in st.values} | {"_message": st.message}
-
-    def spin(self, timeout: float) -> None:
-        self.executor.spin_once(timeout_sec=timeout)
-
-    def discovered(self, nodes: list[str]) -> bool:
-        """Every node reports its peers matched, and the graph has the expected readers and writers."""
-        if not all(self.status.get(name, {}).get("ready") == "True" for name in nodes):
-            return False
-        n = self.node
-        for topic, (pubs, subs) in self.expect.items():
-            if n.count_publishers(topic) < pubs or n.count_subscribers(topic) < subs:
-                return False
-        return True
-
-    def start(self, at_ns: int) -> None:
-        msg = self.Header()
-        msg.stamp.sec, msg.stamp.nanosec = divmod(at_ns, 1_000_000_000)
-        msg.frame_id = "refmrac_run"
-        self.start_pub.publish(msg)
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.rclpy.try_shutdown(context=self.ctx)
-
-
-# ---------------------------------------------------------------------------
-# The run
-# ---------------------------------------------------------------------------
 
 class Orchestrator:
     """One run of a scenario through the nodes (see module docstring)."""
@@ -291,8 +59,6 @@ class Orchestrator:
         return ["leader", "follower", "controller"] + (["recorder"] if self.record else [])
 
     def expected_graph(self) -> dict[str, tuple[int, int]]:
-        from refmrac_ros.ros.topics import CLOCK_TOPIC, sample_topics
-
         t = sample_topics()
         extra = (1 if self.record else 0) + self.expect_subscribers
         g = {t["leader"]: (1, 1 + extra), t["follower"]: (1, 1 + extra), t["u"]: (1, 1 + extra),
@@ -324,6 +90,9 @@ class Orchestrator:
         lease = lease_domain(requested)
         summary = RunSummary(sc.name, sc.scheme, self.clock, sc.rate, sc.steps, domain_id=lease.domain_id)
         env = child_env(lease.domain_id, self.discovery_range)
+        # The monitor's rclpy context reads the discovery range from the environment: set it for the
+        # run and put the caller's environment back afterwards.
+        saved_env = {k: os.environ.get(k) for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY")}
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = self.discovery_range
         os.environ.pop("ROS_LOCALHOST_ONLY", None)
         old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -343,6 +112,11 @@ class Orchestrator:
             lease.close()
             for s, h in old.items():
                 signal.signal(s, h)
+            for k, v in saved_env.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
         (self.out / "summary.json").write_text(json.dumps(summary.__dict__, indent=2, default=str) + "\n")
         return summary
 
@@ -438,8 +212,6 @@ class Orchestrator:
 
     def published(self, mon: Monitor) -> dict[str, int]:
         """Samples each node says it published, per topic."""
-        from refmrac_ros.ros.topics import sample_topics
-
         t = sample_topics()
         st = mon.status
         ctrl = int(st.get("controller", {}).get("published", 0))
@@ -452,8 +224,6 @@ class Orchestrator:
                 out[t[key]] = n
         clock = int(st.get("follower", {}).get("clock_published", 0))
         if clock:
-            from refmrac_ros.ros.topics import CLOCK_TOPIC
-
             out[CLOCK_TOPIC] = clock
         return out
 
@@ -470,17 +240,6 @@ class Orchestrator:
         line = (f"[{self.clock}] t = {t:7.2f} s of {self.sc.duration:g} s   "
                 f"max|e| last {float(ctrl.get('window_s', 0)):g} s {float(e):.2e}   {t / max(elapsed, 1e-9):5.1f}x real time")
         print(line, file=sys.stderr, flush=True)
-
-
-def git_revision() -> str:
-    """The package's git revision (``unknown`` outside a checkout)."""
-    try:
-        here = Path(__file__).resolve().parent
-        p = subprocess.run(["git", "-C", str(here), "describe", "--always", "--dirty", "--abbrev=12"],
-                           capture_output=True, text=True, timeout=5)
-        return p.stdout.strip() or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
 
 
 def main(argv: list[str] | None = None) -> int:

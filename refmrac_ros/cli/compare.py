@@ -1,0 +1,39 @@
+"""``refmrac-compare``: the console script of :mod:`refmrac_ros.report.compare`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from refmrac_ros.cli import run_cli
+from refmrac_ros.errors import ConfigError
+from refmrac_ros.report import compare as _lib
+from refmrac_ros.report.compare import compare, load_run
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="refmrac-compare", description=_lib.__doc__.splitlines()[0])
+    ap.add_argument("runs", nargs="+", help="run.mcap, a refmrac-run folder or a refmrac-sim folder (2 or more)")
+    ap.add_argument("--label", action="append", default=[], help="label of a run (in order; repeat)")
+    ap.add_argument("--out", type=Path, default=Path("runs/compare"), help="output folder (default runs/compare)")
+    ap.add_argument("--after", type=float, default=None,
+                    help="start (s) of the settled stretch for the table (default: half the shortest run)")
+    ap.add_argument("--window", type=float, default=10.0, help="length (s) of the last window (default 10)")
+    ap.add_argument("--title", default="", help="plot title")
+    ap.add_argument("--no-plots", action="store_true", help="table only")
+    args = ap.parse_args(argv)
+    if len(args.label) > len(args.runs):
+        raise ConfigError("--label", f"{len(args.label)} labels for {len(args.runs)} runs")
+    if not (args.window > 0):
+        raise ConfigError("--window", "must be positive")
+    labels = args.label + [None] * (len(args.runs) - len(args.label))
+    runs = [load_run(p, lab) for p, lab in zip(args.runs, labels, strict=False)]
+    _, text = compare(runs, args.out, args.after, args.window, args.title, not args.no_plots)
+    print(text)
+    print(f"wrote {args.out}/compare.txt, compare.json" + ("" if args.no_plots else ", compare_e.png, compare_theta.png"))
+    return 0
+
+
+def entry() -> None:
+    sys.exit(run_cli("refmrac-compare", main))

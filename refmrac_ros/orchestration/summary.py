@@ -1,0 +1,52 @@
+"""What a run reports when it ends."""
+
+from __future__ import annotations
+
+import subprocess
+from dataclasses import dataclass, field
+from pathlib import Path
+
+
+@dataclass
+class RunSummary:
+    """The figures a run ends with (also written to ``summary.json``)."""
+
+    scenario: str
+    scheme: str
+    clock: str
+    rate_hz: float
+    steps: int
+    samples: int = 0
+    wall_s: float = float("nan")
+    real_time_factor: float = float("nan")
+    max_abs_e: float = float("nan")
+    max_abs_e_last_window: float = float("nan")
+    window_s: float = float("nan")
+    domain_id: int = -1
+    counters: dict = field(default_factory=dict)
+    published: dict = field(default_factory=dict)
+    recorded: dict = field(default_factory=dict)
+    exit_codes: dict = field(default_factory=dict)
+
+    def text(self) -> str:
+        """The summary as the lines ``refmrac-run`` prints."""
+        return "\n".join([
+            f"run {self.scenario} ({self.scheme}), clock {self.clock}, domain {self.domain_id}",
+            f"  steps               {self.samples} of {self.steps} at {self.rate_hz:g} Hz",
+            f"  final max |e|       {self.max_abs_e_last_window:.3e} rad over the last {self.window_s:g} s",
+            f"  max |e| overall     {self.max_abs_e:.3e} rad",
+            f"  wall time           {self.wall_s:.3f} s",
+            f"  real-time factor    {self.real_time_factor:.1f}x",
+            "  events              " + ", ".join(f"{k} {v}" for k, v in self.counters.items()),
+        ])
+
+
+def git_revision() -> str:
+    """The package's git revision (``unknown`` outside a checkout)."""
+    try:
+        here = Path(__file__).resolve().parent
+        p = subprocess.run(["git", "-C", str(here), "describe", "--always", "--dirty", "--abbrev=12"],
+                           capture_output=True, text=True, timeout=5)
+        return p.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
