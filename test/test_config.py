@@ -143,10 +143,12 @@ def test_yaml_tags_cannot_build_objects(tmp_path):
 
 def test_overrides_revalidate():
     sc = load_scenario("config/fig1.yaml")
-    assert sc.with_overrides(rate=200.0).steps == 20_000
+    before = copy.deepcopy(sc.raw)
+    fast = sc.with_overrides(rate=200.0)
+    assert fast.steps == 20_000 and fast.raw["rate"] == 200.0
     with pytest.raises(ConfigError):
         sc.with_overrides(rate=-1.0)
-    assert copy.deepcopy(sc.raw) == sc.raw
+    assert sc.raw == before and sc.rate == 100.0      # the original scenario is left as it was
 
 
 @pytest.mark.parametrize("fig", ["fig1", "fig2", "fig3", "fig4", "damage"])

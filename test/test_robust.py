@@ -36,20 +36,30 @@ def _hashes(sc, robust=None):
 
 
 @pytest.mark.parametrize("fig", ["fig1", "fig2", "fig3", "fig4"])
-def test_modifications_off_are_bit_identical_to_before(fig):
-    """The golden file was computed before the modifications existed (commit 94665032)."""
+def test_modifications_off_are_bit_identical_to_before(fig, record_property):
+    """The golden file was computed before the modifications existed (commit 94665032).
+
+    Where this machine discretises bit for bit as the golden run did, every bit must match;
+    elsewhere (another BLAS rounds ``expm`` differently in the last bits) ``u``, ``e``,
+    ``theta`` and ``rho`` must match to 1e-9.  The branch taken is recorded as a property.
+    """
     g = GOLDEN[fig]
     sc = load_scenario(f"config/{fig}.yaml").with_overrides(duration=g["duration"])
     mats, traj, r = _hashes(sc)
+    bitwise = mats == g["matrices_sha256"]
+    record_property("golden_branch", "bitwise" if bitwise else "approx (matrices differ in the last bits)")
     for k, v in g["samples"].items():
         k = int(k)
-        if mats == g["matrices_sha256"]:
-            # Same discretisation on this machine: every bit of the run must match.
+        if bitwise:
             assert r.u[k].hex() == v["u"] and r.e[k].hex() == v["e"] and r.rho[k].hex() == v["rho"]
             assert [x.hex() for x in r.theta[k]] == v["theta"]
-        else:  # another BLAS rounds expm differently in the last bits: still the same run
-            assert r.u[k] == pytest.approx(float.fromhex(v["u"]), rel=1e-9, abs=1e-15)
-    if mats == g["matrices_sha256"]:
+        else:
+            close = {"rel": 1e-9, "abs": 1e-15}
+            assert r.u[k] == pytest.approx(float.fromhex(v["u"]), **close)
+            assert r.e[k] == pytest.approx(float.fromhex(v["e"]), rel=1e-9, abs=1e-12)
+            assert r.rho[k] == pytest.approx(float.fromhex(v["rho"]), **close)
+            assert list(r.theta[k]) == pytest.approx([float.fromhex(x) for x in v["theta"]], **close)
+    if bitwise:
         assert traj == g["trajectories_sha256"]
 
 

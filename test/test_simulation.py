@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from refmrac_ros.config import load_scenario
+from refmrac_ros.config import load_scenario, scenario_from_dict
 from refmrac_ros.core.schemes import SCHEMES
 from refmrac_ros.core.simulate import simulate
 
@@ -57,13 +57,22 @@ def test_figure4_error_keeps_falling():
 
 @pytest.mark.parametrize("scheme", SCHEMES)
 def test_every_scheme_tracks_on_the_aircraft(scheme):
+    """With the paper's gradient law (Gamma = 5) the error of the three sinusoidal inputs is still the
+    adaptation transient at 100 s for all but of_ym (ratio 0.3-0.4 of the first 10 s), so that law is
+    checked for a falling error only; least squares from the same start tracks every scheme to the
+    discretisation floor (1e-5 for sf_ym and of_xm under the first-order hold).
+    """
     for fig in FIGS:
-        _, r = run(fig, scheme=scheme)
+        sc, r = run(fig, scheme=scheme)
         first, last = r.max_abs_e(0, 10), r.max_abs_e(90)
         assert np.all(np.isfinite(r.u)) and np.all(np.isfinite(r.theta))
         assert last < 0.5 * first, (fig, first, last)
         if fig == "fig1":
             assert last < 1e-4, (fig, last)
+        ls = scenario_from_dict(dict(sc.raw, controller=dict(sc.raw["controller"], law="least_squares")))
+        assert ls.scheme == scheme and ls.law.kind == "least_squares"
+        q = simulate(ls.make_leader(), ls.make_plant(), ls.make_controller(), ls.steps)
+        assert q.max_abs_e(90) < 5e-5 and q.max_abs_e(90) < first / 100, (fig, q.max_abs_e(90))
 
 
 @pytest.mark.parametrize("scheme", SCHEMES)
