@@ -15,6 +15,10 @@ os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
 os.environ["PATH"] = os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", "")
 
 import pytest  # noqa: E402
+from helpers import ROOT  # noqa: E402
+
+# Relative paths in the tests ("config/fig1.yaml") mean the repository's, from any working directory.
+os.chdir(ROOT)
 
 
 @pytest.fixture

@@ -7,6 +7,7 @@ import subprocess
 import numpy as np
 import pytest
 import yaml
+from helpers import refmrac_run
 
 from refmrac_ros.config import load_scenario
 from refmrac_ros.core.simulate import simulate
@@ -29,16 +30,7 @@ CONDITIONS = {
 
 def run_sim(cfg, out):
     """``refmrac-run cfg --clock sim`` on a domain of its own (recorded into ``out``)."""
-    from refmrac_ros.orchestration.domains import lease_domain
-
-    lease = lease_domain()
-    try:
-        p = subprocess.run([shutil.which("refmrac-run"), str(cfg), "--clock", "sim", "--out", str(out),
-                            "--domain-id", str(lease.domain_id), "--quiet"], capture_output=True, text=True,
-                           timeout=240)
-    finally:
-        lease.close()
-    assert p.returncode == 0, p.stderr[-2000:]
+    refmrac_run([cfg, "--clock", "sim", "--out", out])
 
 
 @pytest.fixture(scope="module")

@@ -6,6 +6,7 @@ import signal
 import subprocess
 import time
 
+import helpers
 import numpy as np
 import pytest
 
@@ -21,8 +22,7 @@ RUN = shutil.which("refmrac-run")
 
 
 def refmrac_run(args, domain, timeout=240, **kw):
-    return subprocess.run([RUN, *args, "--domain-id", str(domain), "--quiet"], capture_output=True, text=True,
-                          timeout=timeout, **kw)
+    return helpers.refmrac_run(args, domain, timeout=timeout, check=False, **kw)
 
 
 def by_index(samples, rate):
@@ -85,14 +85,33 @@ def test_wall_mode_tracks_without_missing_samples(domain, tmp_path):
     head = names[TOPICS["diagnostics"]]
     e = diag[:, head.index("e")]
     assert diag[-1, head.index("missed")] == 0          # every follower sample was used
-    assert diag[-1, head.index("lost")] <= 10           # producer ticks skipped by a loaded machine (0 when quiet)
-    # A period whose follower sample is late is bridged with held inputs (counted as
-    # stale); the late sample is still used.  On a quiet machine there are none.
-    assert diag[-1, head.index("stale")] <= 10
+    # Producer ticks skipped by a loaded machine are counted as lost, and a period whose follower
+    # sample is late is bridged with held inputs (counted as stale; the late sample is still used).
+    # Wall time on a shared machine: 2 % of the periods at most here (14 lost seen with the suite
+    # running twice at once); the quiet-machine bound is test_wall_mode_on_a_quiet_machine (-m quiet).
+    assert diag[-1, head.index("lost")] <= 0.02 * len(e)
+    assert diag[-1, head.index("stale")] <= 0.02 * len(e)
     assert np.all(np.isfinite(e)) and np.max(np.abs(e)) < 0.1
     assert np.max(np.abs(e[-500:])) < 0.5 * np.max(np.abs(e[:500]))   # shrinking
     assert "missed 0," in p.stdout
 
+
+
+@pytest.mark.quiet
+def test_wall_mode_on_a_quiet_machine(domain, tmp_path):
+    """Opt-in (``./scripts/test -m quiet``): on a quiet machine a 20 s wall-mode run loses no period."""
+    probe = Probe(domain, [TOPICS["diagnostics"]])
+    try:
+        p = refmrac_run(["config/fig1.yaml", "--clock", "wall", "--duration", "20", "--out", str(tmp_path / "w"),
+                         "--expect-subscribers", "1"], domain)
+    finally:
+        time.sleep(0.3)
+        probe.close()
+    assert p.returncode == 0, p.stderr[-2000:]
+    names = probe.samples[TOPICS["diagnostics"]][0][2]
+    last = probe.samples[TOPICS["diagnostics"]][-1][3]
+    for key in ("missed", "lost", "stale"):
+        assert last[names.index(key)] <= 2, (key, last[names.index(key)])
 
 def _descendants_alive(marker: str) -> list[str]:
     out = subprocess.run(["pgrep", "-af", marker], capture_output=True, text=True).stdout

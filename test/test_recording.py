@@ -11,6 +11,7 @@ import time
 import numpy as np
 import pytest
 import yaml
+from helpers import refmrac_run
 
 from refmrac_ros.config import load_scenario
 from refmrac_ros.core.simulate import simulate
@@ -29,20 +30,11 @@ SAMPLE = [T["leader"], T["follower"], T["u"], T["diagnostics"]]
 
 def record(args):
     """A recorded run on a domain of its own."""
-    from refmrac_ros.orchestration.domains import lease_domain
-
-    lease = lease_domain()
-    try:
-        return run(args, lease.domain_id)
-    finally:
-        lease.close()
+    return refmrac_run(args, timeout=300)
 
 
 def run(args, domain, timeout=300):
-    p = subprocess.run([shutil.which("refmrac-run"), *args, "--domain-id", str(domain), "--quiet"],
-                       capture_output=True, text=True, timeout=timeout)
-    assert p.returncode == 0, p.stderr[-3000:]
-    return p
+    return refmrac_run(args, domain, timeout=timeout)
 
 
 #: Figure 1 runs its full 100 s; the others 40 s (the report's numbers are compared

@@ -15,6 +15,7 @@ import subprocess
 import numpy as np
 import pytest
 import yaml
+from helpers import refmrac_run
 
 from refmrac_ros.config import load_scenario, scenario_from_dict
 from refmrac_ros.core.aircraft import aircraft
@@ -44,8 +45,9 @@ def closed_loop(plant, leader, design, rate, *, ref=TWO_SINES, T=100.0, adaptive
     Lam = poly_from_roots([-2.0] * (plant.n - 1)) if plant.n >= 2 else None
     Lam_e = poly_from_roots([-2.0] * (leader.n - 1)) if leader.n >= 2 else None
     nd = nominal_design(scheme, plant, leader, P_m, Lam, Lam_e)
-    c = AdaptiveController(scheme, plant.n, leader.n, P_m, rate, gain, gain, int(np.sign(nd.rho)), scale * nd.theta,
-                           scale * nd.rho, Lam, Lam_e, "foh", adaptive=adaptive, design=design, law=law)
+    c = AdaptiveController(scheme=scheme, n=plant.n, n_m=leader.n, P_m=P_m, rate=rate, Gamma=gain, gamma=gain,
+                           sign_kp=int(np.sign(nd.rho)), theta0=scale * nd.theta, rho0=scale * nd.rho, Lambda=Lam,
+                           Lambda_e=Lam_e, hold="foh", adaptive=adaptive, design=design, law=law)
     r = simulate(Leader(leader, np.zeros(leader.n), ref, 1 / rate), Plant(plant, 1 / rate), c, int(T * rate),
                  between=10)
     return r
@@ -257,16 +259,8 @@ def test_refmrac_sim_reports_the_error_between_samples(tmp_path):
 @pytest.mark.ros
 def test_wall_mode_runs_the_sampled_design(tmp_path):
     """5 s of config/unlike_leader.yaml on wall time: the nodes take `design` and track."""
-    from refmrac_ros.orchestration.domains import lease_domain
-
-    lease = lease_domain()
-    try:
-        p = subprocess.run([shutil.which("refmrac-run"), "config/unlike_leader.yaml", "--clock", "wall",
-                            "--duration", "5", "--out", str(tmp_path / "w"), "--domain-id", str(lease.domain_id),
-                            "--quiet", "--no-record"], capture_output=True, text=True, timeout=120)
-    finally:
-        lease.close()
-    assert p.returncode == 0, p.stderr[-2000:]
+    p = refmrac_run(["config/unlike_leader.yaml", "--clock", "wall", "--duration", "5", "--out", tmp_path / "w",
+                     "--no-record"], timeout=120)
     params = yaml.safe_load((tmp_path / "w" / "params.yaml").read_text())
     assert params["controller"]["ros__parameters"]["design"] == "sampled"
     sc = load_scenario("config/unlike_leader.yaml").with_overrides(duration=5.0)

@@ -1,0 +1,31 @@
+"""Helpers the test modules share (imported as ``helpers``; pytest puts ``test/`` on the path)."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+#: The repository root: configs and data are found from here, whatever the working directory.
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def refmrac_run(args: list[str], domain: int | None = None, *, timeout: float = 240, check: bool = True,
+                quiet: bool = True, **kw) -> subprocess.CompletedProcess:
+    """``refmrac-run args`` on ``domain``, or on a domain leased for this call when ``domain`` is None.
+
+    With ``check`` a non-zero exit fails the test with the end of stderr.
+    """
+    from refmrac_ros.orchestration.domains import lease_domain
+
+    lease = lease_domain() if domain is None else None
+    dom = lease.domain_id if lease is not None else domain
+    try:
+        p = subprocess.run([shutil.which("refmrac-run"), *map(str, args), "--domain-id", str(dom),
+                            *(["--quiet"] if quiet else [])], capture_output=True, text=True, timeout=timeout, **kw)
+    finally:
+        if lease is not None:
+            lease.close()
+    if check:
+        assert p.returncode == 0, p.stderr[-3000:]
+    return p
