@@ -187,15 +187,24 @@ def _guard(path: str, fn, *args):
         raise
     except RefmracError as exc:
         what = getattr(exc, "what", "") or ""
-        field = what if what.startswith(path + ".") or what in _TOP else path
+        if what.startswith(path + ".") or what in _TOP:
+            field = what
+        elif path == "controller" and what in _CTRL:
+            field = f"controller.{what}"          # e.g. the core's "Gamma" is the config's controller.Gamma
+        else:
+            field = _CORE_FIELDS.get(what, path)
         raise ConfigError(field, getattr(exc, "reason", None) or str(exc)) from None
+
+
+#: Core field names that are not config keys of their own, and the config path they come from.
+_CORE_FIELDS = {"P0": "controller.law", "law": "controller.law"}
 
 
 # ---------------------------------------------------------------------------
 # Scenario
 # ---------------------------------------------------------------------------
 
-@dataclass
+@dataclass(kw_only=True)
 class Scenario:
     """A validated scenario (see module docstring)."""
 
@@ -255,10 +264,11 @@ class Scenario:
         return parse_input_disturbance(self.disturbance_desc, "plant.input_disturbance")
 
     def make_controller(self) -> AdaptiveController:
-        return AdaptiveController(self.scheme, self.plant.n, self.leader.n, self.P_m, self.rate, self.Gamma,
-                                  self.gamma, self.sign_kp, self.theta0, self.rho0, self.Lambda, self.Lambda_e,
-                                  self.hold, self.robust, self.diff_tau, self.adaptive, self.controller_design,
-                                  self.law)
+        return AdaptiveController(scheme=self.scheme, n=self.plant.n, n_m=self.leader.n, P_m=self.P_m,
+                                  rate=self.rate, Gamma=self.Gamma, gamma=self.gamma, sign_kp=self.sign_kp,
+                                  theta0=self.theta0, rho0=self.rho0, Lambda=self.Lambda, Lambda_e=self.Lambda_e,
+                                  hold=self.hold, robust=self.robust, diff_tau=self.diff_tau, adaptive=self.adaptive,
+                                  design=self.controller_design, law=self.law)
 
     def with_overrides(self, *, rate: float | None = None, duration: float | None = None,
                        scheme: str | None = None) -> Scenario:
@@ -581,10 +591,13 @@ def scenario_from_dict(raw) -> Scenario:
         robust.check_initial(np.asarray(theta0, float), float(rho0), sign)
     except RefmracError as exc:
         raise _robust_error(exc) from None
-    sc = Scenario(name, scheme, rate, duration, plant, plant_x0, leader, leader_x0, k_1m, reference,
-                  ld["reference"], P_m, Lambda, Lambda_e, Gamma, gamma, sign, np.asarray(theta0, float),
-                  float(rho0), hold, desc, raw, design, robust, diff_tau, adaptive, changes, noise,
-                  dist_desc, leader_noise, ctrl_design, law)
+    sc = Scenario(name=name, scheme=scheme, rate=rate, duration=duration, plant=plant, plant_x0=plant_x0,
+                  leader=leader, leader_x0=leader_x0, k_1m=k_1m, reference=reference,
+                  reference_desc=ld["reference"], P_m=P_m, Lambda=Lambda, Lambda_e=Lambda_e, Gamma=Gamma,
+                  gamma=gamma, sign_kp=sign, theta0=np.asarray(theta0, float), rho0=float(rho0), hold=hold,
+                  description=desc, raw=raw, design=design, robust=robust, diff_tau=diff_tau, adaptive=adaptive,
+                  changes=changes, noise=noise, disturbance_desc=dist_desc, leader_noise=leader_noise,
+                  controller_design=ctrl_design, law=law)
     _guard("controller", sc.make_controller)  # gains of the right size, positive definite
     return sc
 

@@ -291,8 +291,10 @@ def build_controller(p: dict) -> AdaptiveController:
     else:
         raise ConfigError("Gamma", f"must have 1, n_theta = {nt} or n_theta^2 entries, got {G.size}")
     try:
-        return AdaptiveController(scheme, n, n_m, _vec(p, "P_m"), rate_of(p), Gamma, gamma, int(sign), theta0,
-                                  rho0, Lam, Lam_e, hold, robust, diff_tau, adaptive, design, law)
+        return AdaptiveController(scheme=scheme, n=n, n_m=n_m, P_m=_vec(p, "P_m"), rate=rate_of(p), Gamma=Gamma,
+                                  gamma=gamma, sign_kp=int(sign), theta0=theta0, rho0=rho0, Lambda=Lam,
+                                  Lambda_e=Lam_e, hold=hold, robust=robust, diff_tau=diff_tau, adaptive=adaptive,
+                                  design=design, law=law)
     except ConfigError:
         raise
     except RefmracError as exc:

@@ -108,7 +108,7 @@ def _fig2(**controller):
     ({"law": {"least_squares": {"reset": 1.5}}}, "controller.law.least_squares.reset:"),
     ({"law": {"least_squares": {"P0": -1.0}}}, "controller.law.least_squares.P0:"),
     ({"law": {"least_squares": {"P0": {"scaled": 0}}}}, "controller.law.least_squares.P0.scaled:"),
-    ({"law": {"least_squares": {"P0": [1.0, 2.0]}}}, "controller:"),
+    ({"law": {"least_squares": {"P0": [1.0, 2.0]}}}, "controller.law:"),
     ({"law": {"least_squares": {"step": 1}}}, "controller.law.least_squares.step:"),
     ({"law": {"gradient": {"P0": 1}}}, "controller.law.gradient.P0:"),
     ({"law": {"gradient": {}, "least_squares": {}}}, "controller.law:"),

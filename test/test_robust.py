@@ -1,5 +1,6 @@
 """Robust modifications of the adaptive law (refmrac_ros.core.robust), off by default."""
 
+import dataclasses
 import hashlib
 import json
 from pathlib import Path
@@ -21,8 +22,7 @@ GOLDEN = json.loads(Path("test/data/paper_laws_golden.json").read_text())
 def _hashes(sc, robust=None):
     c = sc.make_controller()
     if robust is not None:
-        c = type(c)(c.scheme, c.n, c.n_m, c.P_m, c.rate, c.Gamma, c.gamma, c.sign_kp, c.theta0, c.rho0, c.Lambda,
-                    c.Lambda_e, c.hold, robust)
+        c = dataclasses.replace(c, robust=robust)
     L, P = sc.make_leader(), sc.make_plant()
     mats = hashlib.sha256()
     for M in (c.bank.Phi, c.bank.G0, c.bank.G1, c.bank.Cw, c.bank.Dw, c.bank.Cz, c.bank.cv, P.Phi, P.Gam, L.Phi,

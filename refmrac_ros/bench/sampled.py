@@ -45,8 +45,9 @@ def run(plant, leader, design, rate, *, ref=TWO_SINES, T=100.0, adaptive=False, 
     Lam_e = poly_from_roots([-2.0] * (leader.n - 1)) if leader.n >= 2 else None
     nd = nominal_design(scheme, plant, leader, P_m, Lam, Lam_e)
     th = scale * nd.theta if theta is None else theta(nd.theta)
-    c = AdaptiveController(scheme, plant.n, leader.n, P_m, rate, gain, gain, int(np.sign(nd.rho)), th,
-                           scale * nd.rho, Lam, Lam_e, "foh", adaptive=adaptive, design=design, law=law)
+    c = AdaptiveController(scheme=scheme, n=plant.n, n_m=leader.n, P_m=P_m, rate=rate, Gamma=gain, gamma=gain,
+                           sign_kp=int(np.sign(nd.rho)), theta0=th, rho0=scale * nd.rho, Lambda=Lam, Lambda_e=Lam_e,
+                           hold="foh", adaptive=adaptive, design=design, law=law)
     return simulate(Leader(leader, np.zeros(leader.n), ref, 1 / rate), Plant(plant, 1 / rate), c, int(T * rate),
                     between=10)
 

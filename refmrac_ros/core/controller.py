@@ -286,7 +286,7 @@ def gain_matrix(Gamma, n_theta: int, name: str = "Gamma") -> np.ndarray:
     return np.ascontiguousarray(G)
 
 
-@dataclass
+@dataclass(kw_only=True)
 class AdaptiveController:
     """Unified adaptive controller of Section 5 for any of the four schemes.
 

@@ -25,6 +25,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import JointState
 
 from refmrac_ros.config import number
+from refmrac_ros.core import kernels
 from refmrac_ros.core.supervisor import SupervisedController
 from refmrac_ros.errors import ConfigError
 from refmrac_ros.params import build_controller
@@ -169,7 +170,7 @@ class ControllerNode(SampleNode):
         self.pub_u.publish(self.codec_u.encode(t_ns, (u,)))
         self.published += 1
         cnt = self.sup.counters
-        head = (e, c.epsilon, c.xi, c.m2, c.rho[0], u, c.diag[5], self.k + 1, self.missed, self.lost,
+        head = (e, c.epsilon, c.xi, c.m2, c.rho[0], u, c.diag[kernels.D_V], self.k + 1, self.missed, self.lost,
                 cnt.stale, cnt.rejected + self.rejected_msgs, cnt.frozen)
         self.pub_d.publish(self.codec_d.encode(t_ns, head + tuple(c.theta)))
         if not self.sup.ok:

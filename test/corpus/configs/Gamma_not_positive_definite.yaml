@@ -1,4 +1,4 @@
-# expect: controller | positive definite
+# expect: controller.Gamma | positive definite
 name: fig1
 description: 'Paper Figure 1: v_m = 300, output feedback using y_m'
 scheme: of_ym
