@@ -8,7 +8,6 @@ form; every error names the dotted field and the reason.
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,16 +37,17 @@ from refmrac_ros.core.laws import (
     scaled_gain,
 )
 from refmrac_ros.core.lti import StateSpace, poly_from_roots
-from refmrac_ros.core.reference import MAX_ABS, Reference, parse_reference
+from refmrac_ros.core.reference import Reference, parse_reference
 from refmrac_ros.core.robust import PAPER, RobustLaw
 from refmrac_ros.core.schemes import CONTROLLERS, is_baseline, uses_leader_observer, uses_state_feedback
 from refmrac_ros.core.systems import Leader, Plant
 from refmrac_ros.errors import ConfigError, RefmracError
+from refmrac_ros.validators import MAX_ABS, MAX_ORDER, array, boolean, check_keys, choice, number  # noqa: F401
+from refmrac_ros.validators import show as _show
 
 #: Limits that keep a run sane on one machine.
 MAX_RATE = 100_000.0
 MAX_DURATION = 1e6
-MAX_ORDER = 20
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 MODELS = {"aircraft": _aircraft.aircraft}
 
@@ -82,61 +82,6 @@ def load_yaml(text: str):
     return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
 
 
-def check_keys(value, path: str, allowed: dict[str, bool]) -> dict:
-    """``value`` must be a mapping with the required keys and no unknown ones."""
-    if not isinstance(value, dict):
-        raise ConfigError(path or "config", f"must be a mapping, got {type(value).__name__}")
-    for k in value:
-        if not isinstance(k, str):
-            raise ConfigError(path or "config", f"keys must be strings, got {k!r:.40}")
-    unknown = sorted(set(value) - set(allowed))
-    if unknown:
-        raise ConfigError(_join(path, unknown[0]), f"unknown key; expected one of {', '.join(allowed)}")
-    for k, required in allowed.items():
-        if required and k not in value:
-            raise ConfigError(_join(path, k), "missing required key")
-    return value
-
-
-def _join(path: str, key: str) -> str:
-    return f"{path}.{key}" if path else key
-
-
-def number(value, path: str, *, positive: bool = False, lo: float | None = None, hi: float | None = None) -> float:
-    """A finite real number, optionally positive and within ``[lo, hi]``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(path, f"must be a number, got {_show(value)}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ConfigError(path, f"must be finite, got {v}")
-    limit = MAX_ABS if hi is None else max(MAX_ABS, hi)   # a field may allow more (e.g. a prior scale)
-    if abs(v) > limit:
-        raise ConfigError(path, f"magnitude {v:g} is beyond {limit:g}")
-    if positive and v <= 0:
-        raise ConfigError(path, f"must be positive, got {v:g}")
-    if lo is not None and v < lo:
-        raise ConfigError(path, f"must be at least {lo:g}, got {v:g}")
-    if hi is not None and v > hi:
-        raise ConfigError(path, f"must be at most {hi:g}, got {v:g}")
-    return v
-
-
-def array(value, path: str, ndim: int) -> np.ndarray:
-    """A finite 1-D or 2-D array of numbers from nested lists."""
-    if ndim == 1:
-        if not isinstance(value, list) or not value:
-            raise ConfigError(path, f"must be a non-empty list of numbers, got {_show(value)}")
-        if len(value) > 4 * MAX_ORDER:
-            raise ConfigError(path, f"has {len(value)} entries, more than {4 * MAX_ORDER}")
-        return np.array([number(v, f"{path}[{i}]") for i, v in enumerate(value)])
-    if not isinstance(value, list) or not value or not all(isinstance(r, list) for r in value):
-        raise ConfigError(path, f"must be a list of rows (a matrix), got {_show(value)}")
-    rows = [array(r, f"{path}[{i}]", 1) for i, r in enumerate(value)]
-    if len({r.size for r in rows}) != 1:
-        raise ConfigError(path, "rows have different lengths")
-    return np.vstack(rows)
-
-
 def polynomial(value, path: str) -> np.ndarray:
     """Coefficients (highest power first) or ``{roots: [...]}``; complex roots as ``[re, im]`` pairs."""
     if isinstance(value, dict):
@@ -158,25 +103,6 @@ def polynomial(value, path: str) -> np.ndarray:
     if p[0] == 0:
         raise ConfigError(path, "leading coefficient must be non-zero")
     return p / p[0]
-
-
-def _show(value) -> str:
-    text = repr(value)
-    return f"{type(value).__name__} {text[:40]}{'...' if len(text) > 40 else ''}"
-
-
-def choice(value, path: str, options) -> str:
-    """One of ``options`` (a closed vocabulary such as ``hold`` or ``design``)."""
-    if not isinstance(value, str) or value not in options:
-        raise ConfigError(path, f"must be one of {', '.join(options)}, got {_show(value)}")
-    return value
-
-
-def boolean(value, path: str) -> bool:
-    """A YAML/ROS bool (never a number or a string)."""
-    if not isinstance(value, bool):
-        raise ConfigError(path, f"must be a bool (true or false), got {_show(value)}")
-    return value
 
 
 def _guard(path: str, fn, *args):

@@ -15,7 +15,7 @@ import math
 import numpy as np
 import yaml
 
-from refmrac_ros.config import Scenario, boolean, choice, load_yaml, number, parse_changes
+from refmrac_ros.config import Scenario, load_yaml, parse_changes
 from refmrac_ros.core.controller import DESIGNS, HOLDS, AdaptiveController
 from refmrac_ros.core.disturbance import MeasurementNoise, parse_input_disturbance, parse_seed
 from refmrac_ros.core.laws import LAWS, AdaptiveLaw
@@ -25,6 +25,7 @@ from refmrac_ros.core.robust import RobustLaw
 from refmrac_ros.core.schemes import CONTROLLERS, is_baseline, uses_leader_observer, uses_state_feedback
 from refmrac_ros.core.systems import Leader, Plant
 from refmrac_ros.errors import ConfigError, RefmracError
+from refmrac_ros.validators import boolean, choice, number
 
 CLOCK_MODES = ("wall", "sim")
 NODE_NAMES = ("leader", "follower", "controller", "recorder")

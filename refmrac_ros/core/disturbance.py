@@ -26,8 +26,9 @@ import numpy as np
 from numba import njit
 
 from refmrac_ros.core.lti import StateSpace
-from refmrac_ros.core.reference import Reference, _mapping, _number, parse_reference
+from refmrac_ros.core.reference import Reference, parse_reference
 from refmrac_ros.errors import ConfigError
+from refmrac_ros.validators import check_keys, number
 
 #: Samples drawn per block of a noise sequence (blocks are seeded independently,
 #: so any stretch of the sequence can be produced without the ones before it).
@@ -177,8 +178,8 @@ class PlantChange:
 
 def parse_noise(desc, field: str) -> MeasurementNoise:
     """``{std: s, seed: k}`` -> :class:`MeasurementNoise`."""
-    m = _mapping(desc, field, {"std": True, "seed": False})
-    std = _number(m["std"], f"{field}.std")
+    m = check_keys(desc, field, {"std": True, "seed": False})
+    std = number(m["std"], f"{field}.std")
     if std < 0:
         raise ConfigError(f"{field}.std", f"must not be negative, got {std:g}")
     return MeasurementNoise(std, parse_seed(m.get("seed", 0), f"{field}.seed"))
@@ -190,11 +191,11 @@ def parse_input_disturbance(desc, field: str = "plant.input_disturbance", depth:
         raise ConfigError(field, "nested too deeply (more than 8 levels)")
     if isinstance(desc, dict) and len(desc) == 1 and "noise" in desc:
         sub = f"{field}.noise"
-        m = _mapping(desc["noise"], sub, {"std": True, "bandwidth": True, "seed": False})
-        std = _number(m["std"], f"{sub}.std")
+        m = check_keys(desc["noise"], sub, {"std": True, "bandwidth": True, "seed": False})
+        std = number(m["std"], f"{sub}.std")
         if std < 0:
             raise ConfigError(f"{sub}.std", f"must not be negative, got {std:g}")
-        bw = _number(m["bandwidth"], f"{sub}.bandwidth", positive=True)
+        bw = number(m["bandwidth"], f"{sub}.bandwidth", positive=True)
         return InputDisturbance((), (BandLimitedNoise(std, bw, parse_seed(m.get("seed", 0), f"{sub}.seed")),))
     if isinstance(desc, dict) and len(desc) == 1 and "sum" in desc:
         body = desc["sum"]

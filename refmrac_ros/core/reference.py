@@ -11,12 +11,12 @@ A description is plain data (as read from YAML), never code:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from refmrac_ros.errors import ConfigError
+from refmrac_ros.validators import check_keys, number
 
 #: Section 6: Figures 1-4.
 PRESETS = {
@@ -29,7 +29,6 @@ PRESETS = {
                      {"sine": {"amplitude": 200.0, "frequency": 0.7}}]},
 }
 #: Largest magnitude accepted for any number in a description.
-MAX_ABS = 1e9
 
 
 @dataclass(frozen=True)
@@ -61,52 +60,27 @@ class Reference:
         return float(self(np.array([t]))[0])
 
 
-def _number(value, field: str, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(field, f"must be a number, got {type(value).__name__} {value!r:.40}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ConfigError(field, "must be finite")
-    if abs(v) > MAX_ABS:
-        raise ConfigError(field, f"magnitude {v:g} is beyond {MAX_ABS:g}")
-    if positive and v <= 0:
-        raise ConfigError(field, f"must be positive, got {v:g}")
-    return v
-
-
-def _mapping(value, field: str, allowed: dict[str, bool]) -> dict:
-    if not isinstance(value, dict):
-        raise ConfigError(field, f"must be a mapping with keys {', '.join(allowed)}")
-    unknown = sorted(set(value) - set(allowed))
-    if unknown:
-        raise ConfigError(f"{field}.{unknown[0]}", f"unknown key; expected one of {', '.join(allowed)}")
-    missing = [k for k, req in allowed.items() if req and k not in value]
-    if missing:
-        raise ConfigError(f"{field}.{missing[0]}", "missing required key")
-    return value
-
-
 def parse_reference(desc, field: str = "leader.reference", depth: int = 0) -> Reference:
     """Build a :class:`Reference` from a description, or raise :class:`ConfigError`."""
     if depth > 8:
         raise ConfigError(field, "nested too deeply (more than 8 levels)")
     if isinstance(desc, (int, float)) and not isinstance(desc, bool):
-        return Reference("constant", (_number(desc, field),))
+        return Reference("constant", (number(desc, field),))
     if not isinstance(desc, dict) or len(desc) != 1:
         raise ConfigError(field, "must be a number or a mapping with exactly one of constant, sine, step, sum, preset")
     (kind, body), = desc.items()
     sub = f"{field}.{kind}"
     if kind == "constant":
-        return Reference("constant", (_number(body, sub),))
+        return Reference("constant", (number(body, sub),))
     if kind == "sine":
-        m = _mapping(body, sub, {"amplitude": True, "frequency": True, "phase": False})
-        return Reference("sine", (_number(m["amplitude"], f"{sub}.amplitude"),
-                                  _number(m["frequency"], f"{sub}.frequency"),
-                                  _number(m.get("phase", 0.0), f"{sub}.phase")))
+        m = check_keys(body, sub, {"amplitude": True, "frequency": True, "phase": False})
+        return Reference("sine", (number(m["amplitude"], f"{sub}.amplitude"),
+                                  number(m["frequency"], f"{sub}.frequency"),
+                                  number(m.get("phase", 0.0), f"{sub}.phase")))
     if kind == "step":
-        m = _mapping(body, sub, {"time": True, "value": True, "initial": False})
-        return Reference("step", (_number(m["time"], f"{sub}.time"), _number(m["value"], f"{sub}.value"),
-                                  _number(m.get("initial", 0.0), f"{sub}.initial")))
+        m = check_keys(body, sub, {"time": True, "value": True, "initial": False})
+        return Reference("step", (number(m["time"], f"{sub}.time"), number(m["value"], f"{sub}.value"),
+                                  number(m.get("initial", 0.0), f"{sub}.initial")))
     if kind == "sum":
         if not isinstance(body, list) or not body or len(body) > 64:
             raise ConfigError(sub, "must be a list of 1 to 64 descriptions")

@@ -24,7 +24,6 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import JointState
 
-from refmrac_ros.config import number
 from refmrac_ros.core import kernels
 from refmrac_ros.core.supervisor import SupervisedController
 from refmrac_ros.errors import ConfigError
@@ -32,6 +31,7 @@ from refmrac_ros.params import build_controller
 from refmrac_ros.ros.base import SampleNode, run_node
 from refmrac_ros.ros.cdr import CdrError, JointStateCodec
 from refmrac_ros.ros.topics import SAMPLE_QOS, follower_channels, leader_channels
+from refmrac_ros.validators import number
 
 #: Wall mode: follower samples kept for use; beyond this the oldest is dropped (missed).
 BACKLOG = 3
