@@ -11,6 +11,38 @@ from refmrac_ros.ros.cdr import CdrError, JointStateCodec, decode_joint_state
 pytestmark = pytest.mark.ros  # needs rclpy (and most start ROS processes)
 
 
+def _data_bytes(names: list[str], n_pos: int, frame_id: str = "") -> tuple[list[int], int]:
+    """Offsets of the non-padding bytes of a serialised JointState (XCDR1, little endian), and its length.
+
+    Alignment is relative to the end of the 4-byte encapsulation header; the header itself is data.
+    """
+    out = list(range(4))
+    pos = 0
+
+    def put(size: int, align: int) -> None:
+        nonlocal pos
+        pos += -pos % align           # padding: not data
+        out.extend(range(4 + pos, 4 + pos + size))
+        pos += size
+
+    def string(text: str) -> None:
+        put(4, 4)
+        put(len(text.encode()) + 1, 1)
+
+    put(4, 4)                         # header.stamp.sec
+    put(4, 4)                         # header.stamp.nanosec
+    string(frame_id)
+    put(4, 4)                         # name: count
+    for nm in names:
+        string(nm)
+    put(4, 4)                         # position: count
+    for _ in range(n_pos):
+        put(8, 8)
+    put(4, 4)                         # velocity: count (0)
+    put(4, 4)                         # effort: count (0)
+    return out, 4 + pos
+
+
 @pytest.mark.parametrize("names", [["u"], ["y_m", "u_m", "x_m.0", "x_m.1", "x_m.2", "x_m.3"], ["y", "x.0", "xyz"], []])
 @pytest.mark.parametrize("t_ns", [0, 10_000_000, 1_734_000_123_456_789])
 def test_encode_matches_rclpy(names, t_ns):
@@ -21,11 +53,11 @@ def test_encode_matches_rclpy(names, t_ns):
     msg.position = array("d", vals)
     codec = JointStateCodec(names)
     ours, theirs = codec.encode(t_ns, vals), serialize_message(msg)
-    # Padding bytes are unspecified in CDR (rclpy leaves whatever was in memory),
-    # so compare the bytes outside padding, and both decodings.
-    assert len(ours) <= len(theirs)
-    assert all(ours[a:b] == theirs[a:b] for a, b, _ in codec._checks)
-    assert ours[:12] == theirs[:12]
+    # Padding bytes are unspecified in CDR (rclpy leaves whatever was in memory), so compare every
+    # byte that is not padding, padding located here from the message layout, not from the codec.
+    data, size = _data_bytes(names, len(vals))
+    assert len(ours) == size <= len(theirs)
+    assert [ours[i] for i in data] == [theirs[i] for i in data]
     assert codec.decode(theirs) == (t_ns, tuple(vals))
     assert decode_joint_state(ours) == (t_ns, names, vals)
     back = deserialize_message(codec.encode(t_ns, vals), JointState)
