@@ -1,0 +1,128 @@
+"""Write docs/results.md from runs made now: the paper's study, the discretisation, the speed.
+
+Usage: ``scripts/bench results [--out docs/results.md] [--no-nodes]``.  Every
+number in the file comes from this run (the date and the machine are in its
+first lines), so the page cannot drift from the code.  ``--no-nodes`` leaves
+out the ROS node-set timing (it needs the ROS environment and about a minute).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import itertools
+import os
+import platform
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from refmrac_ros.config import load_scenario, scenario_from_dict
+from refmrac_ros.core.schemes import SCHEMES
+from refmrac_ros.core.simulate import simulate
+
+INPUTS = {"fig1": "Fig. 1: 300", "fig2": "Fig. 2: 300 sin 0.3t", "fig3": "Fig. 3: + 250 sin 0.5t",
+          "fig4": "Fig. 4: + 200 sin 0.7t"}
+
+
+def paper_study() -> list[str]:
+    out = ["## The paper's study (Section 6)", "",
+           "Output feedback with `y_m` (`of_ym`), `Gamma = 5 I`, `gamma = 5`, `theta(0) = 1.1 theta*`, "
+           "`rho(0) = 1.1 rho*`, 100 Hz, 100 s, the continuous design (`config/fig1.yaml` .. `fig4.yaml`).", "",
+           "| input `v_m` | max \\|e\\| first 10 s | max \\|e\\| last 10 s | `y_m` at 100 s |", "|---|---|---|---|"]
+    for fig, label in INPUTS.items():
+        sc = load_scenario(f"config/{fig}.yaml")
+        r = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
+        out.append(f"| {label} | {r.max_abs_e(0, 10):.2e} | {r.max_abs_e(90):.2e} | {r.y_m[-1]:.5f} |")
+    out += ["", "The design numbers (`alpha_1`, `alpha_2`, `L_r`, `Theta_1*`, `Theta_2*`, `A_m + b_m k_1m^T`) "
+            "match the paper to its printed digits (`test/test_design.py`); the printed `theta*` used "
+            "`k_p = -0.023` instead of `c A b = -0.022966`."]
+    return out
+
+
+def discretisation() -> list[str]:
+    out = ["## Discretisation", "",
+           "With `theta = theta*` frozen, Figure 2's input, 100 Hz: the error left by the exact discretisation "
+           "of the filters (max \\|e\\| over 10-50 s, rad). `u`, `u_m` use the exact zero-order hold; the "
+           "measured signals the first-order (`foh`, default) or zero-order hold.", "",
+           "| scheme | `hold: foh` | `hold: zoh` |", "|---|---|---|"]
+    base = load_scenario("config/fig2.yaml")
+    for scheme in SCHEMES:
+        cells = []
+        for hold in ("foh", "zoh"):
+            sc = base.with_overrides(scheme=scheme, duration=50.0)
+            sc = dataclasses.replace(sc, hold=hold, theta0=sc.design.theta, rho0=sc.design.rho, adaptive=False)
+            r = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
+            cells.append(f"{r.max_abs_e(10):.1e}")
+        out.append(f"| `{scheme}` | " + " | ".join(cells) + " |")
+    return out
+
+
+def simulator_speed(repeat: int = 5) -> list[str]:
+    out = ["## Offline simulator speed", "",
+           f"Figure 1, 10,000 steps, one core, median of {repeat} runs (closed loop only; `./scripts/bench sim`).", "",
+           "| design | law | parameters | filter states | steps/s |", "|---|---|---|---|---|"]
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    base = load_scenario("config/fig1.yaml")
+    ls = scenario_from_dict(dict(base.raw, controller=dict(base.raw["controller"], law="least_squares"))).law
+    for design, law in itertools.product(("continuous", "sampled"), (base.law, ls)):
+        sc = dataclasses.replace(base, controller_design=design, law=law)
+        simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), 10)   # compile or load the cache
+        rates = []
+        for _ in range(repeat):
+            c = sc.make_controller()
+            r = simulate(sc.make_leader(), sc.make_plant(), c, sc.steps)
+            rates.append(r.steps / r.wall_time)
+        out.append(f"| {design} | {law.kind} | {c.n_theta} | {c.bank.Phi.shape[0]} | "
+                   f"{statistics.median(rates):,.0f} |")
+    return out
+
+
+def node_speed(repeat: int = 3) -> list[str]:
+    from refmrac_ros.cli.run import Orchestrator
+
+    out = ["## Node set speed", "",
+           f"Sim mode (lock-step on `/clock`), Figure 1, 100 s at 100 Hz, median of {repeat} runs "
+           "(`./scripts/bench nodes`, which also measures wall-mode timing).", "",
+           "| processes | wall time (s) | real-time factor |", "|---|---|---|"]
+    sc = load_scenario("config/fig1.yaml")
+    for record in (False, True):
+        walls, rtf = [], []
+        for _ in range(repeat):
+            with tempfile.TemporaryDirectory() as d:
+                s = Orchestrator(sc, "sim", Path(d), progress=False, record=record).run()
+            walls.append(s.wall_s)
+            rtf.append(s.real_time_factor)
+        what = "5 (with the recorder)" if record else "4 (orchestrator, leader, follower, controller)"
+        out.append(f"| {what} | {statistics.median(walls):.2f} | {statistics.median(rtf):.1f}x |")
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="bench-results", description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path("docs/results.md"))
+    ap.add_argument("--no-nodes", action="store_true", help="leave out the node-set timing")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    parts = [["# Results", "",
+              f"Generated by `./scripts/bench results` on {time.strftime('%Y-%m-%d')}, {platform.machine()}, "
+              f"{os.cpu_count()} cores, Python {platform.python_version()}; these machines are shared, so the "
+              "speeds move between runs. Other studies: [sampled_design.md](sampled_design.md) "
+              "(`./scripts/bench sampled`), [adaptive_laws.md](adaptive_laws.md) (`./scripts/bench laws`), "
+              "[conditions.md](conditions.md) (`./scripts/bench conditions`)."],
+             paper_study(), discretisation(), simulator_speed()]
+    if not args.no_nodes:
+        parts.append(node_speed())
+    text = "\n\n".join("\n".join(p) for p in parts) + "\n"
+    tmp = args.out.with_suffix(".md.tmp")
+    tmp.write_text(text)
+    tmp.replace(args.out)                 # never a half-written page
+    print(text)
+    print(f"wrote {args.out} ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
