@@ -26,14 +26,20 @@ from refmrac_ros.orchestration.domains import lease_domain
 from refmrac_ros.ros.topics import sample_topics
 
 
-def bench_sim(repeat: int, record: bool = False, config: str = "config/fig1.yaml") -> None:
-    sc = load_scenario(config)
+def sim_runs(sc, repeat: int, record: bool = False) -> tuple[list[float], list[float]]:
+    """Wall times (s) and real-time factors of ``repeat`` sim-mode runs of ``sc`` through the nodes."""
     walls, rtf = [], []
     for _ in range(repeat):
         with tempfile.TemporaryDirectory() as d:
             s = Orchestrator(sc, "sim", Path(d), progress=False, record=record).run()
         walls.append(s.wall_s)
         rtf.append(s.real_time_factor)
+    return walls, rtf
+
+
+def bench_sim(repeat: int, record: bool = False, config: str = "config/fig1.yaml") -> None:
+    sc = load_scenario(config)
+    walls, rtf = sim_runs(sc, repeat, record)
     procs = "5 processes (with the recorder)" if record else "4 processes"
     print(f"sim mode, {sc.name} ({sc.scheme}), {sc.steps} samples at {sc.rate:g} Hz, {procs}, {repeat} runs")
     print(f"  wall time          median {statistics.median(walls):6.3f} s   (best {min(walls):.3f} s, target <= 5 s)")

@@ -14,7 +14,6 @@ import itertools
 import os
 import platform
 import statistics
-import tempfile
 import time
 from pathlib import Path
 
@@ -81,7 +80,7 @@ def simulator_speed(repeat: int = 5) -> list[str]:
 
 
 def node_speed(repeat: int = 3) -> list[str]:
-    from refmrac_ros.cli.run import Orchestrator
+    from refmrac_ros.bench.nodes import sim_runs
 
     out = ["## Node set speed", "",
            f"Sim mode (lock-step on `/clock`), Figure 1, 100 s at 100 Hz, median of {repeat} runs "
@@ -89,12 +88,7 @@ def node_speed(repeat: int = 3) -> list[str]:
            "| processes | wall time (s) | real-time factor |", "|---|---|---|"]
     sc = load_scenario("config/fig1.yaml")
     for record in (False, True):
-        walls, rtf = [], []
-        for _ in range(repeat):
-            with tempfile.TemporaryDirectory() as d:
-                s = Orchestrator(sc, "sim", Path(d), progress=False, record=record).run()
-            walls.append(s.wall_s)
-            rtf.append(s.real_time_factor)
+        walls, rtf = sim_runs(sc, repeat, record)
         what = "5 (with the recorder)" if record else "4 (orchestrator, leader, follower, controller)"
         out.append(f"| {what} | {statistics.median(walls):.2f} | {statistics.median(rtf):.1f}x |")
     return out
