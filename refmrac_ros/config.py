@@ -42,12 +42,20 @@ from refmrac_ros.core.robust import PAPER, RobustLaw
 from refmrac_ros.core.schemes import CONTROLLERS, is_baseline, uses_leader_observer, uses_state_feedback
 from refmrac_ros.core.systems import Leader, Plant
 from refmrac_ros.errors import ConfigError, RefmracError
-from refmrac_ros.validators import MAX_ABS, MAX_ORDER, array, boolean, check_keys, choice, number  # noqa: F401
+from refmrac_ros.validators import (  # noqa: F401  (re-exported)
+    MAX_ABS,
+    MAX_DURATION,
+    MAX_ORDER,
+    MAX_RATE,
+    array,
+    boolean,
+    check_keys,
+    choice,
+    number,
+)
 from refmrac_ros.validators import show as _show
 
 #: Limits that keep a run sane on one machine.
-MAX_RATE = 100_000.0
-MAX_DURATION = 1e6
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 MODELS = {"aircraft": _aircraft.aircraft}
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import yaml
@@ -25,7 +26,7 @@ from refmrac_ros.core.robust import RobustLaw
 from refmrac_ros.core.schemes import CONTROLLERS, is_baseline, uses_leader_observer, uses_state_feedback
 from refmrac_ros.core.systems import Leader, Plant
 from refmrac_ros.errors import ConfigError, RefmracError
-from refmrac_ros.validators import boolean, choice, number
+from refmrac_ros.validators import MAX_RATE, boolean, choice, integer, number
 
 CLOCK_MODES = ("wall", "sim")
 NODE_NAMES = ("leader", "follower", "controller", "recorder")
@@ -183,7 +184,7 @@ def _model(p: dict) -> StateSpace:
 
 
 def rate_of(p: dict) -> float:
-    return number(_get(p, "rate"), "rate", positive=True, hi=100_000.0)
+    return number(_get(p, "rate"), "rate", positive=True, hi=MAX_RATE)
 
 
 def clock_of(p: dict) -> str:
@@ -301,3 +302,73 @@ def build_controller(p: dict) -> AdaptiveController:
     except RefmracError as exc:
         field = getattr(exc, "what", "") or ""
         raise ConfigError(field.split(".")[0] if field else "controller", getattr(exc, "reason", str(exc))) from None
+
+
+# ---------------------------------------------------------------------------
+# Node-level settings (checked here, ROS-free, so that they are tested without rclpy)
+# ---------------------------------------------------------------------------
+
+def rt_priority_of(p: dict) -> int:
+    """``rt_priority``: SCHED_FIFO priority 1-99 of a node, 0 = normal scheduling."""
+    return integer(p.get("rt_priority", 0), "rt_priority", 0, 99)
+
+
+@dataclass(frozen=True)
+class ControllerNodeSettings:
+    """What the controller node does around the controller: safe output, staleness, metrics."""
+
+    u_safe: float | None        # None: hold the last good u
+    stale_periods: float
+    metrics_window: float
+
+
+def controller_node_settings(p: dict) -> ControllerNodeSettings:
+    """``safe_mode``, ``u_safe``, ``stale_periods``, ``metrics_window`` of the controller node."""
+    mode = p.get("safe_mode", "hold")
+    if mode not in ("hold", "value"):
+        raise ConfigError("safe_mode", f"must be hold or value, got {mode!r:.40}")
+    u_safe = number(p.get("u_safe", 0.0), "u_safe") if mode == "value" else None
+    return ControllerNodeSettings(u_safe, number(p.get("stale_periods", 5.0), "stale_periods", positive=True),
+                                  number(p.get("metrics_window", 10.0), "metrics_window", positive=True, hi=1e5))
+
+
+def follower_clock_every(p: dict) -> int:
+    """``clock_every``: publish ``/clock`` every that many samples (sim mode)."""
+    return integer(p.get("clock_every", 1), "clock_every", 1, 1000)
+
+
+def leader_window(p: dict, max_window: int) -> int:
+    """``window``: samples the leader may run ahead in sim mode."""
+    return integer(p.get("window", 50), "window", 1, max_window)
+
+
+@dataclass(frozen=True)
+class RecorderSettings:
+    """The recorder node's checked parameters."""
+
+    output: str
+    compression: str
+    chunk_size: int
+    flush_period: float
+    discovery_period: float
+    metadata: dict
+
+
+def recorder_settings(p: dict, compressions) -> RecorderSettings:
+    """``output``, ``compression`` (one of ``compressions``), ``chunk_size``, periods and ``metadata``."""
+    out = p.get("output")
+    if not isinstance(out, str) or not out:
+        raise ConfigError("output", "parameter is required (path of the .mcap file)")
+    comp = p.get("compression")
+    if comp not in compressions:
+        raise ConfigError("compression", f"must be one of {', '.join(compressions)}, got {comp!r:.40}")
+    chunk = integer(p.get("chunk_size"), "chunk_size", 1024, 1 << 30, "2^30")
+    flush = number(p.get("flush_period"), "flush_period", positive=True, hi=60.0)
+    disc = number(p.get("discovery_period"), "discovery_period", positive=True, hi=60.0)
+    try:
+        meta = json.loads(p.get("metadata", "{}"))
+        if not isinstance(meta, dict):
+            raise ValueError
+    except (TypeError, ValueError):
+        raise ConfigError("metadata", "must be a JSON object") from None
+    return RecorderSettings(out, comp, chunk, flush, disc, meta)

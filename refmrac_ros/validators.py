@@ -18,6 +18,9 @@ from refmrac_ros.errors import ConfigError
 #: configuration, and the largest model order.
 MAX_ABS = 1e9
 MAX_ORDER = 20
+#: Sample rate (Hz) and duration (s) limits of a run.
+MAX_RATE = 100_000.0
+MAX_DURATION = 1e6
 
 
 def show(value) -> str:
@@ -94,4 +97,11 @@ def boolean(value, path: str) -> bool:
     """A YAML/ROS bool (never a number or a string)."""
     if not isinstance(value, bool):
         raise ConfigError(path, f"must be a bool (true or false), got {show(value)}")
+    return value
+
+
+def integer(value, path: str, lo: int, hi: int, hi_text: str | None = None) -> int:
+    """An integer (never a bool or a float) in ``[lo, hi]``; ``hi_text`` words the bound in the message."""
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise ConfigError(path, f"must be an integer from {lo} to {hi_text or hi}, got {value!r:.40}")
     return value

@@ -26,12 +26,10 @@ from sensor_msgs.msg import JointState
 
 from refmrac_ros.core import kernels
 from refmrac_ros.core.supervisor import SupervisedController
-from refmrac_ros.errors import ConfigError
-from refmrac_ros.params import build_controller
+from refmrac_ros.params import build_controller, controller_node_settings
 from refmrac_ros.ros.base import SampleNode, run_node
 from refmrac_ros.ros.cdr import CdrError, JointStateCodec
 from refmrac_ros.ros.topics import SAMPLE_QOS, follower_channels, leader_channels
-from refmrac_ros.validators import number
 
 #: Wall mode: follower samples kept for use; beyond this the oldest is dropped (missed).
 BACKLOG = 3
@@ -83,13 +81,10 @@ class ControllerNode(SampleNode):
     def __init__(self) -> None:
         super().__init__("controller")
         ctrl = build_controller(self.p)
-        mode = self.p["safe_mode"]
-        if mode not in ("hold", "value"):
-            raise ConfigError("safe_mode", f"must be hold or value, got {mode!r:.40}")
-        u_safe = number(self.p["u_safe"], "u_safe") if mode == "value" else None
-        self.stale_periods = number(self.p["stale_periods"], "stale_periods", positive=True)
-        win = number(self.p["metrics_window"], "metrics_window", positive=True, hi=1e5)
-        self.sup = SupervisedController(ctrl, u_safe)
+        settings = controller_node_settings(self.p)
+        self.stale_periods = settings.stale_periods
+        win = settings.metrics_window
+        self.sup = SupervisedController(ctrl, settings.u_safe)
         self.ctrl = ctrl
         ctrl.warm_up()
         t = self.topics

@@ -19,8 +19,7 @@ import sys
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from refmrac_ros.errors import ConfigError
-from refmrac_ros.params import build_plant
+from refmrac_ros.params import build_plant, follower_clock_every
 from refmrac_ros.ros.base import MODEL_PARAMS, SampleNode, run_node
 from refmrac_ros.ros.cdr import CdrError, JointStateCodec
 from refmrac_ros.ros.messages import set_stamp
@@ -61,10 +60,7 @@ class FollowerNode(SampleNode):
         self.published = 0
         self.u_received = 0
         self.u_rejected = 0
-        ce = self.p["clock_every"]
-        if isinstance(ce, bool) or not isinstance(ce, int) or not 1 <= ce <= 1000:
-            raise ConfigError("clock_every", f"must be an integer from 1 to 1000, got {ce!r:.40}")
-        self.clock_every = ce
+        self.clock_every = follower_clock_every(self.p)
         if self.clock_mode == "sim":
             self.pub_clock = self.sample_publisher(ClockMsg, CLOCK_TOPIC, CLOCK_QOS)
             self.clock_msg = ClockMsg()

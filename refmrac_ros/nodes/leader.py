@@ -18,8 +18,7 @@ import sys
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from refmrac_ros.errors import ConfigError
-from refmrac_ros.params import build_leader
+from refmrac_ros.params import build_leader, leader_window
 from refmrac_ros.ros.base import MODEL_PARAMS, SampleNode, run_node
 from refmrac_ros.ros.cdr import JointStateCodec
 from refmrac_ros.ros.messages import stamp_ns
@@ -43,10 +42,7 @@ class LeaderNode(SampleNode):
         super().__init__("leader")
         self.leader = build_leader(self.p)
         self.leader.warm_up()
-        w = self.p["window"]
-        if isinstance(w, bool) or not isinstance(w, int) or not 1 <= w <= SAMPLE_DEPTH // 2:
-            raise ConfigError("window", f"must be an integer from 1 to {SAMPLE_DEPTH // 2}, got {w!r:.40}")
-        self.window = w
+        self.window = leader_window(self.p, SAMPLE_DEPTH // 2)
         n = self.leader.model.n
         self.pub = self.sample_publisher(JointState, self.topics["leader"], SAMPLE_QOS)
         self.codec = JointStateCodec(leader_channels(n))

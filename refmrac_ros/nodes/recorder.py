@@ -23,12 +23,12 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from refmrac_ros.errors import ConfigError
+from refmrac_ros.params import recorder_settings
 from refmrac_ros.record.mcapio import COMPRESSIONS, RUN_METADATA, LogError, RunWriter
 from refmrac_ros.record.msgdef import MsgDefError, full_definition
 from refmrac_ros.record.qos import offered_qos_yaml
 from refmrac_ros.ros.base import declare_params, run_node
 from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, SAMPLE_DEPTH
-from refmrac_ros.validators import number
 
 #: Topics never recorded unless listed explicitly (graph chatter).
 DEFAULT_EXCLUDE = ("/parameter_events", "/rosout")
@@ -59,23 +59,9 @@ class RecorderNode(Node):
     def __init__(self) -> None:
         super().__init__("recorder")
         p = declare_params(self, self.PARAMS)
-        out = p["output"]
-        if not isinstance(out, str) or not out:
-            raise ConfigError("output", "parameter is required (path of the .mcap file)")
-        comp = p["compression"]
-        if comp not in COMPRESSIONS:
-            raise ConfigError("compression", f"must be one of {', '.join(COMPRESSIONS)}, got {comp!r:.40}")
-        chunk = p["chunk_size"]
-        if isinstance(chunk, bool) or not isinstance(chunk, int) or not 1024 <= chunk <= 1 << 30:
-            raise ConfigError("chunk_size", f"must be an integer from 1024 to 2^30, got {chunk!r:.40}")
-        flush = number(p["flush_period"], "flush_period", positive=True, hi=60.0)
-        disc = number(p["discovery_period"], "discovery_period", positive=True, hi=60.0)
-        try:
-            meta = json.loads(p["metadata"])
-            if not isinstance(meta, dict):
-                raise ValueError
-        except (TypeError, ValueError):
-            raise ConfigError("metadata", "must be a JSON object") from None
+        st = recorder_settings(p, COMPRESSIONS)
+        out, comp, chunk, flush, disc, meta = (st.output, st.compression, st.chunk_size, st.flush_period,
+                                               st.discovery_period, st.metadata)
         self.only = [t for t in (p["topics"] or []) if t]
         self.exclude = set(p["exclude_topics"] or []) - set(self.only)
         try:

@@ -26,7 +26,7 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 
 from refmrac_ros.errors import ConfigError
-from refmrac_ros.params import COMMON_DEFAULTS, clock_of, rate_of, steps_of
+from refmrac_ros.params import COMMON_DEFAULTS, clock_of, rate_of, rt_priority_of, steps_of
 from refmrac_ros.ros.executor import SampleExecutor
 from refmrac_ros.ros.messages import period_ns, stamp_ns
 from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, LATCHED_QOS, START_TOPIC, sample_topics
@@ -90,10 +90,7 @@ class SampleNode(Node):
         self.clock_mode = clock_of(self.p)
         self.steps = steps_of(self.p)
         self.h_ns = period_ns(self.rate)
-        rt = self.p["rt_priority"]
-        if isinstance(rt, bool) or not isinstance(rt, int) or not 0 <= rt <= 99:
-            raise ConfigError("rt_priority", f"must be an integer from 0 to 99, got {rt!r:.40}")
-        self.rt_priority = rt
+        self.rt_priority = rt_priority_of(self.p)
         self.topics = sample_topics(self.p["leader_ns"], self.p["follower_ns"], self.p["controller_ns"])
         self.k = 0
         self.started = False
