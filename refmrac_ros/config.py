@@ -277,9 +277,8 @@ def _initial(value, path: str, nominal, what: str, assumed=None):
             check_keys(value, path, {"nominal_of": True})
             if value["nominal_of"] != "follower":
                 raise ConfigError(f"{path}.nominal_of", f"must be follower, got {_show(value['nominal_of'])}")
-            if isinstance(assumed, ConfigError):
-                raise assumed
-            return assumed.theta.copy() if what == "vector" else assumed.rho
+            own = assumed(f"{path}.nominal_of")     # the design for a leader like the follower
+            return own.theta.copy() if what == "vector" else own.rho
         check_keys(value, path, {"nominal_scale": True})
         s = number(value["nominal_scale"], f"{path}.nominal_scale")
         return s * nominal
@@ -292,14 +291,14 @@ def _initial(value, path: str, nominal, what: str, assumed=None):
 
 
 def _assumed_design(scheme, plant, leader, P_m, Lambda, Lambda_e, path: str):
-    """The nominal design for a leader equal to the follower's model, or the error saying why not."""
+    """The nominal design for a leader equal to the follower's model; a ConfigError naming ``path`` if none."""
     if plant.n != leader.n:
-        return ConfigError(f"{path}.nominal_of", f"follower needs a leader of the follower's order n = {plant.n} "
-                           f"(the leader has n_m = {leader.n}): theta has another size")
+        raise ConfigError(path, f"follower needs a leader of the follower's order n = {plant.n} "
+                          f"(the leader has n_m = {leader.n}): theta has another size")
     try:
         return nominal_design(scheme, plant, plant, P_m, Lambda, Lambda_e)
     except RefmracError as exc:
-        return ConfigError(f"{path}.nominal_of", getattr(exc, "reason", str(exc)))
+        raise ConfigError(path, getattr(exc, "reason", str(exc))) from None
 
 
 #: Settings of each adaptive law in ``controller.law: {kind: {...}}``.
@@ -510,12 +509,10 @@ def scenario_from_dict(raw) -> Scenario:
     changes = parse_changes(p.get("changes", []), plant, sign, duration)
 
     design = _guard("design", nominal_design, scheme, plant, leader, P_m, Lambda, Lambda_e)
-    assumed = None
-    if any(isinstance(c[k], dict) and "nominal_of" in c[k] for k in ("theta0", "rho0")):
-        assumed = _assumed_design(scheme, plant, leader, P_m, Lambda, Lambda_e, "controller.theta0")
+    def assumed(path: str) -> NominalDesign:
+        return _assumed_design(scheme, plant, leader, P_m, Lambda, Lambda_e, path)
+
     theta0 = _initial(c["theta0"], "controller.theta0", design.theta, "vector", assumed)
-    if isinstance(assumed, ConfigError):
-        assumed = ConfigError(assumed.field.replace("theta0", "rho0"), assumed.reason)
     rho0 = _initial(c["rho0"], "controller.rho0", design.rho, "scalar", assumed)
     if Gamma_scaled is not None:
         Gamma = scaled_gain(np.asarray(theta0, float), Gamma_scaled)

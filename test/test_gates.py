@@ -33,30 +33,29 @@ def test_import_contracts_are_kept():
     assert "0 broken" in p.stdout
 
 
-def test_a_core_module_importing_rclpy_breaks_the_contract(tmp_path):
-    """The contract is not vacuous: the same tree with ``import rclpy`` in the core fails it."""
+def _lint_edited_copy(tmp_path: Path, module: str, edit) -> subprocess.CompletedProcess:
+    """``lint-imports`` on a copy of the package with ``edit(text)`` applied to ``module`` (a path under it)."""
     import os
 
     shutil.copytree(ROOT / "refmrac_ros", tmp_path / "refmrac_ros", ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
-    lti = tmp_path / "refmrac_ros" / "core" / "lti.py"
-    lti.write_text(lti.read_text().replace("import numpy as np\n", "import numpy as np\nimport rclpy  # noqa: F401\n", 1))
-    env = dict(os.environ, PYTHONPATH=str(tmp_path))
-    p = _run("lint-imports", "--no-cache", cwd=tmp_path, env=env)
+    f = tmp_path / "refmrac_ros" / module
+    f.write_text(edit(f.read_text()))
+    return _run("lint-imports", "--no-cache", cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(tmp_path)))
+
+
+def test_a_core_module_importing_rclpy_breaks_the_contract(tmp_path):
+    """The contract is not vacuous: the same tree with ``import rclpy`` in the core fails it."""
+    p = _lint_edited_copy(tmp_path, "core/lti.py",
+                          lambda t: t.replace("import numpy as np\n", "import numpy as np\nimport rclpy  # noqa: F401\n", 1))
     assert p.returncode != 0
     assert "refmrac_ros.core.lti -> rclpy" in p.stdout, p.stdout[-3000:]
 
 
 def test_a_cycle_in_the_core_breaks_the_contract(tmp_path):
-    import os
-
-    shutil.copytree(ROOT / "refmrac_ros", tmp_path / "refmrac_ros", ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
-    schemes = tmp_path / "refmrac_ros" / "core" / "schemes.py"
     # A function-local import counts too: schemes -> design -> schemes.
-    schemes.write_text(schemes.read_text() + "\n\ndef _late():\n    from refmrac_ros.core import design  # noqa: F401\n")
-    env = dict(os.environ, PYTHONPATH=str(tmp_path))
-    p = _run("lint-imports", "--no-cache", cwd=tmp_path, env=env)
+    p = _lint_edited_copy(tmp_path, "core/schemes.py",
+                          lambda t: t + "\n\ndef _late():\n    from refmrac_ros.core import design  # noqa: F401\n")
     assert p.returncode != 0 and "cycle" in p.stdout.lower(), p.stdout[-3000:]
 
 

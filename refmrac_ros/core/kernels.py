@@ -27,9 +27,9 @@ M_THETA_MAX, M_RHO_MIN, M_RHO_MAX, M_SIGMA, M_SIGMA_M0, M_SIGMA_M0_RHO, M_DEADZO
 #: The adaptive law and its discretisation (see :mod:`refmrac_ros.core.laws`): ``M_LAW`` 0 gradient,
 #: 1 least squares; ``M_KBAR`` > 0 takes the implicit theta step with that bound on ``|k_p|``;
 #: ``M_RHO_IMPLICIT`` 1 takes the implicit rho step; ``M_RESET`` the covariance-resetting
-#: threshold on ``min diag P``; ``M_FORGET`` the forgetting rate (1/s), active while
+#: threshold on ``psi^T P psi / psi^T P(0) psi``; ``M_FORGET`` the forgetting rate (1/s), active while
 #: ``trace P < M_PMAX``.
-#: ``M_KAPPA_MIN`` floors ``|rho|`` in the least-squares regressor ``rho zeta``.
+#: ``M_KAPPA_MIN`` floors ``|rho|`` in the least-squares regressor ``[rho zeta; xi]``.
 M_LAW, M_KBAR, M_RHO_IMPLICIT, M_RESET, M_FORGET, M_PMAX, M_KAPPA_MIN = range(7, 14)
 N_MODS = 14
 
@@ -88,8 +88,9 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
         added, in the order of the dense products, so the result is the same.
     Gam : ndarray, shape (n_theta, n_theta)
         Adaptation gain ``Gamma = Gamma^T > 0`` (gradient law).
-    P, P0 : ndarray, shape (n_theta, n_theta)
-        Least squares: the covariance (updated in place) and its reset value.
+    P, P0 : ndarray, shape (n_theta + 1, n_theta + 1)
+        Least squares: the covariance of ``[theta; rho]`` (updated in place) and its reset value;
+        shape (0, 0) for the gradient law.
     gam : float
         Adaptation gain ``gamma > 0``.
     sgn : float

@@ -48,12 +48,12 @@ Discretisation (sample period ``h``)
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from refmrac_ros.core import kernels
+from refmrac_ros.core.robust import non_negative
 from refmrac_ros.errors import AssumptionError
 
 LAWS = ("gradient", "least_squares")
@@ -99,15 +99,14 @@ class AdaptiveLaw:
             raise AssumptionError("law", f"must be one of {', '.join(LAWS)}, got {self.kind!r:.40}")
         for name in ("P0_scale", "reset", "forgetting", "P_max_factor", "k_bar"):
             v = getattr(self, name)
-            v = float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else math.nan
-            if not (math.isfinite(v) and 0 <= v <= 1e12):
-                raise AssumptionError(name, f"must be a non-negative finite number, got {getattr(self, name)!r:.40}")
-            object.__setattr__(self, name, v)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or v > 1e12:
+                raise AssumptionError(name, f"must be a non-negative finite number, got {v!r:.40}")
+            object.__setattr__(self, name, non_negative(v, name))
         if self.reset >= 1.0:
             raise AssumptionError("reset", f"must be below 1 (a fraction of the gain under P(0)), got {self.reset:g}")
         if self.forgetting and self.P_max_factor < 1.0:
             raise AssumptionError("P_max_factor", "must be at least 1 (trace P may grow back to trace P(0))")
-        if self.forgetting * 1.0 > 1e3:
+        if self.forgetting > 1e3:
             raise AssumptionError("forgetting", f"must be at most 1000 per second, got {self.forgetting:g}")
 
     def covariance(self, theta0: np.ndarray, rho0: float) -> np.ndarray:

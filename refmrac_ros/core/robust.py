@@ -70,7 +70,8 @@ from refmrac_ros.core import kernels
 from refmrac_ros.errors import AssumptionError
 
 
-def _nonneg(value: float, name: str) -> float:
+def non_negative(value: float, name: str) -> float:
+    """``value`` as a float, or :class:`AssumptionError` unless it is finite and non-negative."""
     v = float(value)
     if not (math.isfinite(v) and v >= 0):
         raise AssumptionError(name, f"must be a non-negative finite number, got {value!r:.40}")
@@ -111,7 +112,7 @@ class RobustLaw:
 
     def __post_init__(self) -> None:
         for name in ("theta_max", "rho_min", "rho_max", "sigma0", "M0", "M0_rho", "dead_zone"):
-            object.__setattr__(self, name, _nonneg(getattr(self, name), name))
+            object.__setattr__(self, name, non_negative(getattr(self, name), name))
         if self.rho_max and self.rho_max <= self.rho_min:
             raise AssumptionError("rho_max", f"must be above rho_min = {self.rho_min:g}, got {self.rho_max:g}")
         if self.sigma0 and not (self.M0 > 0 and self.M0_rho > 0):
