@@ -16,8 +16,8 @@ import numpy as np
 import yaml
 
 from refmrac_ros.core import aircraft as _aircraft
-from refmrac_ros.core.assumptions import check_leader, check_plant, check_stable_poly
-from refmrac_ros.core.controller import DESIGNS, HOLDS, AdaptiveController
+from refmrac_ros.core.assumptions import check_plant, sign_of_kp
+from refmrac_ros.core.controller import DESIGNS, HOLDS, AdaptiveController, valid_rate
 from refmrac_ros.core.design import NominalDesign, lqr_gain, nominal_design
 from refmrac_ros.core.disturbance import (
     InputDisturbance,
@@ -39,7 +39,7 @@ from refmrac_ros.core.laws import (
 from refmrac_ros.core.lti import StateSpace, poly_from_roots
 from refmrac_ros.core.reference import Reference, parse_reference
 from refmrac_ros.core.robust import PAPER, RobustLaw
-from refmrac_ros.core.schemes import CONTROLLERS, is_baseline, uses_leader_observer, uses_state_feedback
+from refmrac_ros.core.schemes import check_scheme, is_baseline, uses_leader_observer, uses_state_feedback
 from refmrac_ros.core.systems import Leader, Plant
 from refmrac_ros.errors import ConfigError, RefmracError
 from refmrac_ros.validators import (  # noqa: F401  (re-exported)
@@ -114,24 +114,34 @@ def polynomial(value, path: str) -> np.ndarray:
 
 
 def _guard(path: str, fn, *args):
-    """Run a core check, re-labelling its error with the config path."""
+    """Run a core check, re-labelling its error with the config path (see :func:`_config_field`)."""
     try:
         return fn(*args)
-    except ConfigError:
-        raise
     except RefmracError as exc:
-        what = getattr(exc, "what", "") or ""
-        if what.startswith(path + ".") or what in _TOP:
-            field = what
-        elif path == "controller" and what in _CTRL:
-            field = f"controller.{what}"          # e.g. the core's "Gamma" is the config's controller.Gamma
-        else:
-            field = _CORE_FIELDS.get(what, path)
-        raise ConfigError(field, getattr(exc, "reason", None) or str(exc)) from None
+        raise exc.at(_config_field(exc.field, path)) from None
+
+
+def _config_field(field: str, path: str) -> str:
+    """The config path of a core error's ``field``, raised while checking the config entry ``path``.
+
+    The one table of re-labelling: a full path or a top-level key stays, a
+    setting checked under ``controller`` gains that prefix, a core name of
+    :data:`_CORE_FIELDS` maps to its entry, anything else is ``path``.
+    """
+    if field.startswith(path + ".") or field in _TOP:
+        return field
+    if path == "controller" and field in _CTRL:
+        return f"controller.{field}"          # e.g. the core's "Gamma" is the config's controller.Gamma
+    return _CORE_FIELDS.get(field, path)
 
 
 #: Core field names that are not config keys of their own, and the config path they come from.
-_CORE_FIELDS = {"P0": "controller.law", "law": "controller.law"}
+_CORE_FIELDS = {"P0": "controller.law", "law": "controller.law",
+                "theta_max": "controller.robust.projection.theta_max",
+                "rho_min": "controller.robust.projection.rho_min",
+                "rho_max": "controller.robust.projection.rho_max", "sigma0": "controller.robust.sigma.sigma0",
+                "M0": "controller.robust.sigma.M0", "M0_rho": "controller.robust.sigma.M0_rho",
+                "dead_zone": "controller.robust.dead_zone"}
 
 
 # ---------------------------------------------------------------------------
@@ -298,7 +308,7 @@ def _assumed_design(scheme, plant, leader, P_m, Lambda, Lambda_e, path: str):
     try:
         return nominal_design(scheme, plant, plant, P_m, Lambda, Lambda_e)
     except RefmracError as exc:
-        raise ConfigError(path, getattr(exc, "reason", str(exc))) from None
+        raise exc.at(path) from None
 
 
 #: Settings of each adaptive law in ``controller.law: {kind: {...}}``.
@@ -343,7 +353,7 @@ def _law(value, h: float, noise: float = DEFAULT_NOISE) -> AdaptiveLaw:
     try:
         return AdaptiveLaw(**kw)
     except RefmracError as exc:
-        raise ConfigError(f"{path}.{kind}.{getattr(exc, 'what', '')}", getattr(exc, "reason", str(exc))) from None
+        raise exc.at(f"{path}.{kind}.{exc.field}") from None
 
 
 def _robust(value) -> RobustLaw:
@@ -364,21 +374,7 @@ def _robust(value) -> RobustLaw:
             kw[k] = number(sg[k], f"{path}.sigma.{k}", positive=True)
     if "dead_zone" in r:
         kw["dead_zone"] = number(r["dead_zone"], f"{path}.dead_zone", positive=True)
-    try:
-        return RobustLaw(**kw)
-    except RefmracError as exc:
-        raise _robust_error(exc) from None
-
-
-#: Config field of each RobustLaw parameter.
-_ROBUST_FIELDS = {"theta_max": "projection.theta_max", "rho_min": "projection.rho_min",
-                  "rho_max": "projection.rho_max", "sigma0": "sigma.sigma0", "M0": "sigma.M0",
-                  "M0_rho": "sigma.M0_rho", "dead_zone": "dead_zone"}
-
-
-def _robust_error(exc: RefmracError) -> ConfigError:
-    what = getattr(exc, "what", "")
-    return ConfigError(f"controller.robust.{_ROBUST_FIELDS.get(what, what)}", getattr(exc, "reason", str(exc)))
+    return _guard(path, lambda: RobustLaw(**kw))
 
 
 def parse_changes(value, plant: StateSpace, sign: int | None, duration: float,
@@ -435,10 +431,8 @@ def scenario_from_dict(raw) -> Scenario:
     desc = raw.get("description", "")
     if not isinstance(desc, str) or len(desc) > 2000:
         raise ConfigError("description", "must be a string of at most 2000 characters")
-    scheme = raw["scheme"]
-    if not isinstance(scheme, str) or scheme not in CONTROLLERS:
-        raise ConfigError("scheme", f"must be one of {', '.join(CONTROLLERS)}, got {_show(scheme)}")
-    rate = number(raw["rate"], "rate", positive=True, hi=MAX_RATE)
+    scheme = _guard("scheme", check_scheme, raw["scheme"])
+    rate = _guard("rate", valid_rate, raw["rate"])
     duration = number(raw["duration"], "duration", positive=True, hi=MAX_DURATION)
     if duration * rate < 1:
         raise ConfigError("duration", "is shorter than one sample period")
@@ -446,7 +440,6 @@ def scenario_from_dict(raw) -> Scenario:
     p = check_keys(raw["plant"], "plant", _PLANT)
     plant = _model(p, "plant")
     plant_x0 = _x0(p, "plant", plant.n)
-    _guard("plant", check_plant, plant)
     ld = check_keys(raw["leader"], "leader", _LEADER)
     leader = _model(ld, "leader")
     leader_x0 = _x0(ld, "leader", leader.n)
@@ -463,20 +456,12 @@ def scenario_from_dict(raw) -> Scenario:
         if "Lambda" not in c:
             raise ConfigError("controller.Lambda", f"missing required key for {scheme}")
         Lambda = polynomial(c["Lambda"], "controller.Lambda")
-        _guard("controller.Lambda", check_stable_poly, Lambda, "Lambda", plant.n - 1)
     if ym:
         if "Lambda_e" not in c:
             raise ConfigError("controller.Lambda_e", f"missing required key for {scheme}")
         Lambda_e = polynomial(c["Lambda_e"], "controller.Lambda_e")
-        _guard("controller.Lambda_e", check_stable_poly, Lambda_e, "Lambda_e", leader.n - 1)
-    sign = c["sign_kp"]
-    if isinstance(sign, bool) or sign not in (-1, 1):
-        raise ConfigError("controller.sign_kp", f"must be -1 or +1 (the sign of k_p is assumed known), got {_show(sign)}")
-    sign = int(sign)
-    n_star = plant.relative_degree
-    _guard("controller.P_m", check_stable_poly, P_m, "P_m", n_star)
-    _guard("leader", check_leader, leader, n_star, ym)
-    _guard("controller.sign_kp", check_plant, plant, sign)
+    sign = _guard("controller.sign_kp", sign_of_kp, c["sign_kp"])
+    _guard("controller", check_plant, plant, sign)   # (A1); a stated sign that differs is controller.sign_kp
     Gamma = c["Gamma"]
     Gamma_scaled = None
     if isinstance(Gamma, dict):
@@ -492,9 +477,6 @@ def scenario_from_dict(raw) -> Scenario:
         if "diff_tau" not in c:
             raise ConfigError("controller.diff_tau", f"missing required key for {scheme} (differentiator time constant, s)")
         diff_tau = number(c["diff_tau"], "controller.diff_tau", positive=True, hi=1e3)
-        if diff_tau < 0.5 / rate:
-            raise ConfigError("controller.diff_tau", f"must be at least half a sample period ({0.5 / rate:g} s), "
-                              f"got {diff_tau:g}")
     elif "diff_tau" in c:
         raise ConfigError("controller.diff_tau", "only the of_mrac baseline has a differentiator")
     adaptive = boolean(c.get("adaptive", True), "controller.adaptive")
@@ -508,7 +490,7 @@ def scenario_from_dict(raw) -> Scenario:
         parse_input_disturbance(dist_desc, "plant.input_disturbance")
     changes = parse_changes(p.get("changes", []), plant, sign, duration)
 
-    design = _guard("design", nominal_design, scheme, plant, leader, P_m, Lambda, Lambda_e)
+    design = _guard("controller", nominal_design, scheme, plant, leader, P_m, Lambda, Lambda_e)
     def assumed(path: str) -> NominalDesign:
         return _assumed_design(scheme, plant, leader, P_m, Lambda, Lambda_e, path)
 
@@ -516,12 +498,6 @@ def scenario_from_dict(raw) -> Scenario:
     rho0 = _initial(c["rho0"], "controller.rho0", design.rho, "scalar", assumed)
     if Gamma_scaled is not None:
         Gamma = scaled_gain(np.asarray(theta0, float), Gamma_scaled)
-    if sign * rho0 <= 0:
-        raise ConfigError("controller.rho0", f"must have the sign of k_p ({sign:+d}), got {rho0:g}")
-    try:
-        robust.check_initial(np.asarray(theta0, float), float(rho0), sign)
-    except RefmracError as exc:
-        raise _robust_error(exc) from None
     sc = Scenario(name=name, scheme=scheme, rate=rate, duration=duration, plant=plant, plant_x0=plant_x0,
                   leader=leader, leader_x0=leader_x0, k_1m=k_1m, reference=reference,
                   reference_desc=ld["reference"], P_m=P_m, Lambda=Lambda, Lambda_e=Lambda_e, Gamma=Gamma,
@@ -529,7 +505,7 @@ def scenario_from_dict(raw) -> Scenario:
                   description=desc, raw=raw, design=design, robust=robust, diff_tau=diff_tau, adaptive=adaptive,
                   changes=changes, noise=noise, disturbance_desc=dist_desc, leader_noise=leader_noise,
                   controller_design=ctrl_design, law=law)
-    _guard("controller", sc.make_controller)  # gains of the right size, positive definite
+    _guard("controller", sc.make_controller)  # gains, initial estimates and robust bounds, checked by the core
     return sc
 
 

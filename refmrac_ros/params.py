@@ -17,16 +17,16 @@ import numpy as np
 import yaml
 
 from refmrac_ros.config import Scenario, load_yaml, parse_changes
-from refmrac_ros.core.controller import DESIGNS, HOLDS, AdaptiveController
+from refmrac_ros.core.controller import AdaptiveController, valid_rate
 from refmrac_ros.core.disturbance import MeasurementNoise, parse_input_disturbance, parse_seed
 from refmrac_ros.core.laws import LAWS, AdaptiveLaw
 from refmrac_ros.core.lti import StateSpace
 from refmrac_ros.core.reference import parse_reference
 from refmrac_ros.core.robust import RobustLaw
-from refmrac_ros.core.schemes import CONTROLLERS, is_baseline, uses_leader_observer, uses_state_feedback
+from refmrac_ros.core.schemes import check_scheme, is_baseline, uses_leader_observer, uses_state_feedback
 from refmrac_ros.core.systems import Leader, Plant
 from refmrac_ros.errors import ConfigError, RefmracError
-from refmrac_ros.validators import MAX_RATE, boolean, choice, integer, number
+from refmrac_ros.validators import boolean, choice, integer, number
 
 CLOCK_MODES = ("wall", "sim")
 NODE_NAMES = ("leader", "follower", "controller", "recorder")
@@ -114,7 +114,7 @@ def build_law(p: dict) -> AdaptiveLaw:
     try:
         return AdaptiveLaw(kind, **kw)
     except RefmracError as exc:
-        raise ConfigError(getattr(exc, "what", "law"), getattr(exc, "reason", str(exc))) from None
+        raise exc.at(exc.field or "law") from None
 
 
 def params_for(sc: Scenario, clock: str = "sim", steps: int | None = None, nodes=NODE_NAMES[:3],
@@ -180,11 +180,11 @@ def _model(p: dict) -> StateSpace:
     try:
         return StateSpace.from_arrays(A.reshape(n, n), b, c)
     except RefmracError as exc:
-        raise ConfigError("A", str(exc)) from None
+        raise exc.at("A") from None
 
 
 def rate_of(p: dict) -> float:
-    return number(_get(p, "rate"), "rate", positive=True, hi=MAX_RATE)
+    return valid_rate(_get(p, "rate"))
 
 
 def clock_of(p: dict) -> str:
@@ -251,41 +251,29 @@ def build_leader(p: dict) -> Leader:
 
 def build_controller(p: dict) -> AdaptiveController:
     """The adaptive controller from its node parameters (no leader model needed)."""
-    scheme = _get(p, "scheme")
-    if scheme not in CONTROLLERS:
-        raise ConfigError("scheme", f"must be one of {', '.join(CONTROLLERS)}, got {scheme!r:.40}")
+    scheme = check_scheme(_get(p, "scheme"))
     n, n_m = _get(p, "n"), _get(p, "n_m")
     for key, v in (("n", n), ("n_m", n_m)):
         if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 20:
             raise ConfigError(key, f"must be an integer from 1 to 20, got {v!r:.40}")
-    hold = choice(p.get("hold", "foh"), "hold", HOLDS)
-    sign = _get(p, "sign_kp")
-    if sign not in (-1, 1) or isinstance(sign, bool):
-        raise ConfigError("sign_kp", f"must be -1 or +1, got {sign!r:.40}")
     G = _vec(p, "Gamma")
     Lam = _vec(p, "Lambda") if not uses_state_feedback(scheme) else None
     Lam_e = _vec(p, "Lambda_e") if uses_leader_observer(scheme) else None
-    diff_tau = number(_get(p, "diff_tau"), "diff_tau", positive=True) if is_baseline(scheme) else None
+    diff_tau = _get(p, "diff_tau") if is_baseline(scheme) else None
     adaptive = boolean(p.get("adaptive", True), "adaptive")
-    design = choice(p.get("design", "continuous"), "design", DESIGNS)
     robust_kw = {}
     for key in RobustLaw().as_dict():
         robust_kw[key] = number(p.get(key, 0.0), key, lo=0.0)
     try:
         robust = RobustLaw(**robust_kw)
     except RefmracError as exc:
-        raise ConfigError(getattr(exc, "what", "robust"), getattr(exc, "reason", str(exc))) from None
-    gamma = number(_get(p, "gamma"), "gamma", positive=True)
+        raise exc.at(exc.field or "robust") from None
     law = build_law(p)
     rho0 = number(_get(p, "rho0"), "rho0")
-    if sign * rho0 <= 0:
-        raise ConfigError("rho0", f"must have the sign of k_p ({sign:+d}), got {rho0:g}")
     theta0 = _vec(p, "theta0")
     nt = theta0.size
     if G.size == 1:
         Gamma = float(G[0])
-        if Gamma <= 0:
-            raise ConfigError("Gamma", "must be positive")
     elif G.size == nt:
         Gamma = G
     elif G.size == nt * nt:
@@ -293,15 +281,14 @@ def build_controller(p: dict) -> AdaptiveController:
     else:
         raise ConfigError("Gamma", f"must have 1, n_theta = {nt} or n_theta^2 entries, got {G.size}")
     try:
-        return AdaptiveController(scheme=scheme, n=n, n_m=n_m, P_m=_vec(p, "P_m"), rate=rate_of(p), Gamma=Gamma,
-                                  gamma=gamma, sign_kp=int(sign), theta0=theta0, rho0=rho0, Lambda=Lam,
-                                  Lambda_e=Lam_e, hold=hold, robust=robust, diff_tau=diff_tau, adaptive=adaptive,
-                                  design=design, law=law)
-    except ConfigError:
-        raise
+        return AdaptiveController(scheme=scheme, n=n, n_m=n_m, P_m=_vec(p, "P_m"), rate=_get(p, "rate"), Gamma=Gamma,
+                                  gamma=_get(p, "gamma"), sign_kp=_get(p, "sign_kp"), theta0=theta0, rho0=rho0,
+                                  Lambda=Lam, Lambda_e=Lam_e, hold=p.get("hold", "foh"), robust=robust,
+                                  diff_tau=diff_tau, adaptive=adaptive, design=p.get("design", "continuous"),
+                                  law=law)
     except RefmracError as exc:
-        field = getattr(exc, "what", "") or ""
-        raise ConfigError(field.split(".")[0] if field else "controller", getattr(exc, "reason", str(exc))) from None
+        # Node parameters are flat: a core path such as "plant.A" names the parameter "plant".
+        raise exc.at(exc.field.split(".")[0] or "controller") from None
 
 
 # ---------------------------------------------------------------------------

@@ -9,7 +9,7 @@ import yaml
 
 from refmrac_ros.config import load_scenario, scenario_from_dict
 from refmrac_ros.core.reference import parse_reference
-from refmrac_ros.errors import ConfigError
+from refmrac_ros.errors import AssumptionError, ConfigError, DimensionError, RefmracError
 
 CONFIGS = sorted(p for p in Path("config").glob("fig*.yaml") if not p.name.endswith(".params.yaml"))
 
@@ -93,24 +93,30 @@ def mutate(path, value):
     return raw
 
 
-@pytest.mark.parametrize("path,value,field,reason", [
-    ("rate", 0, "rate", "positive"),
-    ("rate", "fast", "rate", "number"),
-    ("scheme", "pid", "scheme", "one of"),
-    ("controller.Gamma", -5, "controller.Gamma", "positive"),
-    ("controller.sign_kp", 1, "controller.sign_kp", "differs"),
-    ("controller.P_m", [1, -2, 1], "controller.P_m", "stable"),
-    ("controller.P_m", [1, 1], "controller.P_m", "degree"),
-    ("controller.Lambda", {"roots": [-2, -2]}, "controller.Lambda", "degree"),
-    ("controller.bogus", 1, "controller.bogus", "unknown key"),
-    ("plant.model", KeyError, "plant.A", "missing"),
-    ("name", "../../etc", "name", "letters"),
+@pytest.mark.parametrize("path,value,field,reason,kind", [
+    ("rate", 0, "rate", "positive", ConfigError),
+    ("rate", "fast", "rate", "number", ConfigError),
+    ("scheme", "pid", "scheme", "one of", ConfigError),
+    ("controller.Gamma", -5, "controller.Gamma", "positive", ConfigError),
+    ("controller.sign_kp", 1, "controller.sign_kp", "differs", AssumptionError),
+    ("controller.sign_kp", 2, "controller.sign_kp", "-1 or +1", ConfigError),
+    ("controller.P_m", [1, -2, 1], "controller.P_m", "stable", ConfigError),
+    ("controller.P_m", [1, 1], "controller.P_m", "degree", DimensionError),
+    ("controller.Lambda", {"roots": [-2, -2]}, "controller.Lambda", "degree", DimensionError),
+    ("controller.Lambda", {"roots": [2, -2, -2]}, "controller.Lambda", "stable", ConfigError),
+    ("controller.rho0", 1.0, "controller.rho0", "sign of k_p", ConfigError),
+    ("controller.bogus", 1, "controller.bogus", "unknown key", ConfigError),
+    ("plant.model", KeyError, "plant.A", "missing", ConfigError),
+    ("name", "../../etc", "name", "letters", ConfigError),
 ])
-def test_bad_scenarios_name_the_field(path, value, field, reason):
-    with pytest.raises(ConfigError) as exc:
+def test_bad_scenarios_name_the_field(path, value, field, reason, kind):
+    """One taxonomy: arguments are ConfigError, sizes DimensionError, (A1)/(A2) AssumptionError; all name the field."""
+    with pytest.raises(RefmracError) as exc:
         scenario_from_dict(mutate(path, value))
+    assert type(exc.value) is kind, repr(exc.value)
     assert exc.value.field == field, str(exc.value)
     assert reason in str(exc.value)
+    assert str(exc.value) == f"{exc.value.field}: {exc.value.reason}"
 
 
 def test_explicit_matrices_and_lqr_leader():
@@ -128,7 +134,7 @@ def test_non_minimum_phase_plant_is_rejected():
     raw = base()
     A = np.array([[0, 1.0], [-2, -3]])
     raw["plant"] = {"A": A.tolist(), "b": [0, 1], "c": [-1, 1]}  # zero at s = +1
-    with pytest.raises(ConfigError) as exc:
+    with pytest.raises(AssumptionError) as exc:
         scenario_from_dict(raw)
     assert exc.value.field == "plant" and "minimum phase" in str(exc.value)
 

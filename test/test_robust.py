@@ -13,7 +13,7 @@ from refmrac_ros.config import load_scenario
 from refmrac_ros.core import kernels
 from refmrac_ros.core.robust import PAPER, RobustLaw
 from refmrac_ros.core.simulate import simulate
-from refmrac_ros.errors import AssumptionError
+from refmrac_ros.errors import ConfigError
 from refmrac_ros.params import build_controller, controller_params
 
 GOLDEN = json.loads(Path("test/data/paper_laws_golden.json").read_text())
@@ -181,11 +181,11 @@ def test_relative_dead_zone():
 
 
 def test_robust_law_validation():
-    with pytest.raises(AssumptionError, match="M0"):
+    with pytest.raises(ConfigError, match="M0"):
         RobustLaw(sigma0=0.1)
-    with pytest.raises(AssumptionError, match="rho_max"):
+    with pytest.raises(ConfigError, match="rho_max"):
         RobustLaw(rho_min=0.1, rho_max=0.05)
-    with pytest.raises(AssumptionError, match="dead_zone"):
+    with pytest.raises(ConfigError, match="dead_zone"):
         RobustLaw(dead_zone=float("nan"))
     assert not PAPER.active and PAPER.names == []
     assert RobustLaw(theta_max=1, sigma0=1, M0=1, M0_rho=1, dead_zone=1).names == ["projection", "sigma", "dead_zone"]

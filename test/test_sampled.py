@@ -224,9 +224,9 @@ def test_rate_too_low_for_the_filters_is_a_one_line_error():
     raw = yaml.safe_load(open("config/fig2.yaml"))
     raw["rate"] = 2.0
     raw["controller"]["design"] = "sampled"
-    with pytest.raises(ConfigError) as exc:
+    with pytest.raises(AssumptionError) as exc:      # the sampled design's counterpart of an assumption
         scenario_from_dict(raw)
-    assert "design: sampled needs rate >= 4 Hz" in str(exc.value)
+    assert exc.value.field == "rate" and "design: sampled needs rate >= 4 Hz" in str(exc.value)
     raw["controller"]["design"] = "discrete"
     with pytest.raises(ConfigError) as exc:
         scenario_from_dict(raw)

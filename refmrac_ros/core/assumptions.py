@@ -10,7 +10,8 @@ import numpy as np
 
 from refmrac_ros.core.lti import StateSpace, as_poly, is_hurwitz_poly
 from refmrac_ros.core.schemes import check_scheme, uses_leader_observer, uses_state_feedback
-from refmrac_ros.errors import AssumptionError, DimensionError
+from refmrac_ros.errors import AssumptionError, ConfigError, DimensionError
+from refmrac_ros.validators import show
 
 
 def check_stable_poly(p, name: str, degree: int) -> np.ndarray:
@@ -19,8 +20,15 @@ def check_stable_poly(p, name: str, degree: int) -> np.ndarray:
     if len(p) - 1 != degree:
         raise DimensionError(name, f"must have degree {degree}, got degree {len(p) - 1}")
     if not is_hurwitz_poly(p):
-        raise AssumptionError(name, f"must be stable (Hurwitz); its roots are {np.round(np.roots(p), 6).tolist()}")
+        raise ConfigError(name, f"must be stable (Hurwitz); its roots are {np.round(np.roots(p), 6).tolist()}")
     return p / p[0]
+
+
+def sign_of_kp(value) -> int:
+    """The stated sign of the follower's high-frequency gain ``k_p``: -1 or +1 (known by (A1))."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or value not in (-1, 1):
+        raise ConfigError("sign_kp", f"must be -1 or +1 (the sign of k_p is assumed known), got {show(value)}")
+    return int(value)
 
 
 def check_plant(plant: StateSpace, sign_kp: int | None = None, n_star: int | None = None) -> None:

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from refmrac_ros.core import kernels
-from refmrac_ros.core.assumptions import check_stable_poly
+from refmrac_ros.core.assumptions import check_stable_poly, sign_of_kp
 from refmrac_ros.core.laws import GRADIENT, AdaptiveLaw
 from refmrac_ros.core.lti import StateSpace, a_vector_poly, companion, foh, output_row, poly_from_roots, zoh
 from refmrac_ros.core.robust import PAPER, RobustLaw
@@ -26,7 +26,8 @@ from refmrac_ros.core.schemes import (
     uses_leader_state,
     uses_state_feedback,
 )
-from refmrac_ros.errors import AssumptionError, DimensionError
+from refmrac_ros.errors import ConfigError, DimensionError
+from refmrac_ros.validators import MAX_RATE, choice, number
 
 #: Channel indices in the controller's signal vector (see :mod:`kernels`).
 CH_U, CH_V, CH_UM, CH_Y, CH_YM = range(5)
@@ -164,12 +165,10 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
         regressor used for ``u`` by those of :mod:`refmrac_ros.core.sampled`
         (``hold`` is then not used).
     """
-    if design not in DESIGNS:
-        raise AssumptionError("design", f"must be one of {', '.join(DESIGNS)}, got {design!r:.40}")
-    if hold not in HOLDS:
-        raise AssumptionError("hold", f"must be one of {', '.join(HOLDS)}, got {hold!r}")
+    choice(design, "design", DESIGNS)
+    choice(hold, "hold", HOLDS)
     if not (np.isfinite(h) and h > 0):
-        raise AssumptionError("rate", "sample period must be positive and finite")
+        raise ConfigError("rate", "sample period must be positive and finite")
     n_star = len(np.trim_zeros(np.asarray(P_m, dtype=float), "f")) - 1
     P_m = check_stable_poly(P_m, "P_m", max(n_star, 1))
     layout = regressor_layout(scheme, n, n_m)
@@ -186,8 +185,9 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
         Lam_e = check_stable_poly(Lambda_e, "Lambda_e", n_m - 1)
         den_of[CH_UM] = den_of[CH_YM] = Lam_e
     if is_baseline(scheme):
-        if diff_tau is None or not (np.isfinite(diff_tau) and diff_tau > 0):
-            raise AssumptionError("diff_tau", f"the differentiator time constant must be positive (s), got {diff_tau}")
+        if diff_tau is None:
+            raise ConfigError("diff_tau", f"{scheme} needs the differentiator time constant (s)")
+        diff_tau = number(diff_tau, "diff_tau", positive=True, hi=1e3)
         den_of[CH_YM] = poly_from_roots([-1.0 / diff_tau] * n_star)   # (s + 1/tau)^{n*}, monic
 
     # One block per channel: (channel, filter numerator list for omega rows,
@@ -266,10 +266,17 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
     return FilterBank(Phi, G0, G1, Cw, Dw, Cz, cv, names, A, B)
 
 
+def valid_rate(rate) -> float:
+    """The sample rate (Hz) as a float: positive, finite and at most :data:`~refmrac_ros.validators.MAX_RATE`."""
+    return number(rate, "rate", positive=True, hi=MAX_RATE)
+
+
 def gain_matrix(Gamma, n_theta: int, name: str = "Gamma") -> np.ndarray:
     """``Gamma`` from a scalar (``Gamma I``), a diagonal list or a full matrix."""
     G = np.asarray(Gamma, dtype=float)
     if G.ndim == 0:
+        if not float(G) > 0:
+            raise ConfigError(name, f"must be positive, got {float(G):g}")
         G = float(G) * np.eye(n_theta)
     elif G.ndim == 1:
         if G.size != n_theta:
@@ -278,11 +285,11 @@ def gain_matrix(Gamma, n_theta: int, name: str = "Gamma") -> np.ndarray:
     if G.shape != (n_theta, n_theta):
         raise DimensionError(name, f"must be {n_theta} x {n_theta}, got shape {G.shape}")
     if not np.all(np.isfinite(G)):
-        raise AssumptionError(name, "entries must be finite")
+        raise ConfigError(name, "entries must be finite")
     if not np.allclose(G, G.T, rtol=1e-12, atol=0):
-        raise AssumptionError(name, "must be symmetric")
+        raise ConfigError(name, "must be symmetric")
     if np.min(np.linalg.eigvalsh(G)) <= 0:
-        raise AssumptionError(name, "must be positive definite")
+        raise ConfigError(name, "must be positive definite")
     return np.ascontiguousarray(G)
 
 
@@ -339,27 +346,30 @@ class AdaptiveController:
     law: AdaptiveLaw = GRADIENT
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.rate) and self.rate > 0):
-            raise AssumptionError("rate", f"must be a positive number of Hz, got {self.rate}")
+        self.rate = valid_rate(self.rate)
         self.h = 1.0 / self.rate
         self.bank = build_filter_bank(self.scheme, self.n, self.n_m, self.P_m, self.h,
                                       self.Lambda, self.Lambda_e, self.hold, self.diff_tau, self.design)
+        if self.diff_tau is not None and self.diff_tau < 0.5 * self.h:
+            # the differentiator's pole must be resolved by the sampling
+            raise ConfigError("diff_tau", f"must be at least half a sample period ({0.5 * self.h:g} s), "
+                                          f"got {self.diff_tau:g}")
         nt = self.bank.n_theta
         self.Gam = gain_matrix(self.Gamma, nt)
-        if not (np.isfinite(self.gamma) and self.gamma > 0):
-            raise AssumptionError("gamma", f"must be positive, got {self.gamma}")
-        if self.sign_kp not in (-1, 1):
-            raise AssumptionError("sign_kp", f"must be -1 or +1, got {self.sign_kp}")
+        self.gamma = number(self.gamma, "gamma", positive=True)
+        self.sign_kp = sign_of_kp(self.sign_kp)
+        if not self.sign_kp * self.rho0 > 0:
+            raise ConfigError("rho0", f"must have the sign of k_p ({self.sign_kp:+d}), got {self.rho0:g}")
         theta0 = np.asarray(self.theta0, dtype=float).reshape(-1)
         if theta0.size != nt:
             raise DimensionError("theta0", f"must have n_theta = {nt} entries for {self.scheme}, got {theta0.size}")
         if not np.all(np.isfinite(theta0)) or not np.isfinite(self.rho0):
-            raise AssumptionError("theta0", "initial estimates must be finite")
+            raise ConfigError("theta0", "initial estimates must be finite")
         if not isinstance(self.robust, RobustLaw):
-            raise AssumptionError("robust", "must be a RobustLaw")
+            raise ConfigError("robust", "must be a RobustLaw")
         self.robust.check_initial(theta0, float(self.rho0), self.sign_kp)
         if not isinstance(self.law, AdaptiveLaw):
-            raise AssumptionError("law", "must be an AdaptiveLaw")
+            raise ConfigError("law", "must be an AdaptiveLaw")
         self.P0 = self.law.covariance(theta0, float(self.rho0)) if self.law.kind == "least_squares" else np.zeros((0, 0))
         self.P = self.P0.copy()
         self.mods = self.robust.vector()

@@ -37,7 +37,7 @@ from refmrac_ros.core.schemes import (  # noqa: F401  (re-exported: the design's
     uses_leader_state,
     uses_state_feedback,
 )
-from refmrac_ros.errors import AssumptionError, DimensionError
+from refmrac_ros.errors import AssumptionError, ConfigError, DimensionError
 
 # ---------------------------------------------------------------------------
 # Leader closed loop (Section 6, eq. (6.5))
@@ -64,14 +64,14 @@ def lqr_gain(model: StateSpace, Q, R: float) -> np.ndarray:
     if Q.shape != (n, n):
         raise DimensionError("leader.lqr.Q", f"must be {n} x {n}, got shape {Q.shape}")
     if not np.allclose(Q, Q.T) or np.min(np.linalg.eigvalsh((Q + Q.T) / 2)) < -1e-12:
-        raise AssumptionError("leader.lqr.Q", "must be symmetric positive semidefinite")
+        raise ConfigError("leader.lqr.Q", "must be symmetric positive semidefinite")
     if not (np.isfinite(R) and R > 0):
-        raise AssumptionError("leader.lqr.R", "must be a positive number")
+        raise ConfigError("leader.lqr.R", "must be a positive number")
     B = model.b.reshape(-1, 1)
     try:
         X = scipy.linalg.solve_continuous_are(model.A, B, Q, np.array([[R]]))
     except (np.linalg.LinAlgError, ValueError) as exc:
-        raise AssumptionError("leader.lqr", f"Riccati equation has no stabilising solution ({exc})") from None
+        raise ConfigError("leader.lqr", f"Riccati equation has no stabilising solution ({exc})") from None
     return -(B.T @ X).ravel() / R
 
 
@@ -158,7 +158,7 @@ def reduced_observer(leader: StateSpace, Lambda_e) -> ReducedObserver:
     if len(Lambda_e) - 1 != n - 1:
         raise DimensionError("Lambda_e", f"must have degree n_m - 1 = {n - 1}, got {len(Lambda_e) - 1}")
     if not is_hurwitz_poly(Lambda_e):
-        raise AssumptionError("Lambda_e", "must be a stable (Hurwitz) polynomial")
+        raise ConfigError("Lambda_e", "must be a stable (Hurwitz) polynomial")
     if not leader.is_observable():
         raise AssumptionError("leader", "(A_m, c_m) is not observable, so no reduced-order observer exists")
     Lambda_e = Lambda_e / Lambda_e[0]

@@ -54,7 +54,7 @@ import numpy as np
 
 from refmrac_ros.core import kernels
 from refmrac_ros.core.robust import non_negative
-from refmrac_ros.errors import AssumptionError
+from refmrac_ros.errors import ConfigError
 
 LAWS = ("gradient", "least_squares")
 
@@ -96,18 +96,18 @@ class AdaptiveLaw:
 
     def __post_init__(self) -> None:
         if self.kind not in LAWS:
-            raise AssumptionError("law", f"must be one of {', '.join(LAWS)}, got {self.kind!r:.40}")
+            raise ConfigError("law", f"must be one of {', '.join(LAWS)}, got {self.kind!r:.40}")
         for name in ("P0_scale", "reset", "forgetting", "P_max_factor", "k_bar"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or v > 1e12:
-                raise AssumptionError(name, f"must be a non-negative finite number, got {v!r:.40}")
+                raise ConfigError(name, f"must be a non-negative finite number, got {v!r:.40}")
             object.__setattr__(self, name, non_negative(v, name))
         if self.reset >= 1.0:
-            raise AssumptionError("reset", f"must be below 1 (a fraction of the gain under P(0)), got {self.reset:g}")
+            raise ConfigError("reset", f"must be below 1 (a fraction of the gain under P(0)), got {self.reset:g}")
         if self.forgetting and self.P_max_factor < 1.0:
-            raise AssumptionError("P_max_factor", "must be at least 1 (trace P may grow back to trace P(0))")
+            raise ConfigError("P_max_factor", "must be at least 1 (trace P may grow back to trace P(0))")
         if self.forgetting > 1e3:
-            raise AssumptionError("forgetting", f"must be at most 1000 per second, got {self.forgetting:g}")
+            raise ConfigError("forgetting", f"must be at most 1000 per second, got {self.forgetting:g}")
 
     def covariance(self, theta0: np.ndarray, rho0: float) -> np.ndarray:
         """``P(0)`` of ``[theta; rho]``, shape (n_theta + 1, n_theta + 1), symmetric positive definite."""
@@ -119,10 +119,10 @@ class AdaptiveLaw:
         if p.ndim == 0:
             p = np.full(n1, float(p))
         if p.shape != (n1,):
-            raise AssumptionError("P0", f"must be one value or n_theta + 1 = {n1} values (theta, then rho), "
+            raise ConfigError("P0", f"must be one value or n_theta + 1 = {n1} values (theta, then rho), "
                                   f"got {p.size}")
         if not (np.all(np.isfinite(p)) and np.all(p > 0) and np.all(p <= 1e30)):
-            raise AssumptionError("P0", "entries must be positive, finite and at most 1e30")
+            raise ConfigError("P0", "entries must be positive, finite and at most 1e30")
         return np.diag(p)
 
     def fill(self, mods: np.ndarray, h: float, Gam: np.ndarray, gamma: float, rho0: float, P0: np.ndarray) -> None:

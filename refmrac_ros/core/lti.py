@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from refmrac_ros.errors import AssumptionError, DimensionError
+from refmrac_ros.errors import AssumptionError, ConfigError, DimensionError
 
 #: Relative tolerance under which a Markov parameter ``c A^i b`` counts as zero.
 MARKOV_RTOL = 1e-9
@@ -24,7 +24,7 @@ def as_poly(p, name: str = "polynomial") -> np.ndarray:
     if arr.ndim != 1 or arr.size == 0:
         raise DimensionError(name, "must be a non-empty list of coefficients")
     if not np.all(np.isfinite(arr)):
-        raise AssumptionError(name, "coefficients must be finite")
+        raise ConfigError(name, "coefficients must be finite")
     nz = np.flatnonzero(arr)
     return arr[nz[0]:] if nz.size else np.zeros(1)
 
@@ -140,7 +140,7 @@ class StateSpace:
             raise DimensionError(f"{name}.c", f"must have {n} entries to match A, got {c.size}")
         for key, arr in (("A", A), ("b", b), ("c", c)):
             if not np.all(np.isfinite(arr)):
-                raise AssumptionError(f"{name}.{key}", "entries must be finite numbers")
+                raise ConfigError(f"{name}.{key}", "entries must be finite numbers")
         A.setflags(write=False)
         b.setflags(write=False)
         c.setflags(write=False)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from refmrac_ros.core.lti import StateSpace, poly_from_roots
+from refmrac_ros.errors import AssumptionError
 
 
 def random_stable_roots(rng: np.random.Generator, k: int, lo: float = 0.3, hi: float = 3.0) -> list:
@@ -54,8 +55,6 @@ def random_leader_follower(rng: np.random.Generator, follower: StateSpace | None
     degree ``n*`` up to its order (assumption (A2)); a draw whose high Markov
     parameters are lost in round-off is drawn again from the same generator.
     """
-    from refmrac_ros.errors import AssumptionError
-
     if follower is None:
         n = int(rng.integers(2, 5))
         follower = random_model(rng, n, int(rng.integers(1, min(n, 3) + 1)))

@@ -67,14 +67,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from refmrac_ros.core import kernels
-from refmrac_ros.errors import AssumptionError
+from refmrac_ros.errors import ConfigError
 
 
 def non_negative(value: float, name: str) -> float:
-    """``value`` as a float, or :class:`AssumptionError` unless it is finite and non-negative."""
+    """``value`` as a float, or :class:`ConfigError` unless it is finite and non-negative."""
     v = float(value)
     if not (math.isfinite(v) and v >= 0):
-        raise AssumptionError(name, f"must be a non-negative finite number, got {value!r:.40}")
+        raise ConfigError(name, f"must be a non-negative finite number, got {value!r:.40}")
     return v
 
 
@@ -114,9 +114,9 @@ class RobustLaw:
         for name in ("theta_max", "rho_min", "rho_max", "sigma0", "M0", "M0_rho", "dead_zone"):
             object.__setattr__(self, name, non_negative(getattr(self, name), name))
         if self.rho_max and self.rho_max <= self.rho_min:
-            raise AssumptionError("rho_max", f"must be above rho_min = {self.rho_min:g}, got {self.rho_max:g}")
+            raise ConfigError("rho_max", f"must be above rho_min = {self.rho_min:g}, got {self.rho_max:g}")
         if self.sigma0 and not (self.M0 > 0 and self.M0_rho > 0):
-            raise AssumptionError("M0", "switching sigma needs positive M0 (for ||theta||) and M0_rho (for |rho|)")
+            raise ConfigError("M0", "switching sigma needs positive M0 (for ||theta||) and M0_rho (for |rho|)")
 
     @property
     def active(self) -> bool:
@@ -150,13 +150,13 @@ class RobustLaw:
     def check_initial(self, theta0: np.ndarray, rho0: float, sign_kp: int) -> None:
         """The initial estimates must lie in the projection set."""
         if self.theta_max and np.linalg.norm(theta0) > self.theta_max:
-            raise AssumptionError("theta_max", f"||theta(0)|| = {np.linalg.norm(theta0):.6g} is outside the "
+            raise ConfigError("theta_max", f"||theta(0)|| = {np.linalg.norm(theta0):.6g} is outside the "
                                   f"projection ball of radius {self.theta_max:g}")
         if self.rho_min and sign_kp * rho0 < self.rho_min:
-            raise AssumptionError("rho_min", f"sign[k_p] rho(0) = {sign_kp * rho0:.6g} is below the margin "
+            raise ConfigError("rho_min", f"sign[k_p] rho(0) = {sign_kp * rho0:.6g} is below the margin "
                                   f"{self.rho_min:g}")
         if self.rho_max and sign_kp * rho0 > self.rho_max:
-            raise AssumptionError("rho_max", f"sign[k_p] rho(0) = {sign_kp * rho0:.6g} is above {self.rho_max:g}")
+            raise ConfigError("rho_max", f"sign[k_p] rho(0) = {sign_kp * rho0:.6g} is above {self.rho_max:g}")
 
     def as_dict(self) -> dict:
         """The settings as plain data (for summaries and node parameters)."""

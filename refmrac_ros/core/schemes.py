@@ -7,7 +7,7 @@ use it without importing each other.
 
 from __future__ import annotations
 
-from refmrac_ros.errors import AssumptionError
+from refmrac_ros.validators import choice
 
 #: The four schemes of Sections 3 and 4: (feedback, leader signal).
 SCHEMES = ("sf_xm", "sf_ym", "of_xm", "of_ym")
@@ -26,10 +26,8 @@ SCHEME_TITLES = {
 
 
 def check_scheme(scheme: str) -> str:
-    """``scheme`` if it names a controller, else :class:`AssumptionError`."""
-    if scheme not in CONTROLLERS:
-        raise AssumptionError("scheme", f"unknown scheme {scheme!r}; choose one of {', '.join(CONTROLLERS)}")
-    return scheme
+    """``scheme`` if it names a controller, else :class:`~refmrac_ros.errors.ConfigError`."""
+    return choice(scheme, "scheme", CONTROLLERS)
 
 
 def uses_state_feedback(scheme: str) -> bool:

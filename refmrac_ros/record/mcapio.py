@@ -18,7 +18,7 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from refmrac_ros import __version__
-from refmrac_ros.errors import RefmracError
+from refmrac_ros.errors import ConfigError, RefmracError
 from refmrac_ros.record.msgdef import full_definition
 
 COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
@@ -52,7 +52,7 @@ class RunWriter:
 
     def __init__(self, path, compression: str = "zstd", chunk_size: int = 1 << 20, flush_period: float = 1.0) -> None:
         if compression not in COMPRESSIONS:
-            raise LogError(f"compression must be one of {', '.join(COMPRESSIONS)}, got {compression!r}")
+            raise ConfigError("compression", f"must be one of {', '.join(COMPRESSIONS)}, got {compression!r:.40}")
         self.path = Path(path)
         self._fh = open(self.path, "wb")
         self._w = Writer(self._fh, chunk_size=chunk_size, compression=COMPRESSIONS[compression])
@@ -153,7 +153,7 @@ def open_log(path, allow_incomplete: bool = False) -> RunLog:
     """Read a run log's summary; an incomplete file raises unless ``allow_incomplete``."""
     path = Path(path)
     if not path.is_file():
-        raise LogError(f"{path}: no such file")
+        raise LogError("no such file", field=str(path))
     log = RunLog(path)
     with open(path, "rb") as f:
         try:

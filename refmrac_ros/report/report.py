@@ -56,7 +56,7 @@ def read_series(log, topic: str, required: bool = True) -> Series | None:
     if names is None:
         if not required:
             return None
-        raise LogError(f"{log.path}: no samples on {topic}")
+        raise LogError(f"no samples on {topic}", field=str(log.path))
     return Series(np.array(stamps, dtype=np.int64), np.array(logs, dtype=np.int64), list(names),
                   np.array(rows, dtype=float))
 

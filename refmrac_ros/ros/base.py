@@ -25,7 +25,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_msgs.msg import Header
 
-from refmrac_ros.errors import ConfigError
+from refmrac_ros.errors import ConfigError, RefmracError
 from refmrac_ros.params import COMMON_DEFAULTS, clock_of, rate_of, rt_priority_of, steps_of
 from refmrac_ros.ros.executor import SampleExecutor
 from refmrac_ros.ros.messages import period_ns, stamp_ns
@@ -102,6 +102,7 @@ class SampleNode(Node):
         self._status_timer = self.create_timer(1.0, self.publish_status, clock=self._steady)
         self._tick_timer = None
         self.ready = False      # every peer topic matched, seen from this node
+        self._last_status = 0.0
         self.start_ns = None
         if self.p["wait_for_start"]:
             self._start_sub = self.create_subscription(Header, START_TOPIC, self._on_start, LATCHED_QOS)
@@ -139,6 +140,11 @@ class SampleNode(Node):
                 self.get_logger().info(f"peers matched; {self.clock_mode} clock at {self.rate:g} Hz"
                                        + (", waiting for the start message" if self.p["wait_for_start"] else ""))
         if self.ready and not self.started:
+            # Until the start, repeat the status often: the orchestrator's reader may match this
+            # node's writer after the first "ready" went out, and it waits for every node's.
+            now = time.monotonic()
+            if now - self._last_status > 0.1:
+                self.publish_status()
             if not self.p["wait_for_start"]:
                 self.start_ns = time.time_ns() + 100_000_000
             if self.start_ns is not None:
@@ -198,6 +204,7 @@ class SampleNode(Node):
         return {}
 
     def publish_status(self) -> None:
+        self._last_status = time.monotonic()
         st = DiagnosticStatus()
         st.name = f"refmrac/{self.get_name()}"
         st.hardware_id = self.get_fully_qualified_name()
@@ -235,7 +242,7 @@ def run_node(prog: str, make, args=None) -> int:
         SampleExecutor(node).spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ConfigError as exc:
+    except RefmracError as exc:      # a parameter the core rejects: its one-line message names it
         print(f"{prog}: error: parameter {exc}", file=sys.stderr)
         code = 2
     finally:
