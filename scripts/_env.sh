@@ -16,6 +16,15 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps -e "$ROOT" 2> >(grep -v "^WARNING: Location" >&2)
   echo "$want" > "$stamp"
 fi
+# Compile the numba kernels into their cache once per change of the core (in the tree, next to
+# the cache itself), so that the first run or test does not pay for it.
+warm_stamp="$ROOT/refmrac_ros/core/__pycache__/.refmrac-warm"
+warm_want="$({ cat "$ROOT"/refmrac_ros/core/*.py; echo "$want"; } | sha256sum | cut -d' ' -f1)"
+if [ ! -f "$warm_stamp" ] || [ "$(cat "$warm_stamp")" != "$warm_want" ]; then
+  echo "[setup] compiling the numba kernels (once, about 20 s)" >&2
+  "$VENV/bin/python" -m refmrac_ros.cli.warmup
+  mkdir -p "$(dirname "$warm_stamp")" && echo "$warm_want" > "$warm_stamp"
+fi
 export PATH="$VENV/bin:$PATH"
 export AMENT_PREFIX_PATH="$VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
+from pathlib import Path
 
 from refmrac_ros.core.random_models import random_model, random_stable_roots  # noqa: F401 (used by tests)
 
@@ -11,6 +12,10 @@ from refmrac_ros.core.random_models import random_model, random_stable_roots  # 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
 os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+# The tests' own nodes discover as fast as refmrac-run's (refmrac_ros/orchestration/fastdds_profile.xml).
+if not any(os.environ.get(k) for k in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")):
+    os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(
+        Path(__file__).resolve().parents[1] / "refmrac_ros" / "orchestration" / "fastdds_profile.xml")
 # The console scripts live next to the interpreter running the tests.
 os.environ["PATH"] = os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", "")
 

@@ -70,6 +70,7 @@ def test_malformed_config_is_rejected_by_the_executable(name, tmp_path):
 
 PARAM_CASES = [
     ("refmrac-controller", ["-p", "scheme:=pid"], "scheme", "must be one of"),
+    ("refmrac-controller", ["-p", "rate:=-5.0"], "rate", "positive"),
     ("refmrac-controller", ["-p", "Gamma:=[-1.0]"], "Gamma", "positive"),
     ("refmrac-controller", ["-p", "Gamma:=[1.0, 2.0]"], "Gamma", "n_theta"),
     ("refmrac-controller", ["-p", "theta0:=[1.0]"], "theta0", "n_theta"),
@@ -111,13 +112,36 @@ PARAM_CASES = [
 ]
 
 
-@pytest.mark.parametrize("exe,args,field,reason", PARAM_CASES, ids=lambda v: v if isinstance(v, str) else None)
-def test_malformed_parameter_is_rejected_with_one_line(domain, tmp_path, exe, args, field, reason):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-    extra = ["-p", f"output:={tmp_path / 'r.mcap'}"] if exe == "refmrac-recorder" else []
+@pytest.fixture(scope="module")
+def param_results(tmp_path_factory):
+    """Every case of PARAM_CASES, run four at a time (each process only reads its parameters and exits)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from refmrac_ros.orchestration.domains import lease_domain
+
+    tmp = tmp_path_factory.mktemp("params")
+    lease = lease_domain()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id))
+
+    def one(i):
+        exe, args, _, _ = PARAM_CASES[i]
+        extra = ["-p", f"output:={tmp / f'r{i}.mcap'}"] if exe == "refmrac-recorder" else []
+        return subprocess.run([shutil.which(exe), "--ros-args", "--params-file", "config/fig1.params.yaml", *extra,
+                               *args], capture_output=True, text=True, timeout=120, env=env)
+
     PWNED.unlink(missing_ok=True)
-    p = subprocess.run([shutil.which(exe), "--ros-args", "--params-file", "config/fig1.params.yaml", *extra, *args],
-                       capture_output=True, text=True, timeout=60, env=env)
+    try:
+        with ThreadPoolExecutor(4) as pool:
+            return list(pool.map(one, range(len(PARAM_CASES))))
+    finally:
+        lease.close()
+
+
+@pytest.mark.parametrize("i", range(len(PARAM_CASES)),
+                         ids=[f"{exe}-{field}-{reason}" for exe, _, field, reason in PARAM_CASES])
+def test_malformed_parameter_is_rejected_with_one_line(param_results, i):
+    _, _, field, reason = PARAM_CASES[i]
+    p = param_results[i]
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert p.returncode == 2 and len(lines) == 1, p.stderr
     assert "Traceback" not in p.stderr

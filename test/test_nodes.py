@@ -62,7 +62,8 @@ def test_wall_mode_tracks_without_missing_samples(domain, tmp_path):
     topics = [TOPICS["leader"], TOPICS["follower"], TOPICS["u"], TOPICS["diagnostics"]]
     probe = Probe(domain, topics)
     try:
-        p = refmrac_run(["config/fig1.yaml", "--clock", "wall", "--duration", "20", "--out", str(tmp_path / "w"),
+        # 12 s: long enough for the error to shrink visibly (offline: 2.1e-2 in 0-5 s, 6.0e-3 in 7-12 s).
+        p = refmrac_run(["config/fig1.yaml", "--clock", "wall", "--duration", "12", "--out", str(tmp_path / "w"),
                          "--expect-subscribers", "1"], domain)
         types = probe.topic_types()
     finally:
@@ -79,7 +80,7 @@ def test_wall_mode_tracks_without_missing_samples(domain, tmp_path):
     assert names[TOPICS["diagnostics"]][:5] == ["e", "epsilon", "xi", "m2", "rho"]
     for t in topics:
         stamps = np.array([s[1] for s in probe.samples[t]]) / 1e9
-        assert len(stamps) == 2000, (t, len(stamps))
+        assert len(stamps) == 1200, (t, len(stamps))
         assert np.median(np.diff(stamps)) == pytest.approx(0.01, abs=5e-4)
     diag = np.array([s[3] for s in probe.samples[TOPICS["diagnostics"]]])
     head = names[TOPICS["diagnostics"]]
@@ -102,7 +103,8 @@ def test_wall_mode_on_a_quiet_machine(domain, tmp_path):
     """Opt-in (``./scripts/test -m quiet``): on a quiet machine a 20 s wall-mode run loses no period."""
     probe = Probe(domain, [TOPICS["diagnostics"]])
     try:
-        p = refmrac_run(["config/fig1.yaml", "--clock", "wall", "--duration", "20", "--out", str(tmp_path / "w"),
+        # 12 s: long enough for the error to shrink visibly (offline: 2.1e-2 in 0-5 s, 6.0e-3 in 7-12 s).
+        p = refmrac_run(["config/fig1.yaml", "--clock", "wall", "--duration", "12", "--out", str(tmp_path / "w"),
                          "--expect-subscribers", "1"], domain)
     finally:
         time.sleep(0.3)
@@ -155,17 +157,3 @@ def test_a_dying_node_stops_the_run(domain, tmp_path):
     assert _descendants_alive(str(out)) == []
 
 
-@pytest.mark.parametrize("exe,args,field", [
-    ("refmrac-controller", ["-p", "scheme:=pid"], "scheme"),
-    ("refmrac-controller", ["-p", "rate:=-5.0"], "rate"),
-    ("refmrac-leader", ["-p", "A:=[1.0, 2.0, 3.0]"], "A"),
-    ("refmrac-follower", ["-p", "clock:=moon"], "clock"),
-])
-def test_bad_node_parameter_is_one_line_exit_2(domain, exe, args, field):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-    p = subprocess.run([shutil.which(exe), "--ros-args", "--params-file", "config/fig1.params.yaml", *args],
-                       capture_output=True, text=True, timeout=60, env=env)
-    assert p.returncode == 2, p.stderr
-    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and "Traceback" not in p.stderr
-    assert f"parameter {field}:" in lines[0]

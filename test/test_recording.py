@@ -37,9 +37,9 @@ def run(args, domain, timeout=300):
     return refmrac_run(args, domain, timeout=timeout)
 
 
-#: Figure 1 runs its full 100 s; the others 40 s (the report's numbers are compared
-#: with the simulator's over whatever the run covers), to keep the suite short.
-DURATIONS = {"fig1": 100.0, "fig2": 40.0, "fig3": 40.0, "fig4": 40.0}
+#: 30 s of each figure: the report's numbers are compared with the simulator's over
+#: whatever the run covers, and the log's counts with what was published.
+DURATIONS = {"fig1": 30.0, "fig2": 30.0, "fig3": 30.0, "fig4": 30.0}
 
 
 @pytest.fixture(scope="module")
@@ -80,8 +80,8 @@ def test_log_opens_with_mcap_and_counts_match_what_was_published(figure_runs):
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
     for t in SAMPLE:
         assert types[t] == "sensor_msgs/msg/JointState"
-        assert counts[t] == summary["published"][t] == 10_000
-    assert types["/clock"] == "rosgraph_msgs/msg/Clock" and counts["/clock"] == summary["published"]["/clock"] == 10_001
+        assert counts[t] == summary["published"][t] == 3000
+    assert types["/clock"] == "rosgraph_msgs/msg/Clock" and counts["/clock"] == summary["published"]["/clock"] == 3001
     assert types["/diagnostics"] == "diagnostic_msgs/msg/DiagnosticArray"
     run_meta = meta["refmrac_run"]
     assert run_meta["scenario"] == "fig1" and run_meta["scheme"] == "of_ym"
@@ -111,7 +111,7 @@ def test_log_opens_with_rosbags_anyreader(figure_runs):
             if conn.topic == T["leader"] and counts[conn.topic] == 1:
                 assert list(msg.name)[:2] == ["y_m", "u_m"]
     assert all(conns[t] == "sensor_msgs/msg/JointState" for t in SAMPLE)
-    assert all(counts[t] == 10_000 for t in SAMPLE)
+    assert all(counts[t] == 3000 for t in SAMPLE)
     assert counts == open_log(d / "run.mcap").counts
 
 

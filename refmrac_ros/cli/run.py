@@ -22,7 +22,7 @@ from refmrac_ros.cli import run_cli
 from refmrac_ros.config import Scenario, load_scenario
 from refmrac_ros.errors import ConfigError
 from refmrac_ros.orchestration.children import Child, start_child, stop_children
-from refmrac_ros.orchestration.domains import DISCOVERY_RANGES, RunError, child_env, lease_domain
+from refmrac_ros.orchestration.domains import DISCOVERY_RANGES, RUN_ENV_VARS, RunError, child_env, lease_domain
 from refmrac_ros.orchestration.summary import RunSummary, git_revision
 from refmrac_ros.params import dump_params, params_for
 from refmrac_ros.ros.monitor import Monitor
@@ -90,11 +90,14 @@ class Orchestrator:
         lease = lease_domain(requested)
         summary = RunSummary(sc.name, sc.scheme, self.clock, sc.rate, sc.steps, domain_id=lease.domain_id)
         env = child_env(lease.domain_id, self.discovery_range)
-        # The monitor's rclpy context reads the discovery range from the environment: set it for the
-        # run and put the caller's environment back afterwards.
-        saved_env = {k: os.environ.get(k) for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY")}
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = self.discovery_range
-        os.environ.pop("ROS_LOCALHOST_ONLY", None)
+        # The monitor's rclpy context reads the discovery range and the DDS profile from the
+        # environment: give it the children's for the run and put the caller's back afterwards.
+        saved_env = {k: os.environ.get(k) for k in RUN_ENV_VARS}
+        for k in RUN_ENV_VARS:
+            if k in env:
+                os.environ[k] = env[k]
+            else:
+                os.environ.pop(k, None)
         old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         monitor = None
         try:

@@ -53,9 +53,20 @@ def lease_domain(requested: int | None = None) -> DomainLease:
     raise RunError("no free ROS domain id in 1-101 (every one is held by another run)")
 
 
+#: Fast DDS profile that shortens discovery (see the file); a caller's own profile file wins.
+FASTDDS_PROFILE = Path(__file__).with_name("fastdds_profile.xml")
+PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+#: Environment variables that child_env sets or removes: the orchestrator's own node uses them too.
+RUN_ENV_VARS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY", "RMW_IMPLEMENTATION",
+                *PROFILE_VARS)
+
+
 def child_env(domain_id: int, discovery_range: str = "LOCALHOST") -> dict:
     """Environment of the children: their own domain, discovery on this machine unless told otherwise."""
     env = dict(os.environ)
+    if not any(env.get(k) for k in PROFILE_VARS):
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(FASTDDS_PROFILE)
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = discovery_range
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated, and it would override the range
