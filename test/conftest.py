@@ -20,7 +20,7 @@ if not any(os.environ.get(k) for k in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDD
 os.environ["PATH"] = os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", "")
 
 import pytest  # noqa: E402
-from helpers import ROOT  # noqa: E402
+from helpers import FIGURE_RUN_S, ROOT, refmrac_run  # noqa: E402
 
 # Relative paths in the tests ("config/fig1.yaml") mean the repository's, from any working directory.
 os.chdir(ROOT)
@@ -34,3 +34,17 @@ def domain():
     lease = lease_domain()
     yield lease.domain_id
     lease.close()
+
+
+@pytest.fixture(scope="session")
+def figure_runs(tmp_path_factory):
+    """The Figure 1-4 scenarios through the nodes in sim mode, recorded: ``{fig: (folder, process)}``.
+
+    Shared by the recorder's and the report's tests (made once, when the first asks).
+    """
+    out = {}
+    for fig, dur in FIGURE_RUN_S.items():
+        d = tmp_path_factory.mktemp(fig)
+        out[fig] = (d, refmrac_run([f"config/{fig}.yaml", "--clock", "sim", "--out", str(d), "--duration", str(dur)],
+                                   timeout=300))
+    return out

@@ -9,6 +9,10 @@ from pathlib import Path
 #: The repository root: configs and data are found from here, whatever the working directory.
 ROOT = Path(__file__).resolve().parents[1]
 
+#: Duration of each figure in the shared recorded runs (the ``figure_runs`` fixture): the report's
+#: numbers are compared with the simulator's over whatever the run covers.
+FIGURE_RUN_S = {"fig1": 30.0, "fig2": 30.0, "fig3": 30.0, "fig4": 30.0}
+
 
 def refmrac_run(args: list[str], domain: int | None = None, *, timeout: float = 240, check: bool = True,
                 quiet: bool = True, **kw) -> subprocess.CompletedProcess:

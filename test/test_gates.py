@@ -79,3 +79,14 @@ def test_docs_results_page_matches_the_code():
             assert float(a) == pytest.approx(float(b), rel=1e-2, abs=1e-12), (cells[0], a, b)
             checked += 1
     assert checked >= 20
+
+
+def test_the_test_tree_mirrors_the_source_tree():
+    """test/<sub>/ holds the tests of refmrac_ros/<sub>/; the top of test/ those of the top-level modules."""
+    subdirs = {p.name for p in (ROOT / "test").iterdir() if p.is_dir() and any(p.glob("test_*.py"))}
+    packages = {p.parent.name for p in (ROOT / "refmrac_ros").glob("*/__init__.py")}
+    assert subdirs <= packages, subdirs - packages
+    # every layer users build on has its own folder of tests
+    assert {"core", "ros", "nodes", "cli", "report"} <= subdirs
+    names = [p.name for p in (ROOT / "test").rglob("test_*.py")]
+    assert len(names) == len(set(names)), "test file names must be unique (pytest imports them by basename)"

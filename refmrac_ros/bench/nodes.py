@@ -47,7 +47,7 @@ def bench_sim(repeat: int, record: bool = False, config: str = "config/fig1.yaml
 
 
 def bench_wall(rate: float, duration: float, rt_priority: int = 0) -> None:
-    from refmrac_ros.testing import Probe
+    from refmrac_ros.ros.testing import Probe
 
     sc = load_scenario("config/fig1.yaml").with_overrides(rate=rate, duration=duration)
     t = sample_topics()

@@ -35,7 +35,7 @@ def paper_study() -> list[str]:
         r = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
         out.append(f"| {label} | {r.max_abs_e(0, 10):.2e} | {r.max_abs_e(90):.2e} | {r.y_m[-1]:.5f} |")
     out += ["", "The design numbers (`alpha_1`, `alpha_2`, `L_r`, `Theta_1*`, `Theta_2*`, `A_m + b_m k_1m^T`) "
-            "match the paper to its printed digits (`test/test_design.py`); the printed `theta*` used "
+            "match the paper to its printed digits (`test/core/test_design.py`); the printed `theta*` used "
             "`k_p = -0.023` instead of `c A b = -0.022966`."]
     return out
 

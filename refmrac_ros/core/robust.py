@@ -4,7 +4,7 @@ The paper's laws (Section 5) assume no noise, no disturbance and a constant
 plant.  With any of those, the estimates can drift even while the tracking
 error stays small.  Each modification here is optional and *off by
 default*; with all of them off the laws, and every result, are exactly
-the paper's (bit for bit: ``test_robust.py`` checks it).
+the paper's (bit for bit: ``test/core/test_robust.py`` checks it).
 
 Notation (Section 4.2): ``epsilon = e + rho xi`` (4.17), the normaliser
 ``m^2 = 1 + zeta^T zeta + xi^2``, and the unmodified laws

@@ -12,8 +12,8 @@ import pytest
 
 from refmrac_ros.config import load_scenario
 from refmrac_ros.core.simulate import simulate
+from refmrac_ros.ros.testing import Probe
 from refmrac_ros.ros.topics import sample_topics
-from refmrac_ros.testing import Probe
 
 pytestmark = pytest.mark.ros  # needs rclpy (and most start ROS processes)
 
@@ -32,7 +32,7 @@ def by_index(samples, rate):
 
 
 def test_sim_mode_equals_offline_simulator(domain, tmp_path):
-    # 50 s of Figure 1 (the whole 100 s runs in test_recording.py, recorded)
+    # 50 s of Figure 1 (30 s of each figure also run recorded, in the figure_runs fixture)
     sc = load_scenario("config/fig1.yaml").with_overrides(duration=50.0)
     ref = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
     probe = Probe(domain, [TOPICS["leader"], TOPICS["follower"], TOPICS["u"], TOPICS["diagnostics"]])

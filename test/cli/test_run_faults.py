@@ -13,8 +13,8 @@ import pytest
 from refmrac_ros.cli.run import Orchestrator
 from refmrac_ros.config import load_scenario
 from refmrac_ros.record.mcapio import IncompleteLogError, open_log
+from refmrac_ros.ros.testing import LossyRelay, Probe
 from refmrac_ros.ros.topics import sample_topics
-from refmrac_ros.testing import LossyRelay, Probe
 
 pytestmark = pytest.mark.ros  # needs rclpy (and most start ROS processes)
 

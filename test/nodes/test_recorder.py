@@ -1,4 +1,4 @@
-"""Recorder, report, replay and recovery of run logs."""
+"""The recorder node: MCAP logs that open in mcap and rosbags, zero loss, clean finish, recovery."""
 
 import json
 import os
@@ -8,19 +8,13 @@ import subprocess
 import threading
 import time
 
-import numpy as np
 import pytest
-import yaml
 from helpers import refmrac_run
 
-from refmrac_ros.config import load_scenario
-from refmrac_ros.core.simulate import simulate
 from refmrac_ros.record.mcapio import IncompleteLogError, open_log
 from refmrac_ros.record.qos import parse_offered
-from refmrac_ros.report.metrics import tracking_metrics
 from refmrac_ros.ros.cdr import JointStateCodec, decode_joint_state
 from refmrac_ros.ros.topics import sample_topics
-from refmrac_ros.testing import Probe
 
 pytestmark = pytest.mark.ros  # needs rclpy (and most start ROS processes)
 
@@ -31,25 +25,6 @@ SAMPLE = [T["leader"], T["follower"], T["u"], T["diagnostics"]]
 def record(args):
     """A recorded run on a domain of its own."""
     return refmrac_run(args, timeout=300)
-
-
-def run(args, domain, timeout=300):
-    return refmrac_run(args, domain, timeout=timeout)
-
-
-#: 30 s of each figure: the report's numbers are compared with the simulator's over
-#: whatever the run covers, and the log's counts with what was published.
-DURATIONS = {"fig1": 30.0, "fig2": 30.0, "fig3": 30.0, "fig4": 30.0}
-
-
-@pytest.fixture(scope="module")
-def figure_runs(tmp_path_factory):
-    """The Figure 1-4 scenarios through the nodes in sim mode, recorded."""
-    out = {}
-    for fig, dur in DURATIONS.items():
-        d = tmp_path_factory.mktemp(fig)
-        out[fig] = (d, record([f"config/{fig}.yaml", "--clock", "sim", "--out", str(d), "--duration", str(dur)]))
-    return out
 
 
 def test_log_opens_with_mcap_and_counts_match_what_was_published(figure_runs):
@@ -113,84 +88,6 @@ def test_log_opens_with_rosbags_anyreader(figure_runs):
     assert all(conns[t] == "sensor_msgs/msg/JointState" for t in SAMPLE)
     assert all(counts[t] == 3000 for t in SAMPLE)
     assert counts == open_log(d / "run.mcap").counts
-
-
-@pytest.mark.parametrize("fig", ["fig1", "fig2", "fig3", "fig4"])
-def test_report_matches_offline_simulator(figure_runs, fig):
-    d, p = figure_runs[fig]
-    for f in ("report.txt", "report.json", "tracking.png", "estimates.png"):
-        assert (d / f).stat().st_size > 0, f
-    assert (d / "tracking.png").read_bytes()[:4] == b"\x89PNG"
-    got = json.loads((d / "report.json").read_text())
-    sc = load_scenario(f"config/{fig}.yaml").with_overrides(duration=DURATIONS[fig])
-    ctrl = sc.make_controller()
-    r = simulate(sc.make_leader(), sc.make_plant(), ctrl, sc.steps)
-    want = tracking_metrics(r.t, r.e)
-    for k in ("max_abs_e", "max_abs_e_first_window", "max_abs_e_last_window", "rms_e"):
-        assert got["tracking"][k] == pytest.approx(want[k], rel=1e-9, abs=1e-15), k
-    assert got["tracking"]["settling_time_1e-3"] == pytest.approx(want["settling_time_1e-3"], abs=1e-9, nan_ok=True)
-    assert np.allclose(got["theta_final"], ctrl.theta, rtol=1e-9)  # after the last update
-    assert got["samples"] == sc.steps and got["rate_hz"] == pytest.approx(100.0)
-    assert got["message_counts"][T["u"]] == sc.steps
-    assert "report of" in p.stdout and "max |e| last 10 s" in p.stdout
-
-
-def test_replay_reproduces_recorded_sequence_and_spacing(domain, tmp_path):
-    rec = tmp_path / "wall"
-    record(["config/fig2.yaml", "--clock", "wall", "--duration", "4", "--out", str(rec)])
-    log = open_log(rec / "run.mcap")
-    want = [(lt, decode_joint_state(data)) for _, lt, _, data in log.messages([T["leader"]])]
-    probe = Probe(domain, [T["leader"], T["u"]])
-    try:
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-        p = subprocess.run([shutil.which("refmrac-replay"), str(rec / "run.mcap"), "--topics", T["leader"], T["u"],
-                            "--wait-subscribers", "1"], capture_output=True, text=True, timeout=120, env=env)
-        time.sleep(0.3)
-        got = probe.samples[T["leader"]]
-    finally:
-        probe.close()
-    assert p.returncode == 0, p.stderr
-    assert len(got) == len(want) == 400
-    assert [g[3] for g in got] == [w[1][2] for w in want]          # y_m, u_m, x_m values exactly
-    assert [g[1] for g in got] == [w[1][0] for w in want]          # stamps as recorded
-    # Pacing is wall time, so only what a loaded machine cannot break is asserted here: the typical
-    # spacing matches the recording and the replay takes as long as the recording.  (Under load the
-    # 90th percentile of the spacing error went from below 2 ms to 2.3 ms.)
-    spacing_err = np.abs(np.diff([g[0] for g in got]) - np.diff([w[0] for w in want])) / 1e6
-    assert np.percentile(spacing_err, 50) < 1.0, np.percentile(spacing_err, [50, 90, 99])
-    span_got, span_want = (got[-1][0] - got[0][0]) / 1e9, (want[-1][0] - want[0][0]) / 1e9
-    assert abs(span_got - span_want) < 0.1 * span_want, (span_got, span_want)
-
-
-def test_controller_runs_against_replayed_topics(domain, tmp_path):
-    from refmrac_ros.cli.params import render
-
-    rec = tmp_path / "sim"
-    record(["config/fig1.yaml", "--clock", "sim", "--duration", "20", "--out", str(rec)])
-    log = open_log(rec / "run.mcap")
-    recorded_u = [decode_joint_state(d)[2][0] for _, _, _, d in log.messages([T["u"]])]
-    params = yaml.safe_load(render("config/fig1.yaml", "sim"))
-    params["controller"]["ros__parameters"].update(steps=2000, use_sim_time=False)
-    pf = tmp_path / "ctrl.yaml"
-    pf.write_text(yaml.safe_dump(params))
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-    probe = Probe(domain, [T["u"]])
-    ctrl = subprocess.Popen([shutil.which("refmrac-controller"), "--ros-args", "--params-file", str(pf)], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        p = subprocess.run([shutil.which("refmrac-replay"), str(rec / "run.mcap"), "--topics", T["leader"],
-                            T["follower"], "--wait-subscribers", "1", "--delay", "1.0", "--rate", "0.25"],
-                           capture_output=True, text=True, timeout=120, env=env)
-        assert p.returncode == 0, p.stderr
-        deadline = time.time() + 60
-        while time.time() < deadline and len(probe._raw[T["u"]]) < 2000:
-            time.sleep(0.1)
-        got = [s[3][0] for s in probe.samples[T["u"]]]
-    finally:
-        ctrl.send_signal(signal.SIGINT)
-        out, _ = ctrl.communicate(timeout=20)
-        probe.close()
-    assert got == recorded_u, out[-2000:]  # the same controller on the same inputs: the same u, bit for bit
 
 
 class Publisher:
@@ -302,8 +199,8 @@ def test_recorder_killed_loses_at_most_about_a_second(domain, tmp_path):
 
 
 def test_zero_message_loss_at_1khz(domain, tmp_path):
-    run(["config/fig1.yaml", "--clock", "wall", "--rate", "1000", "--duration", "3", "--out", str(tmp_path)],
-            domain)
+    refmrac_run(["config/fig1.yaml", "--clock", "wall", "--rate", "1000", "--duration", "3", "--out", str(tmp_path)],
+                domain)
     s = json.loads((tmp_path / "summary.json").read_text())
     counts = open_log(tmp_path / "run.mcap").counts
     for t in SAMPLE:

@@ -14,8 +14,8 @@ import yaml
 
 from refmrac_ros.config import load_scenario
 from refmrac_ros.ros.cdr import JointStateCodec
+from refmrac_ros.ros.testing import Probe
 from refmrac_ros.ros.topics import SAMPLE_QOS, follower_channels, leader_channels, sample_topics
-from refmrac_ros.testing import Probe
 
 pytestmark = pytest.mark.ros  # needs rclpy (and most start ROS processes)
 
@@ -128,7 +128,7 @@ def test_controller_survives_hostile_samples(domain, tmp_path):
     rejected = vals[-1, names.index("rejected")]
     # Wall time: on a loaded machine the controller's sample backlog can pass over a faulty sample
     # or reject a late one as out of order (5 and 9 seen for 8 faults); the exact count per bad
-    # value is asserted without ROS in test_supervisor.py.
+    # value is asserted without ROS in test/core/test_supervisor.py.
     assert 0 < rejected <= len(FAULTS) + 2, (rejected, out[-1500:])
     frozen = vals[:, names.index("frozen")]
     steps_frozen = np.flatnonzero(np.diff(frozen) > 0) + 1

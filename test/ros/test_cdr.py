@@ -85,3 +85,19 @@ def test_decode_other_layouts_and_reject_mismatch():
 def test_extra_trailing_channels_are_ignored():
     codec = JointStateCodec(["y", "x.0", "x.1"])
     assert JointStateCodec(["y"]).decode(codec.encode(5, [1.0, 2.0, 3.0])) == (5, (1.0,))
+
+
+def test_the_old_testing_module_is_a_warning_alias():
+    import importlib
+    import sys
+    import warnings
+
+    from refmrac_ros.ros import testing
+
+    sys.modules.pop("refmrac_ros.testing", None)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        old = importlib.import_module("refmrac_ros.testing")
+    assert old.Probe is testing.Probe and old.LossyRelay is testing.LossyRelay
+    assert any(issubclass(w.category, DeprecationWarning) and "refmrac_ros.ros.testing" in str(w.message)
+               for w in caught)

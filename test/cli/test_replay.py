@@ -1,0 +1,85 @@
+"""refmrac-replay: recorded topics back on the bus, in order and spacing, and a controller run on them."""
+
+import os
+import shutil
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+import yaml
+from helpers import refmrac_run
+
+from refmrac_ros.record.mcapio import open_log
+from refmrac_ros.ros.cdr import decode_joint_state
+from refmrac_ros.ros.testing import Probe
+from refmrac_ros.ros.topics import sample_topics
+
+pytestmark = pytest.mark.ros  # needs rclpy (and most start ROS processes)
+
+T = sample_topics()
+SAMPLE = [T["leader"], T["follower"], T["u"], T["diagnostics"]]
+
+
+def record(args):
+    """A recorded run on a domain of its own."""
+    return refmrac_run(args, timeout=300)
+
+
+def test_replay_reproduces_recorded_sequence_and_spacing(domain, tmp_path):
+    rec = tmp_path / "wall"
+    record(["config/fig2.yaml", "--clock", "wall", "--duration", "4", "--out", str(rec)])
+    log = open_log(rec / "run.mcap")
+    want = [(lt, decode_joint_state(data)) for _, lt, _, data in log.messages([T["leader"]])]
+    probe = Probe(domain, [T["leader"], T["u"]])
+    try:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+        p = subprocess.run([shutil.which("refmrac-replay"), str(rec / "run.mcap"), "--topics", T["leader"], T["u"],
+                            "--wait-subscribers", "1"], capture_output=True, text=True, timeout=120, env=env)
+        time.sleep(0.3)
+        got = probe.samples[T["leader"]]
+    finally:
+        probe.close()
+    assert p.returncode == 0, p.stderr
+    assert len(got) == len(want) == 400
+    assert [g[3] for g in got] == [w[1][2] for w in want]          # y_m, u_m, x_m values exactly
+    assert [g[1] for g in got] == [w[1][0] for w in want]          # stamps as recorded
+    # Pacing is wall time, so only what a loaded machine cannot break is asserted here: the typical
+    # spacing matches the recording and the replay takes as long as the recording.  (Under load the
+    # 90th percentile of the spacing error went from below 2 ms to 2.3 ms.)
+    spacing_err = np.abs(np.diff([g[0] for g in got]) - np.diff([w[0] for w in want])) / 1e6
+    assert np.percentile(spacing_err, 50) < 1.0, np.percentile(spacing_err, [50, 90, 99])
+    span_got, span_want = (got[-1][0] - got[0][0]) / 1e9, (want[-1][0] - want[0][0]) / 1e9
+    assert abs(span_got - span_want) < 0.1 * span_want, (span_got, span_want)
+
+
+def test_controller_runs_against_replayed_topics(domain, tmp_path):
+    from refmrac_ros.cli.params import render
+
+    rec = tmp_path / "sim"
+    record(["config/fig1.yaml", "--clock", "sim", "--duration", "20", "--out", str(rec)])
+    log = open_log(rec / "run.mcap")
+    recorded_u = [decode_joint_state(d)[2][0] for _, _, _, d in log.messages([T["u"]])]
+    params = yaml.safe_load(render("config/fig1.yaml", "sim"))
+    params["controller"]["ros__parameters"].update(steps=2000, use_sim_time=False)
+    pf = tmp_path / "ctrl.yaml"
+    pf.write_text(yaml.safe_dump(params))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    probe = Probe(domain, [T["u"]])
+    ctrl = subprocess.Popen([shutil.which("refmrac-controller"), "--ros-args", "--params-file", str(pf)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        p = subprocess.run([shutil.which("refmrac-replay"), str(rec / "run.mcap"), "--topics", T["leader"],
+                            T["follower"], "--wait-subscribers", "1", "--delay", "1.0", "--rate", "0.25"],
+                           capture_output=True, text=True, timeout=120, env=env)
+        assert p.returncode == 0, p.stderr
+        deadline = time.time() + 60
+        while time.time() < deadline and len(probe._raw[T["u"]]) < 2000:
+            time.sleep(0.1)
+        got = [s[3][0] for s in probe.samples[T["u"]]]
+    finally:
+        ctrl.send_signal(signal.SIGINT)
+        out, _ = ctrl.communicate(timeout=20)
+        probe.close()
+    assert got == recorded_u, out[-2000:]  # the same controller on the same inputs: the same u, bit for bit

@@ -1,0 +1,42 @@
+"""refmrac-report on recorded runs: the same numbers as the offline simulator."""
+
+import json
+
+import numpy as np
+import pytest
+from helpers import FIGURE_RUN_S, refmrac_run
+
+from refmrac_ros.config import load_scenario
+from refmrac_ros.core.simulate import simulate
+from refmrac_ros.report.metrics import tracking_metrics
+from refmrac_ros.ros.topics import sample_topics
+
+pytestmark = pytest.mark.ros  # needs rclpy (and most start ROS processes)
+
+T = sample_topics()
+SAMPLE = [T["leader"], T["follower"], T["u"], T["diagnostics"]]
+
+
+def record(args):
+    """A recorded run on a domain of its own."""
+    return refmrac_run(args, timeout=300)
+
+
+@pytest.mark.parametrize("fig", ["fig1", "fig2", "fig3", "fig4"])
+def test_report_matches_offline_simulator(figure_runs, fig):
+    d, p = figure_runs[fig]
+    for f in ("report.txt", "report.json", "tracking.png", "estimates.png"):
+        assert (d / f).stat().st_size > 0, f
+    assert (d / "tracking.png").read_bytes()[:4] == b"\x89PNG"
+    got = json.loads((d / "report.json").read_text())
+    sc = load_scenario(f"config/{fig}.yaml").with_overrides(duration=FIGURE_RUN_S[fig])
+    ctrl = sc.make_controller()
+    r = simulate(sc.make_leader(), sc.make_plant(), ctrl, sc.steps)
+    want = tracking_metrics(r.t, r.e)
+    for k in ("max_abs_e", "max_abs_e_first_window", "max_abs_e_last_window", "rms_e"):
+        assert got["tracking"][k] == pytest.approx(want[k], rel=1e-9, abs=1e-15), k
+    assert got["tracking"]["settling_time_1e-3"] == pytest.approx(want["settling_time_1e-3"], abs=1e-9, nan_ok=True)
+    assert np.allclose(got["theta_final"], ctrl.theta, rtol=1e-9)  # after the last update
+    assert got["samples"] == sc.steps and got["rate_hz"] == pytest.approx(100.0)
+    assert got["message_counts"][T["u"]] == sc.steps
+    assert "report of" in p.stdout and "max |e| last 10 s" in p.stdout
