@@ -13,6 +13,8 @@ The taxonomy:
   polynomial degrees, vector lengths);
 - :class:`AssumptionError`: a model that violates the paper's assumptions
   (A1) or (A2), or their counterparts for the sampled design;
+- :class:`OutputError`: an output path that cannot be written as asked (a
+  symlink, an existing file, a full disk);
 - run, log, message and CDR errors of the tools above the core, defined next
   to the code that raises them and derived from :class:`RefmracError`.
 """
@@ -85,3 +87,7 @@ class AssumptionError(RefmracError, ValueError):
 
     def __init__(self, field: str, reason: str) -> None:
         super().__init__(reason, field=field)
+
+
+class OutputError(RefmracError, OSError):
+    """An output file or folder that cannot be written as asked; ``field`` is its path."""

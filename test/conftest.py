@@ -27,11 +27,15 @@ os.chdir(ROOT)
 
 
 @pytest.fixture
-def domain():
-    """A ROS domain id held for this test only (lock file shared with refmrac-run)."""
-    from refmrac_ros.orchestration.domains import lease_domain
+def domain(monkeypatch):
+    """A ROS domain id held for this test only (lock file shared with refmrac-run).
+
+    The processes the test starts may use it (``--domain-id``): the test holds its lease for them.
+    """
+    from refmrac_ros.orchestration.domains import HELD_VAR, lease_domain
 
     lease = lease_domain()
+    monkeypatch.setenv(HELD_VAR, str(lease.domain_id))
     yield lease.domain_id
     lease.close()
 

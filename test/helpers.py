@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -24,6 +25,8 @@ def refmrac_run(args: list[str], domain: int | None = None, *, timeout: float = 
 
     lease = lease_domain() if domain is None else None
     dom = lease.domain_id if lease is not None else domain
+    if lease is not None:
+        kw["env"] = dict(kw.get("env") or os.environ, **lease.env())
     try:
         p = subprocess.run([shutil.which("refmrac-run"), *map(str, args), "--domain-id", str(dom),
                             *(["--quiet"] if quiet else [])], capture_output=True, text=True, timeout=timeout, **kw)

@@ -13,6 +13,7 @@ Prints figures; never a test.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import tempfile
 import time
@@ -55,6 +56,7 @@ def bench_wall(rate: float, duration: float, rt_priority: int = 0) -> None:
     extra = {n: {"rt_priority": rt_priority} for n in ("leader", "follower", "controller")} if rt_priority else {}
     lease = lease_domain()
     probe = Probe(lease.domain_id, topics)
+    os.environ.update(lease.env())          # the run may use the id this function holds
     try:
         with tempfile.TemporaryDirectory() as d:
             s = Orchestrator(sc, "wall", Path(d), domain_id=lease.domain_id, progress=False,

@@ -16,10 +16,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("-o", "--output", type=Path, default=None, help="output (default: <log>-recovered.mcap)")
     args = ap.parse_args(argv)
     dst = args.output or args.log.with_name(args.log.stem + "-recovered.mcap")
-    src = recover(args.log, dst)
+    src, sc = recover(args.log, dst)
     out = open_log(dst)
     total = sum(out.counts.values())
-    state = "was complete already" if src.complete else "was truncated"
+    if src.complete:
+        state = "was complete and intact"
+    elif sc.dropped:
+        state = "was damaged: dropped " + ", ".join(f"{n} bytes at byte {off} ({why})" for off, n, why in sc.dropped[:5]) \
+            + (f" and {len(sc.dropped) - 5} more" if len(sc.dropped) > 5 else "") \
+            + ("; the tail was truncated" if sc.end == "truncated" else "")
+    else:
+        state = "was truncated"
     print(f"{args.log} {state}; wrote {dst} with {total} messages on {len(out.topics)} topics")
     return 0
 

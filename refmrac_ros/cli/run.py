@@ -21,8 +21,17 @@ from pathlib import Path
 from refmrac_ros.cli import run_cli
 from refmrac_ros.config import Scenario, load_scenario
 from refmrac_ros.errors import ConfigError
+from refmrac_ros.files import write_output
 from refmrac_ros.orchestration.children import Child, start_child, stop_children
-from refmrac_ros.orchestration.domains import DISCOVERY_RANGES, RUN_ENV_VARS, RunError, child_env, lease_domain
+from refmrac_ros.orchestration.domains import (
+    DISCOVERY_RANGES,
+    RUN_ENV_VARS,
+    RunError,
+    child_env,
+    domain_from_env,
+    lease_domain,
+)
+from refmrac_ros.orchestration.runfolder import RunFolder, auto_folder
 from refmrac_ros.orchestration.summary import RunSummary, git_revision
 from refmrac_ros.params import dump_params, params_for
 from refmrac_ros.ros.monitor import Monitor
@@ -35,12 +44,13 @@ class Orchestrator:
     def __init__(self, sc: Scenario, clock: str, out: Path, domain_id: int | None = None,
                  discovery_range: str = "LOCALHOST", record: bool = False, progress: bool = True,
                  discovery_timeout: float = 30.0, stall_timeout: float = 30.0, params_extra: dict | None = None,
-                 expect_subscribers: int = 0) -> None:
+                 expect_subscribers: int = 0, overwrite: bool = False) -> None:
         if discovery_range not in DISCOVERY_RANGES:
             raise ConfigError("--discovery-range", f"must be one of {', '.join(DISCOVERY_RANGES)}")
         self.sc = sc
         self.clock = clock
-        self.out = out
+        self.out = Path(out)
+        self.overwrite = overwrite
         self.requested_domain = domain_id
         self.discovery_range = discovery_range
         self.record = record
@@ -71,11 +81,20 @@ class Orchestrator:
             g[t["leader_truth"]] = (1, extra)
         return g
 
-    def run(self) -> RunSummary:
+    def run(self, folder: RunFolder | None = None) -> RunSummary:
+        """Run the scenario into ``self.out``, held by ``folder`` (opened here for the run if None)."""
+        own = folder is None
+        folder = RunFolder(self.out, self.overwrite).open() if own else folder
+        try:
+            return self._run()
+        finally:
+            if own:
+                folder.close()
+
+    def _run(self) -> RunSummary:
         sc = self.sc
-        self.out.mkdir(parents=True, exist_ok=True)
         logs = self.out / "logs"
-        logs.mkdir(exist_ok=True)
+        logs.mkdir()
         extra = dict(self.params_extra)
         if self.record:
             extra["recorder"] = dict(extra.get("recorder", {}), **self.recorder_params())
@@ -83,11 +102,11 @@ class Orchestrator:
         for name in params:
             params[name]["ros__parameters"]["wait_for_start"] = True
         params_file = self.out / "params.yaml"
-        params_file.write_text(dump_params(params))
-        requested = self.requested_domain
-        if requested is None and os.environ.get("ROS_DOMAIN_ID", "").strip():
-            requested = int(os.environ["ROS_DOMAIN_ID"])
-        lease = lease_domain(requested)
+        write_output(params_file, dump_params(params))
+        forced = self.requested_domain is not None
+        lease = lease_domain(self.requested_domain if forced else domain_from_env(), forced)
+        if lease.note and self.progress:
+            print(f"refmrac-run: {lease.note}", file=sys.stderr)
         summary = RunSummary(sc.name, sc.scheme, self.clock, sc.rate, sc.steps, domain_id=lease.domain_id)
         env = child_env(lease.domain_id, self.discovery_range)
         # The monitor's rclpy context reads the discovery range and the DDS profile from the
@@ -120,7 +139,7 @@ class Orchestrator:
                     os.environ.pop(k, None)
                 else:
                     os.environ[k] = v
-        (self.out / "summary.json").write_text(json.dumps(summary.__dict__, indent=2, default=str) + "\n")
+        write_output(self.out / "summary.json", json.dumps(summary.__dict__, indent=2, default=str) + "\n")
         return summary
 
     def niceness(self, name: str) -> int:
@@ -251,7 +270,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--clock", choices=("sim", "wall"), default="sim", help="sim: lock-step on /clock; wall: real time")
     ap.add_argument("--duration", type=float, default=None, help="override the duration (s)")
     ap.add_argument("--rate", type=float, default=None, help="override the sample rate (Hz)")
-    ap.add_argument("--out", type=Path, default=None, help="run folder (default runs/<name>)")
+    ap.add_argument("--out", default="auto",
+                    help="run folder; auto (the default): a new runs/<name>-<date>-<time>. An existing folder "
+                         "that holds a run is refused unless --overwrite")
+    ap.add_argument("--overwrite", action="store_true", help="replace the previous run in --out")
     ap.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default: $ROS_DOMAIN_ID or a free one)")
     ap.add_argument("--discovery-range", default="LOCALHOST", choices=DISCOVERY_RANGES,
                     help="ROS_AUTOMATIC_DISCOVERY_RANGE of the nodes (default LOCALHOST)")
@@ -265,7 +287,7 @@ def main(argv: list[str] | None = None) -> int:
     sc = load_scenario(args.config)
     if args.duration is not None or args.rate is not None:
         sc = sc.with_overrides(rate=args.rate, duration=args.duration)
-    out = args.out or Path("runs") / sc.name
+    out = auto_folder(sc.name) if args.out == "auto" else Path(args.out)
     if args.expect_subscribers < 0:
         raise ConfigError("--expect-subscribers", "must be 0 or more")
     if not 0 <= args.rt_priority <= 99:
@@ -273,8 +295,14 @@ def main(argv: list[str] | None = None) -> int:
     rt = {n: {"rt_priority": args.rt_priority} for n in ("leader", "follower", "controller")} if args.rt_priority else {}
     orch = Orchestrator(sc, args.clock, out, args.domain_id, args.discovery_range, record=not args.no_record,
                         progress=not args.quiet, expect_subscribers=args.expect_subscribers, params_extra=rt)
+    with RunFolder(out, args.overwrite) as folder:      # held through the report too
+        return _run_and_report(orch, folder)
+
+
+def _run_and_report(orch: Orchestrator, folder: RunFolder) -> int:
+    out = folder.path
     try:
-        summary = orch.run()
+        summary = orch.run(folder)
     except KeyboardInterrupt:
         name = signal.Signals(orch.interrupted).name if orch.interrupted else "SIGINT"
         print(f"refmrac-run: interrupted by {name}; all nodes stopped", file=sys.stderr)

@@ -11,6 +11,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from refmrac_ros.files import open_output
+
 NODE_MODULES = {
     "leader": "refmrac_ros.nodes.leader",
     "follower": "refmrac_ros.nodes.follower",
@@ -55,7 +57,7 @@ def start_child(name: str, params_file: Path, logs: Path, env: dict, extra_args:
                 nice: int = 0) -> Child:
     """Start node ``name`` (module of :data:`NODE_MODULES`) with ``params_file``, logging to ``logs/<name>.log``."""
     log = logs / f"{name}.log"
-    fh = open(log, "wb")
+    fh = open_output(log, "wb")
     cmd = [sys.executable, "-m", NODE_MODULES[name], *(extra_args or []),
            "--ros-args", "--params-file", str(params_file), "-r", f"__node:={name}"]
 

@@ -8,17 +8,23 @@ chunked, zstd by default, with a chunk closed and flushed at least every
 
 from __future__ import annotations
 
+import io
+import os
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import Channel, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Chunk, Message, Metadata, Schema
+from mcap.stream_reader import CRCValidationError, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 from refmrac_ros import __version__
 from refmrac_ros.errors import ConfigError, RefmracError
+from refmrac_ros.files import create_file
 from refmrac_ros.record.msgdef import full_definition
 
 COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
@@ -34,7 +40,7 @@ class IncompleteLogError(LogError):
 
 
 def recover_hint(path) -> str:
-    return f"{path} is incomplete (the recorder was killed before closing it); recover it with: refmrac-recover {path}"
+    return f"is incomplete (the recorder was killed before closing it); recover it with: refmrac-recover {path}"
 
 
 class RunWriter:
@@ -50,11 +56,12 @@ class RunWriter:
         Seconds after which an open chunk is closed and written anyway.
     """
 
-    def __init__(self, path, compression: str = "zstd", chunk_size: int = 1 << 20, flush_period: float = 1.0) -> None:
+    def __init__(self, path, compression: str = "zstd", chunk_size: int = 1 << 20, flush_period: float = 1.0,
+                 replace: bool = False) -> None:
         if compression not in COMPRESSIONS:
             raise ConfigError("compression", f"must be one of {', '.join(COMPRESSIONS)}, got {compression!r:.40}")
         self.path = Path(path)
-        self._fh = open(self.path, "wb")
+        self._fh = os.fdopen(create_file(self.path, replace), "wb")
         self._w = Writer(self._fh, chunk_size=chunk_size, compression=COMPRESSIONS[compression])
         self._w.start(profile="ros2", library=f"refmrac_ros {__version__} recorder")
         self._schemas: dict[str, int] = {}
@@ -127,22 +134,122 @@ class RunLog:
                 for _, channel, msg in reader.iter_messages(topics=list(want) if want else None, log_time_order=True):
                     yield channel.topic, msg.log_time, msg.publish_time, msg.data
             else:
-                for topic, msg in _stream_messages(f):
+                for topic, msg in _stream_messages(self.path):
                     if want is None or topic in want:
                         yield topic, msg.log_time, msg.publish_time, msg.data
 
 
-def _stream_records(f):
-    """Records of a possibly truncated MCAP file, up to the first damaged one."""
-    try:
-        yield from StreamReader(f, skip_magic=False, emit_chunks=False).records
-    except Exception:  # noqa: BLE001 - the truncated tail raises whatever the parser meets
-        return
+MAGIC = b"\x89MCAP0\r\n"
+#: No record of a run log comes near this (a 1 MiB chunk, a schema text); more means a damaged length.
+MAX_RECORD = 1 << 30
 
 
-def _stream_messages(f):
+@dataclass
+class Scan:
+    """What a record-by-record pass over an MCAP file found.
+
+    ``records`` are the schemas, channels, messages and metadata that passed
+    their CRCs, in file order; ``dropped`` the damaged parts as ``(offset,
+    bytes, reason)``; ``end`` the reason the pass stopped (``"footer"`` for a
+    finished file).
+    """
+
+    records: list = field(default_factory=list)
+    dropped: list[tuple[int, int, str]] = field(default_factory=list)
+    end: str = ""
+    summary: bool = False      # the writer reached its summary section (DataEnd)
+
+
+def _parse(opcode: int, body: bytes):
+    stream = ReadDataStream(io.BytesIO(body))
+    if opcode == Opcode.SCHEMA:
+        return Schema.read(stream)
+    if opcode == Opcode.CHANNEL:
+        return Channel.read(stream)
+    if opcode == Opcode.MESSAGE:
+        return Message.read(stream, len(body))
+    if opcode == Opcode.METADATA:
+        return Metadata.read(stream)
+    if opcode == Opcode.CHUNK:
+        return Chunk.read(stream)
+    return None
+
+
+def scan(path) -> Scan:
+    """Walk ``path`` record by record, checking every chunk's CRC; never raises for damage.
+
+    A chunk whose CRC does not match (or that does not parse) is dropped and
+    the walk goes on with the next record; a record whose length runs past
+    the end of the file (a killed writer) ends the walk.
+    """
+    out = Scan()
+    with open(path, "rb") as f:
+        if f.read(len(MAGIC)) != MAGIC:
+            out.end = "no MCAP magic"
+            return out
+        size = os.fstat(f.fileno()).st_size
+        while True:
+            offset = f.tell()
+            head = f.read(9)
+            if len(head) < 9:
+                out.end = "truncated" if head or offset < size else "end of file without footer"
+                return out
+            opcode, length = head[0], int.from_bytes(head[1:], "little")
+            if length > MAX_RECORD or offset + 9 + length > size:
+                out.end = "truncated"
+                return out
+            body = f.read(length)
+            if opcode == Opcode.FOOTER:
+                out.end = "footer"
+                return out
+            if opcode == Opcode.DATA_END:
+                out.summary = True
+                continue
+            try:
+                rec = _parse(opcode, body)
+                if isinstance(rec, Chunk):
+                    out.records.extend(r for r in breakup_chunk(rec, validate_crc=True)
+                                       if isinstance(r, (Schema, Channel, Message)))
+                elif rec is not None:
+                    out.records.append(rec)
+            except CRCValidationError:
+                out.dropped.append((offset, 9 + length, "CRC mismatch"))
+            except Exception as exc:  # noqa: BLE001 - a damaged record raises whatever its parser meets
+                out.dropped.append((offset, 9 + length, f"unreadable ({type(exc).__name__})"))
+
+
+def _damage(path, sc: Scan) -> str:
+    """One line on what is wrong with a damaged log, or "" if nothing is."""
+    if sc.end == "no MCAP magic":
+        return "not an MCAP file (it does not start with the MCAP magic)"
+    if sc.dropped:
+        off, n, why = sc.dropped[0]
+        more = f" and {len(sc.dropped) - 1} more" if len(sc.dropped) > 1 else ""
+        return f"corrupt: {why} in the record at byte {off} ({n} bytes){more}; " \
+               f"refmrac-recover {path} salvages every intact chunk"
+    return ""
+
+
+def _from_records(log: RunLog, records) -> None:
+    schemas: dict[int, Schema] = {}
+    chans: dict[int, Channel] = {}
+    for rec in records:
+        if isinstance(rec, Schema):
+            schemas[rec.id] = rec
+        elif isinstance(rec, Channel):
+            chans[rec.id] = rec
+            log.topics[rec.topic] = schemas[rec.schema_id].name if rec.schema_id in schemas else ""
+            log.counts.setdefault(rec.topic, 0)
+            log.qos[rec.topic] = rec.metadata.get("offered_qos_profiles", "")
+        elif isinstance(rec, Message) and rec.channel_id in chans:
+            log.counts[chans[rec.channel_id].topic] += 1
+        elif isinstance(rec, Metadata):
+            log.metadata[rec.name] = dict(rec.metadata)
+
+
+def _stream_messages(path):
     channels: dict[int, Channel] = {}
-    for rec in _stream_records(f):
+    for rec in scan(path).records:
         if isinstance(rec, Channel):
             channels[rec.id] = rec
         elif isinstance(rec, Message) and rec.channel_id in channels:
@@ -150,66 +257,92 @@ def _stream_messages(f):
 
 
 def open_log(path, allow_incomplete: bool = False) -> RunLog:
-    """Read a run log's summary; an incomplete file raises unless ``allow_incomplete``."""
+    """Read a run log's summary, checking every chunk's CRC.
+
+    A file that is not MCAP, or has a corrupt chunk, raises :class:`LogError`
+    naming the offset; one without its summary (a killed recorder) raises
+    :class:`IncompleteLogError` unless ``allow_incomplete``, in which case the
+    intact records are counted and ``complete`` is False.
+    """
     path = Path(path)
     if not path.is_file():
-        raise LogError("no such file", field=str(path))
+        raise LogError("no such file" if not path.exists() else "not a regular file", field=str(path))
+    sc = scan(path)
     log = RunLog(path)
-    with open(path, "rb") as f:
-        try:
-            reader = make_reader(f)
-            summary = reader.get_summary()
-        except Exception:  # noqa: BLE001 - any damage means no usable summary
-            summary = None
+    damage = _damage(path, sc)
+    if damage and not (allow_incomplete and sc.end != "no MCAP magic"):
+        raise LogError(damage, field=str(path))
+    if sc.end == "footer" and sc.summary and not sc.dropped:
+        with open(path, "rb") as f:
+            try:
+                summary = make_reader(f).get_summary()
+            except Exception:  # noqa: BLE001 - a damaged summary section: fall back to the records
+                summary = None
         if summary is not None and summary.statistics is not None:
             for cid, ch in summary.channels.items():
-                log.topics[ch.topic] = summary.schemas[ch.schema_id].name
+                log.topics[ch.topic] = summary.schemas[ch.schema_id].name if ch.schema_id in summary.schemas else ""
                 log.counts[ch.topic] = summary.statistics.channel_message_counts.get(cid, 0)
                 log.qos[ch.topic] = ch.metadata.get("offered_qos_profiles", "")
-            for m in reader.iter_metadata():
-                log.metadata[m.name] = dict(m.metadata)
+            log.metadata = {r.name: dict(r.metadata) for r in sc.records if isinstance(r, Metadata)}
             return log
     if not allow_incomplete:
-        raise IncompleteLogError(recover_hint(path))
+        raise IncompleteLogError(recover_hint(path), field=str(path))
     log.complete = False
-    schemas: dict[int, Schema] = {}
-    chans: dict[int, Channel] = {}
-    with open(path, "rb") as f:
-        for rec in _stream_records(f):
-            if isinstance(rec, Schema):
-                schemas[rec.id] = rec
-            elif isinstance(rec, Channel):
-                chans[rec.id] = rec
-                log.topics[rec.topic] = schemas[rec.schema_id].name if rec.schema_id in schemas else ""
-                log.counts.setdefault(rec.topic, 0)
-                log.qos[rec.topic] = rec.metadata.get("offered_qos_profiles", "")
-            elif isinstance(rec, Message) and rec.channel_id in chans:
-                log.counts[chans[rec.channel_id].topic] += 1
-            elif isinstance(rec, Metadata):
-                log.metadata[rec.name] = dict(rec.metadata)
+    _from_records(log, sc.records)
     return log
 
 
-def recover(src, dst) -> RunLog:
-    """Rewrite a truncated log as a complete one with every message that survived."""
-    log = open_log(src, allow_incomplete=True)
-    w = RunWriter(dst)
+def require_run_log(log: RunLog) -> RunLog:
+    """``log`` if refmrac_ros wrote it (its run metadata is there), else :class:`LogError`."""
+    if RUN_METADATA not in log.metadata:
+        topics = ", ".join(sorted(log.topics)[:4]) or "no topics"
+        raise LogError(f"not a refmrac log: no '{RUN_METADATA}' metadata ({topics})", field=str(log.path))
+    return log
+
+
+def recover(src, dst) -> tuple[RunLog, Scan]:
+    """Rewrite a truncated or damaged log as a complete one with every intact record.
+
+    ``dst`` is written to a temporary file next to it and renamed into place
+    at the end, so that a failure leaves no half-written file; ``dst`` may
+    not be ``src`` (by path, hard link or symlink). Returns the source as
+    read and what the scan dropped.
+    """
+    src, dst = Path(src), Path(dst)
+    if not src.is_file():
+        raise LogError("no such file" if not src.exists() else "not a regular file", field=str(src))
+    if dst.exists() or dst.is_symlink():
+        same = dst.resolve() == src.resolve() or (dst.exists() and os.path.samefile(src, dst))
+        if same:
+            raise ConfigError("--output", f"{dst} is the input log; write the recovered log to another file")
+        raise ConfigError("--output", f"{dst} exists; give a new file name")
+    sc = scan(src)
+    if sc.end == "no MCAP magic":
+        raise LogError(_damage(src, sc), field=str(src))
+    log = RunLog(src, complete=sc.end == "footer" and sc.summary and not sc.dropped)
+    _from_records(log, sc.records)
+    fd, tmp = tempfile.mkstemp(dir=dst.parent, prefix=f".{dst.name}.", suffix=".part")
+    os.close(fd)
     try:
-        with open(src, "rb") as f:
+        w = RunWriter(tmp, replace=True)
+        try:
             chans: dict[int, Channel] = {}
             schemas: dict[int, Schema] = {}
-            for rec in _stream_records(f):
+            for rec in sc.records:
                 if isinstance(rec, Schema):
                     schemas[rec.id] = rec
-                elif isinstance(rec, Channel):
+                elif isinstance(rec, Channel) and rec.schema_id in schemas:
                     chans[rec.id] = rec
-                    datatype = schemas[rec.schema_id].name
-                    w.add_channel(rec.topic, datatype, rec.metadata.get("offered_qos_profiles", ""),
-                                  schemas[rec.schema_id].data)
+                    w.add_channel(rec.topic, schemas[rec.schema_id].name,
+                                  rec.metadata.get("offered_qos_profiles", ""), schemas[rec.schema_id].data)
                 elif isinstance(rec, Message) and rec.channel_id in chans:
                     w.add(chans[rec.channel_id].topic, rec.log_time, rec.data, rec.publish_time)
                 elif isinstance(rec, Metadata):
                     w.add_metadata(rec.name, rec.metadata)
+        finally:
+            w.close()
+        os.replace(tmp, dst)
     finally:
-        w.close()
-    return log
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return log, sc

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from refmrac_ros.files import open_output
+
 
 def _pyplot():
     import matplotlib
@@ -28,7 +30,8 @@ def _finish(plt, fig, axes, path: Path) -> Path:
     axes[-1].set_xlabel("t (s)")
     axes[-1].legend(loc="best")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with open_output(path, "wb", replace=True) as fh:   # never through a symlink
+        fig.savefig(fh, format="png", dpi=110)
     plt.close(fig)
     return Path(path)
 

@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from refmrac_ros.record.mcapio import RUN_METADATA, LogError, open_log
+from refmrac_ros.files import write_output
+from refmrac_ros.record.mcapio import RUN_METADATA, LogError, open_log, require_run_log
 from refmrac_ros.report.metrics import tracking_metrics
 from refmrac_ros.report.plots import plot_estimates, plot_tracking
 from refmrac_ros.ros.cdr import CdrError, decode_joint_state
@@ -105,7 +106,7 @@ class Report:
 def report(path, out: Path | None = None, leader_ns="/leader", follower_ns="/follower",
            controller_ns="/controller", plots: bool = True) -> Report:
     """Metrics (and plots into ``out``) of the run log at ``path``."""
-    log = open_log(path)
+    log = require_run_log(open_log(path))
     t = sample_topics(leader_ns, follower_ns, controller_ns)
     diag = read_series(log, t["diagnostics"])
     lead = read_series(log, t["leader"])
@@ -148,8 +149,8 @@ def report(path, out: Path | None = None, leader_ns="/leader", follower_ns="/fol
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "report.json").write_text(json.dumps(metrics, indent=2, default=float) + "\n")
-        (out / "report.txt").write_text(rep.text() + "\n")
+        write_output(out / "report.json", json.dumps(metrics, indent=2, default=float) + "\n", replace=True)
+        write_output(out / "report.txt", rep.text() + "\n", replace=True)
         if plots:
             title = f"{meta.get('scenario', Path(path).stem)}: {meta.get('scheme', '')} ({meta.get('clock', '')} clock)"
             tl = (lead.stamps - t0) / 1e9

@@ -7,7 +7,7 @@ gives each test its own ``ROS_DOMAIN_ID``::
     lease = lease_domain()
     probe = Probe(lease.domain_id, ["/controller/u"])
     subprocess.run(["refmrac-run", "config/fig1.yaml", "--domain-id", str(lease.domain_id),
-                    "--expect-subscribers", "1"])
+                    "--expect-subscribers", "1"], env=dict(os.environ, **lease.env()))
     samples = probe.samples["/controller/u"]   # [(receive_ns, stamp_ns, names, values), ...]
 """
 

@@ -117,7 +117,7 @@ def test_killing_any_node_stops_the_run_cleanly(domain, tmp_path, victim):
 
     while time.time() < deadline and not running():
         time.sleep(0.1)
-    time.sleep(2.5)  # into the run (it starts 0.3 s after every node, the recorder too, is ready)
+    time.sleep(4.5)  # well into the run (it starts once the recorder too is ready; >= 2 s of samples then)
     os.kill(pid, signal.SIGKILL)
     _, err = proc.communicate(timeout=90)
     assert proc.returncode == 1
@@ -130,7 +130,7 @@ def test_killing_any_node_stops_the_run_cleanly(domain, tmp_path, victim):
             open_log(out / "run.mcap")                          # killed writer: says how to recover
         from refmrac_ros.record.mcapio import recover
 
-        log = recover(out / "run.mcap", out / "fixed.mcap")
+        log, _ = recover(out / "run.mcap", out / "fixed.mcap")
         assert sum(log.counts.values()) > 500
     else:
         log = open_log(out / "run.mcap")                         # finished by the recorder on SIGINT
@@ -138,16 +138,27 @@ def test_killing_any_node_stops_the_run_cleanly(domain, tmp_path, victim):
 
 
 def test_two_runs_at_once_do_not_see_each_other(tmp_path):
+    """Both shells export the same ROS_DOMAIN_ID (common ROS practice): each run still gets a domain of its own."""
+    from refmrac_ros.orchestration.domains import lease_domain
+
+    probe_lease = lease_domain()            # an id no other run holds right now, exported to both
+    exported = str(probe_lease.domain_id)
+    probe_lease.close()
+    env = {k: v for k, v in os.environ.items() if k != "REFMRAC_DOMAIN_HELD"} | {"ROS_DOMAIN_ID": exported}
     procs = [subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--clock", "wall", "--duration", "6",
-                               "--out", str(tmp_path / f"r{i}"), "--quiet"], stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True, env={k: v for k, v in os.environ.items()
-                                                                    if k != "ROS_DOMAIN_ID"})
+                               "--out", str(tmp_path / f"r{i}")], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True, env=env)
              for i in range(2)]
+    errs = []
     for p in procs:
-        p.communicate(timeout=120)
-        assert p.returncode == 0
+        _, err = p.communicate(timeout=120)
+        errs.append(err)
+        assert p.returncode == 0, err[-2000:]
     s = [json.loads((tmp_path / f"r{i}" / "summary.json").read_text()) for i in range(2)]
-    assert s[0]["domain_id"] != s[1]["domain_id"]
+    assert s[0]["domain_id"] != s[1]["domain_id"] and exported in {str(x["domain_id"]) for x in s}
+    assert sum(f"ROS_DOMAIN_ID={exported} is held by another refmrac run" in e for e in errs) == 1, errs
+    for x in s:   # each its own numbers (a mixed run reads about 0.6 rad here)
+        assert x["max_abs_e_last_window"] < 0.05, x
     for i in range(2):
         counts = open_log(tmp_path / f"r{i}" / "run.mcap").counts
         # exactly one run's samples: a run that saw the other's would have two publishers' worth
