@@ -10,6 +10,7 @@ leader:
     controller_ns: /controller
     wait_for_start: false
     rt_priority: 0
+    run_id: ''
     use_sim_time: false
     A: [-0.026373, 0.12687, -12.926, -32.169, -0.25009, -0.80174, 220.55, -0.16307, 0.000171, -0.00754, -0.551, -0.000334,
       0.0, 0.0, 1.0, 0.0]
@@ -31,6 +32,7 @@ follower:
     controller_ns: /controller
     wait_for_start: false
     rt_priority: 0
+    run_id: ''
     use_sim_time: false
     A: [-0.026373, 0.12687, -12.926, -32.169, -0.25009, -0.80174, 220.55, -0.16307, 0.000171, -0.00754, -0.551, -0.000334,
       0.0, 0.0, 1.0, 0.0]
@@ -53,6 +55,7 @@ controller:
     controller_ns: /controller
     wait_for_start: false
     rt_priority: 0
+    run_id: ''
     use_sim_time: false
     scheme: of_ym
     n: 4

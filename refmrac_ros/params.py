@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +27,7 @@ from refmrac_ros.core.robust import RobustLaw
 from refmrac_ros.core.schemes import check_scheme, is_baseline, uses_leader_observer, uses_state_feedback
 from refmrac_ros.core.systems import Leader, Plant
 from refmrac_ros.errors import ConfigError, RefmracError
-from refmrac_ros.validators import boolean, choice, integer, number
+from refmrac_ros.validators import boolean, choice, integer, number, show
 
 CLOCK_MODES = ("wall", "sim")
 NODE_NAMES = ("leader", "follower", "controller", "recorder")
@@ -41,6 +42,7 @@ COMMON_DEFAULTS = {
     "controller_ns": "/controller",
     "wait_for_start": False,  # wait for the orchestrator's start message
     "rt_priority": 0,         # wall mode: SCHED_FIFO priority 1-99 of the node; 0 = normal scheduling
+    "run_id": "",             # the run's id: written into every sample's frame_id; others' samples are foreign
 }
 
 
@@ -322,6 +324,17 @@ def controller_node_settings(p: dict) -> ControllerNodeSettings:
 def follower_clock_every(p: dict) -> int:
     """``clock_every``: publish ``/clock`` every that many samples (sim mode)."""
     return integer(p.get("clock_every", 1), "clock_every", 1, 1000)
+
+
+RUN_ID_RE = re.compile(r"[A-Za-z0-9_-]{0,64}")
+
+
+def run_id_of(p: dict) -> str:
+    """``run_id``: letters, digits, ``_`` and ``-``, at most 64 (empty for nodes started on their own)."""
+    v = p.get("run_id", "")
+    if not isinstance(v, str) or not RUN_ID_RE.fullmatch(v):
+        raise ConfigError("run_id", f"must be up to 64 letters, digits, '_' or '-', got {show(v)}")
+    return v
 
 
 def leader_window(p: dict, max_window: int) -> int:

@@ -133,7 +133,9 @@ def main(argv: list[str] | None = None) -> int:
                 break
         time.sleep(0.2)  # let reliable writers deliver the tail
         if not args.quiet:
-            print(f"replayed {sent} messages on {len(topics)} topics from {args.log}")
+            run_id = log.metadata.get("refmrac_run", {}).get("run_id", "")
+            print(f"replayed {sent} messages on {len(topics)} topics from {args.log}"
+                  + (f" (run id {run_id}: a node driven by them needs -p run_id:={run_id})" if run_id else ""))
     finally:
         for s, h in old.items():
             signal.signal(s, h)

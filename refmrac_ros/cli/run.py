@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import secrets
 import signal
 import sys
 import time
@@ -60,6 +61,7 @@ class Orchestrator:
         self.params_extra = params_extra or {}
         self.expect_subscribers = expect_subscribers
         self.children: list[Child] = []
+        self.run_id = secrets.token_hex(6)     # in every sample, status and the start message
         self.interrupted: int | None = None
 
     def _on_signal(self, signum, frame) -> None:
@@ -95,7 +97,8 @@ class Orchestrator:
         sc = self.sc
         logs = self.out / "logs"
         logs.mkdir()
-        extra = dict(self.params_extra)
+        extra = {name: {"run_id": self.run_id} | dict(self.params_extra.get(name, {}))
+                 for name in self.node_names()}
         if self.record:
             extra["recorder"] = dict(extra.get("recorder", {}), **self.recorder_params())
         params = params_for(sc, self.clock, nodes=self.node_names(), extra=extra)
@@ -107,7 +110,8 @@ class Orchestrator:
         lease = lease_domain(self.requested_domain if forced else domain_from_env(), forced)
         if lease.note and self.progress:
             print(f"refmrac-run: {lease.note}", file=sys.stderr)
-        summary = RunSummary(sc.name, sc.scheme, self.clock, sc.rate, sc.steps, domain_id=lease.domain_id)
+        summary = RunSummary(sc.name, sc.scheme, self.clock, sc.rate, sc.steps, domain_id=lease.domain_id,
+                             run_id=self.run_id)
         env = child_env(lease.domain_id, self.discovery_range)
         # The monitor's rclpy context reads the discovery range and the DDS profile from the
         # environment: give it the children's for the run and put the caller's back afterwards.
@@ -120,7 +124,7 @@ class Orchestrator:
         old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         monitor = None
         try:
-            monitor = Monitor(lease.domain_id, self.expected_graph())
+            monitor = Monitor(lease.domain_id, self.expected_graph(), self.run_id)
             for name in self.node_names():
                 self.children.append(start_child(name, params_file, logs, env,
                                                  nice=self.niceness(name)))
@@ -162,6 +166,7 @@ class Orchestrator:
     def recorder_params(self) -> dict:
         meta = {
             "scenario": self.sc.name, "scheme": self.sc.scheme, "clock": self.clock, "rate_hz": self.sc.rate,
+            "run_id": self.run_id,
             "duration_s": self.sc.duration, "steps": self.sc.steps, "start_time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "git_revision": git_revision(), "scenario_config": self.sc.raw,
             "theta_star": self.sc.design.theta.tolist(), "rho_star": self.sc.design.rho,
@@ -183,7 +188,7 @@ class Orchestrator:
             self._poll(mon)
             if time.monotonic() - t0 > self.discovery_timeout:
                 raise RunError(f"nodes not discovered within {self.discovery_timeout:g} s "
-                               f"(logs in {self.out / 'logs'})")
+                               f"({mon.missing(self.node_names())}; logs in {self.out / 'logs'})")
         start_ns = time.time_ns() + 300_000_000
         mon.start(start_ns)
         t_start = time.monotonic()
@@ -214,7 +219,8 @@ class Orchestrator:
         summary.max_abs_e = float(ctrl.get("max_abs_e", "nan"))
         summary.max_abs_e_last_window = float(ctrl.get("max_abs_e_window", "nan"))
         summary.window_s = float(ctrl.get("window_s", "nan"))
-        summary.counters = {k: int(ctrl[k]) for k in ("missed", "lost", "stale", "rejected", "frozen") if k in ctrl}
+        summary.counters = {k: int(ctrl[k]) for k in ("missed", "lost", "stale", "rejected", "frozen", "foreign")
+                            if k in ctrl}
 
     def after_done(self, mon: Monitor) -> None:
         """Let the recorder take every sample published before the nodes stop."""

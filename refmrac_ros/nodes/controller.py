@@ -27,9 +27,10 @@ from sensor_msgs.msg import JointState
 from refmrac_ros.core import kernels
 from refmrac_ros.core.supervisor import SupervisedController
 from refmrac_ros.params import build_controller, controller_node_settings
+from refmrac_ros.ros.admission import StampGate
 from refmrac_ros.ros.base import SampleNode, run_node
-from refmrac_ros.ros.cdr import CdrError, JointStateCodec
-from refmrac_ros.ros.topics import SAMPLE_QOS, follower_channels, leader_channels
+from refmrac_ros.ros.cdr import CdrError, ForeignSampleError, JointStateCodec
+from refmrac_ros.ros.topics import SAMPLE_DEPTH, SAMPLE_QOS, follower_channels, leader_channels
 
 #: Wall mode: follower samples kept for use; beyond this the oldest is dropped (missed).
 BACKLOG = 3
@@ -89,12 +90,16 @@ class ControllerNode(SampleNode):
         ctrl.warm_up()
         t = self.topics
         # Two inputs: the leader's signals and the follower's signals.
-        self.codecs = {"leader": JointStateCodec(leader_channels(ctrl.n_m)),
-                       "follower": JointStateCodec(follower_channels(ctrl.n, ctrl.needs_x))}
+        rid = self.run_id
+        self.codecs = {"leader": JointStateCodec(leader_channels(ctrl.n_m), rid),
+                       "follower": JointStateCodec(follower_channels(ctrl.n, ctrl.needs_x), rid,
+                                                   also=[follower_channels(ctrl.n, True)])}
+        self.gates = {k: StampGate(self.h_ns, self.clock_mode == "sim", window=SAMPLE_DEPTH)
+                      for k in ("leader", "follower")}
+        self.foreign = 0          # samples of another run, never used
         self.needed = ("leader", "follower")
         self.latest = {k: None for k in self.needed}      # wall: (values, stamp_ns)
         self.buffer = {k: {} for k in self.needed}        # sim: index -> values
-        self.last_stamp = {k: None for k in self.needed}
         self.first_stamp = {k: None for k in self.needed}
         self.received = {k: 0 for k in self.needed}
         self.lost = 0
@@ -108,8 +113,8 @@ class ControllerNode(SampleNode):
             self.sample_subscription(JointState, t[key], lambda data, key=key: self.on_sample(key, data), SAMPLE_QOS)
         self.pub_u = self.sample_publisher(JointState, t["u"], SAMPLE_QOS)
         self.pub_d = self.sample_publisher(JointState, t["diagnostics"], SAMPLE_QOS)
-        self.codec_u = JointStateCodec(["u"])
-        self.codec_d = JointStateCodec(DIAG_HEAD + ctrl.theta_names)
+        self.codec_u = JointStateCodec(["u"], rid)
+        self.codec_d = JointStateCodec(DIAG_HEAD + ctrl.theta_names, rid)
         self._warned: dict[str, float] = {}
         self.ring = np.zeros(max(1, int(round(win * self.rate))))
         self.max_e = 0.0
@@ -122,17 +127,20 @@ class ControllerNode(SampleNode):
     def on_sample(self, key: str, data: bytes) -> None:
         try:
             ts, values = self.codecs[key].decode(data)
+        except ForeignSampleError as exc:
+            self.foreign += 1
+            self.get_logger().warn(f"{self.topics[key]}: {exc}, not used", throttle_duration_sec=5.0)
+            return
         except CdrError as exc:
             self.rejected_msgs += 1
             self.get_logger().warn(f"{self.topics[key]}: sample rejected: {exc}", throttle_duration_sec=5.0)
             return
-        prev = self.last_stamp[key]
-        if prev is not None and ts <= prev:  # duplicate or out of order: never step back in time
+        # Never step back in time, nor adopt a stamp from the future (it would block every genuine one).
+        why = self.gates[key].admit(ts, self.get_clock().now().nanoseconds, self.k)
+        if why:
             self.rejected_msgs += 1
-            self.get_logger().warn(f"{self.topics[key]}: stamp not increasing, sample dropped",
-                                   throttle_duration_sec=5.0)
+            self.get_logger().warn(f"{self.topics[key]}: {why}, sample dropped", throttle_duration_sec=5.0)
             return
-        self.last_stamp[key] = ts
         # Samples lost on the way: the periods elapsed since the first sample
         # minus the samples received (a sample counts as lost once the stamps
         # are 3/4 of a period behind the grid, so timer jitter alone is not).
@@ -246,7 +254,7 @@ class ControllerNode(SampleNode):
                 "window_s": self.ring.size / self.rate, "rho": float(self.ctrl.rho[0]),
                 "missed": self.missed, "lost": self.lost, "stale": cnt.stale,
                 "rejected": cnt.rejected + self.rejected_msgs, "frozen": cnt.frozen,
-                "nonfinite_u": cnt.nonfinite_u}
+                "nonfinite_u": cnt.nonfinite_u, "foreign": self.foreign}
         if cnt.frozen or self.lost or self.missed:
             vals["_level"] = DiagnosticStatus.WARN
             vals["_message"] = ("done" if self.done else "running") + " with events"

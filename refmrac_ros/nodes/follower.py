@@ -21,7 +21,7 @@ from sensor_msgs.msg import JointState
 
 from refmrac_ros.params import build_plant, follower_clock_every
 from refmrac_ros.ros.base import MODEL_PARAMS, SampleNode, run_node
-from refmrac_ros.ros.cdr import CdrError, JointStateCodec
+from refmrac_ros.ros.cdr import CdrError, ForeignSampleError, JointStateCodec
 from refmrac_ros.ros.messages import set_stamp
 from refmrac_ros.ros.topics import CLOCK_QOS, CLOCK_TOPIC, SAMPLE_QOS, TRUTH_CHANNELS, follower_channels
 
@@ -47,14 +47,15 @@ class FollowerNode(SampleNode):
         t = self.topics
         self.publish_state = bool(self.p["publish_state"])
         self.pub = self.sample_publisher(JointState, t["follower"], SAMPLE_QOS)
-        self.codec = JointStateCodec(follower_channels(self.plant.model.n, self.publish_state))
+        self.codec = JointStateCodec(follower_channels(self.plant.model.n, self.publish_state), self.run_id)
         self.truth = self.plant.noise.active or self.plant.disturbance.active
         if self.truth:
             self.pub_truth = self.sample_publisher(JointState, t["truth"], SAMPLE_QOS)
-            self.truth_codec = JointStateCodec(TRUTH_CHANNELS)
+            self.truth_codec = JointStateCodec(TRUTH_CHANNELS, self.run_id)
         self.truth_published = 0
         self.clock_published = 0
-        self.u_codec = JointStateCodec(["u"])
+        self.u_codec = JointStateCodec(["u"], self.run_id)
+        self.foreign = 0
         self.sample_subscription(JointState, t["u"], self.on_u, SAMPLE_QOS)
         self.u_last = 0.0
         self.published = 0
@@ -88,6 +89,10 @@ class FollowerNode(SampleNode):
     def _decode_u(self, data: bytes) -> tuple[int, float | None]:
         try:
             t_ns, (u,) = self.u_codec.decode(data)
+        except ForeignSampleError as exc:
+            self.foreign += 1
+            self.get_logger().warn(f"{self.topics['u']}: {exc}, not used", throttle_duration_sec=5.0)
+            return -1, None
         except CdrError as exc:
             self.u_rejected += 1
             self.get_logger().warn(f"{self.topics['u']}: {exc}", throttle_duration_sec=5.0)
@@ -134,7 +139,7 @@ class FollowerNode(SampleNode):
         return {"published": self.published, "u_received": self.u_received, "u_rejected": self.u_rejected,
                 "y": self.plant.output(), "truth_published": self.truth_published,
                 "clock_published": self.clock_published,
-                "model": self.plant.current_segment}
+                "model": self.plant.current_segment, "foreign": self.foreign}
 
 
 def main(args=None) -> int:

@@ -45,11 +45,11 @@ class LeaderNode(SampleNode):
         self.window = leader_window(self.p, SAMPLE_DEPTH // 2)
         n = self.leader.model.n
         self.pub = self.sample_publisher(JointState, self.topics["leader"], SAMPLE_QOS)
-        self.codec = JointStateCodec(leader_channels(n))
+        self.codec = JointStateCodec(leader_channels(n), self.run_id)
         self.truth = self.leader.noise.active
         if self.truth:
             self.pub_truth = self.sample_publisher(JointState, self.topics["leader_truth"], SAMPLE_QOS)
-            self.truth_codec = JointStateCodec(["y_m"])
+            self.truth_codec = JointStateCodec(["y_m"], self.run_id)
         self.truth_published = 0
         self.k_clock = -1
         if self.clock_mode == "sim":

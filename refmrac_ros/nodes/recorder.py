@@ -23,7 +23,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from refmrac_ros.errors import ConfigError
-from refmrac_ros.params import recorder_settings
+from refmrac_ros.params import recorder_settings, run_id_of
 from refmrac_ros.record.mcapio import COMPRESSIONS, RUN_METADATA, LogError, RunWriter
 from refmrac_ros.record.msgdef import MsgDefError, full_definition
 from refmrac_ros.record.qos import offered_qos_yaml
@@ -54,12 +54,14 @@ class RecorderNode(Node):
         "flush_period": (1.0, "seconds after which an open chunk is written anyway (bounds loss on SIGKILL)"),
         "discovery_period": (0.1, "seconds between topic discoveries"),
         "metadata": ("{}", "JSON object stored as the MCAP metadata record 'refmrac_run'"),
+        "run_id": ("", "the run's id, in the recorder's status (refmrac-run sets it; it records every run's samples)"),
     }
 
     def __init__(self) -> None:
         super().__init__("recorder")
         p = declare_params(self, self.PARAMS)
         st = recorder_settings(p, COMPRESSIONS)
+        self.run_id = run_id_of(p)
         out, comp, chunk, flush, disc, meta = (st.output, st.compression, st.chunk_size, st.flush_period,
                                                st.discovery_period, st.metadata)
         self.only = [t for t in (p["topics"] or []) if t]
@@ -142,7 +144,8 @@ class RecorderNode(Node):
         st.hardware_id = self.get_fully_qualified_name()
         st.level = DiagnosticStatus.OK
         st.message = f"recording {len(self.writer.channels)} topics to {self.writer.path}"
-        st.values = [KeyValue(key="ready", value="True"), KeyValue(key="output", value=str(self.writer.path)),
+        st.values = [KeyValue(key="run_id", value=self.run_id), KeyValue(key="ready", value="True"),
+                     KeyValue(key="output", value=str(self.writer.path)),
                      KeyValue(key="counts", value=json.dumps(self.writer.counts))]
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()

@@ -23,6 +23,7 @@ class RunSummary:
     max_abs_e_last_window: float = float("nan")
     window_s: float = float("nan")
     domain_id: int = -1
+    run_id: str = ""
     counters: dict = field(default_factory=dict)
     published: dict = field(default_factory=dict)
     recorded: dict = field(default_factory=dict)

@@ -26,7 +26,7 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 
 from refmrac_ros.errors import ConfigError, RefmracError
-from refmrac_ros.params import COMMON_DEFAULTS, clock_of, rate_of, rt_priority_of, steps_of
+from refmrac_ros.params import COMMON_DEFAULTS, clock_of, rate_of, rt_priority_of, run_id_of, steps_of
 from refmrac_ros.ros.executor import SampleExecutor
 from refmrac_ros.ros.messages import period_ns, stamp_ns
 from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, LATCHED_QOS, START_TOPIC, sample_topics
@@ -40,6 +40,8 @@ COMMON_DOCS = {
     "controller_ns": "namespace of the controller's topics",
     "wait_for_start": "wait for the orchestrator's message on /refmrac/start",
     "rt_priority": "wall mode: real-time (SCHED_FIFO) priority 1-99 for the node's process; 0 = normal",
+    "run_id": "the run's id (refmrac-run sets a random one): in every sample's header.frame_id, every status "
+              "and the start message; samples and start messages with another id are another run's, never used",
 }
 
 #: Parameters of an LTI model (leader or follower).
@@ -92,6 +94,7 @@ class SampleNode(Node):
         self.h_ns = period_ns(self.rate)
         self.rt_priority = rt_priority_of(self.p)
         self.topics = sample_topics(self.p["leader_ns"], self.p["follower_ns"], self.p["controller_ns"])
+        self.run_id = run_id_of(self.p)
         self.k = 0
         self.started = False
         self.done = False
@@ -152,6 +155,8 @@ class SampleNode(Node):
                 self._begin(self.start_ns)
 
     def _on_start(self, msg: Header) -> None:
+        if msg.frame_id != (self.run_id or "refmrac_run"):
+            return               # another run's start message (e.g. a replayed log)
         if self.start_ns is None:
             self.start_ns = stamp_ns(msg.stamp)
             self._check_peers()
@@ -208,7 +213,8 @@ class SampleNode(Node):
         st = DiagnosticStatus()
         st.name = f"refmrac/{self.get_name()}"
         st.hardware_id = self.get_fully_qualified_name()
-        values = {"samples": self.k, "steps": self.steps, "ready": self.ready, "started": self.started,
+        values = {"run_id": self.run_id, "samples": self.k, "steps": self.steps, "ready": self.ready,
+                  "started": self.started,
                   "done": self.done,
                   "clock": self.clock_mode, "rate": self.rate}
         if self.t_start is not None:

@@ -9,13 +9,14 @@ from rclpy.context import Context
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Header
 
+from refmrac_ros.orchestration.domains import RunError
 from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, LATCHED_QOS, START_TOPIC
 
 
 class Monitor:
     """Discovery, the start message and progress, seen from an rclpy node in the run's domain."""
 
-    def __init__(self, domain_id: int, expect: dict[str, tuple[int, int]]) -> None:
+    def __init__(self, domain_id: int, expect: dict[str, tuple[int, int]], run_id: str = "") -> None:
         self.rclpy = rclpy
         self.ctx = Context()
         rclpy.init(context=self.ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
@@ -26,12 +27,18 @@ class Monitor:
         self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diag, 50)
         self.start_pub = self.node.create_publisher(Header, START_TOPIC, LATCHED_QOS)
         self.expect = expect
+        self.run_id = run_id
+        self.foreign_status = 0      # statuses of another run (e.g. a replayed log): never taken
         self.Header = Header
 
     def _on_diag(self, msg) -> None:
         for st in msg.status:
             if st.name.startswith("refmrac/"):
-                self.status[st.name.split("/", 1)[1]] = {kv.key: kv.value for kv in st.values} | {"_message": st.message}
+                values = {kv.key: kv.value for kv in st.values}
+                if values.get("run_id", "") != self.run_id:
+                    self.foreign_status += 1
+                    continue
+                self.status[st.name.split("/", 1)[1]] = values | {"_message": st.message}
 
     def spin(self, timeout: float) -> None:
         self.executor.spin_once(timeout_sec=timeout)
@@ -42,14 +49,34 @@ class Monitor:
             return False
         n = self.node
         for topic, (pubs, subs) in self.expect.items():
-            if n.count_publishers(topic) < pubs or n.count_subscribers(topic) < subs:
+            have = n.count_publishers(topic)
+            if have > pubs:
+                raise RunError(f"{topic} has {have} publishers, expected {pubs}: "
+                               f"{', '.join(self.publisher_names(topic))}; another run or node shares the domain")
+            if have < pubs or n.count_subscribers(topic) < subs:
                 return False
         return True
+
+    def missing(self, nodes: list[str]) -> str:
+        """What discovery still waits for, in words (for the timeout error)."""
+        out = [f"{n} not ready" for n in nodes if self.status.get(n, {}).get("ready") != "True"]
+        for topic, (pubs, subs) in self.expect.items():
+            have_p, have_s = self.node.count_publishers(topic), self.node.count_subscribers(topic)
+            if have_p < pubs or have_s < subs:
+                out.append(f"{topic} has {have_p}/{pubs} publishers and {have_s}/{subs} subscribers")
+        if self.foreign_status:
+            out.append(f"{self.foreign_status} statuses of another run seen")
+        return "; ".join(out) or "nothing"
+
+    def publisher_names(self, topic: str) -> list[str]:
+        """Fully qualified names of the nodes publishing ``topic``."""
+        return sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                      for i in self.node.get_publishers_info_by_topic(topic))
 
     def start(self, at_ns: int) -> None:
         msg = self.Header()
         msg.stamp.sec, msg.stamp.nanosec = divmod(at_ns, 1_000_000_000)
-        msg.frame_id = "refmrac_run"
+        msg.frame_id = self.run_id or "refmrac_run"
         self.start_pub.publish(msg)
 
     def close(self) -> None:

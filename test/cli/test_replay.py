@@ -62,7 +62,9 @@ def test_controller_runs_against_replayed_topics(domain, tmp_path):
     log = open_log(rec / "run.mcap")
     recorded_u = [decode_joint_state(d)[2][0] for _, _, _, d in log.messages([T["u"]])]
     params = yaml.safe_load(render("config/fig1.yaml", "sim"))
-    params["controller"]["ros__parameters"].update(steps=2000, use_sim_time=False)
+    # The log's samples carry its run's id: a node driven by them takes that id (else they are foreign).
+    run_id = log.metadata["refmrac_run"]["run_id"]
+    params["controller"]["ros__parameters"].update(steps=2000, use_sim_time=False, run_id=run_id)
     pf = tmp_path / "ctrl.yaml"
     pf.write_text(yaml.safe_dump(params))
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))

@@ -71,20 +71,24 @@ def test_decode_other_layouts_and_reject_mismatch():
     msg.position = array("d", [2.5])
     msg.velocity = array("d", [1.0])
     data = serialize_message(msg)
-    assert JointStateCodec(["y"]).decode(data) == (0, (2.5,))
+    assert JointStateCodec(["y"], "base").decode(data) == (0, (2.5,))   # frame_id carries the run id
     assert decode_joint_state(data) == (0, ["y"], [2.5])
+    with pytest.raises(CdrError, match="another run"):
+        JointStateCodec(["y"]).decode(data)
     with pytest.raises(CdrError):
-        JointStateCodec(["y_m"]).decode(data)
+        JointStateCodec(["y_m"], "base").decode(data)
     with pytest.raises(CdrError):
-        JointStateCodec(["y"]).decode(data[:20])
+        JointStateCodec(["y"], "base").decode(data[:20])
     msg.position = array("d", [1.0, 2.0])
     with pytest.raises(CdrError):
-        JointStateCodec(["y"]).decode(serialize_message(msg))
+        JointStateCodec(["y"], "base").decode(serialize_message(msg))
 
 
-def test_extra_trailing_channels_are_ignored():
+def test_extra_trailing_channels_only_in_a_declared_layout():
     codec = JointStateCodec(["y", "x.0", "x.1"])
-    assert JointStateCodec(["y"]).decode(codec.encode(5, [1.0, 2.0, 3.0])) == (5, (1.0,))
+    assert JointStateCodec(["y"], also=[["y", "x.0", "x.1"]]).decode(codec.encode(5, [1.0, 2.0, 3.0])) == (5, (1.0,))
+    with pytest.raises(CdrError, match="expected channels"):
+        JointStateCodec(["y"]).decode(codec.encode(5, [1.0, 2.0, 3.0]))
 
 
 def test_the_old_testing_module_is_a_warning_alias():
@@ -101,3 +105,20 @@ def test_the_old_testing_module_is_a_warning_alias():
     assert old.Probe is testing.Probe and old.LossyRelay is testing.LossyRelay
     assert any(issubclass(w.category, DeprecationWarning) and "refmrac_ros.ros.testing" in str(w.message)
                for w in caught)
+
+
+def test_the_run_id_rides_in_frame_id_and_other_runs_samples_are_foreign():
+    from refmrac_ros.ros.cdr import CdrError, ForeignSampleError, JointStateCodec, decode_joint_state_full
+
+    ours = JointStateCodec(["y"], "run-a", also=[["y", "x.0", "x.1"]])
+    data = ours.encode(5, (1.5,))
+    assert decode_joint_state_full(data)[:3] == (5, "run-a", ["y"])
+    assert ours.decode(data) == (5, (1.5,))
+    with_state = JointStateCodec(["y", "x.0", "x.1"], "run-a").encode(6, (1.0, 2.0, 3.0))
+    assert ours.decode(with_state) == (6, (1.0,))                      # a declared longer layout
+    with pytest.raises(ForeignSampleError, match="another run"):
+        ours.decode(JointStateCodec(["y"], "run-b").encode(5, (1.5,)))
+    with pytest.raises(CdrError, match="expected channels"):           # only the first name matches
+        ours.decode(JointStateCodec(["y", "junk"], "run-a").encode(5, (1.5, 2.0)))
+    with pytest.raises(CdrError, match="expected channels"):
+        ours.decode(JointStateCodec(["y", "x.0"], "run-a").encode(5, (1.5, 2.0)))

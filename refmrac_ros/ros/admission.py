@@ -1,0 +1,68 @@
+"""Which sample stamps a node takes: the admission rules of the sample inputs (no rclpy needed).
+
+A sample is used only when its stamp fits the node's clock mode:
+
+- **wall**: stamps increase, and none lies more than ``future_tol_ns`` ahead
+  of the node's own clock (a stamp years ahead would otherwise become the
+  newest one and make every genuine sample "not increasing");
+- **sim**: the stamp is on the sample grid's index ``i`` with
+  ``k <= i <= k + window`` (``k`` the next sample to step), and no sample of
+  that index has been taken yet.
+
+A refused sample never changes the gate's state, so good samples are taken
+again as soon as they come.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+#: Wall mode: how far ahead of the node's clock a stamp may be (nodes of a run share one machine's clock).
+FUTURE_TOLERANCE_NS = 50_000_000
+
+
+@dataclass
+class StampGate:
+    """Admission of the stamps of one input (one topic) of a node.
+
+    Parameters
+    ----------
+    h_ns : int
+        Sample period (ns).
+    sim : bool
+        Lock-step sim mode (stamps are ``index * h_ns``) or wall mode.
+    window : int
+        Sim: how many samples ahead of the next step an input may be.
+    future_tol_ns : int
+        Wall: how far ahead of the node's clock a stamp may be.
+    """
+
+    h_ns: int
+    sim: bool
+    window: int = 5000
+    future_tol_ns: int = FUTURE_TOLERANCE_NS
+    last_ns: int | None = None
+    taken: set[int] = field(default_factory=set)
+
+    def admit(self, ts_ns: int, now_ns: int = 0, k: int = 0) -> str:
+        """``""`` when the sample is taken (and remembered), else the reason it is refused.
+
+        ``now_ns`` is the node's clock (wall mode), ``k`` the index of its next step (sim mode).
+        """
+        if self.sim:
+            i = round(ts_ns / self.h_ns)
+            if i < k or i in self.taken:
+                return "stamp of a sample already taken"
+            if i > k + self.window:
+                return f"stamp {i - k} samples ahead of this node (window {self.window})"
+            self.taken.add(i)
+            if len(self.taken) > 4 * self.window:     # forget indices long stepped past
+                self.taken = {j for j in self.taken if j >= k}
+        else:
+            if ts_ns > now_ns + self.future_tol_ns:
+                return f"stamp {(ts_ns - now_ns) / 1e9:.3g} s ahead of this node's clock"
+            if self.last_ns is not None and ts_ns <= self.last_ns:
+                return "stamp not increasing"
+        if self.last_ns is None or ts_ns > self.last_ns:
+            self.last_ns = ts_ns
+        return ""
