@@ -45,13 +45,14 @@ class Orchestrator:
     def __init__(self, sc: Scenario, clock: str, out: Path, domain_id: int | None = None,
                  discovery_range: str = "LOCALHOST", record: bool = False, progress: bool = True,
                  discovery_timeout: float = 30.0, stall_timeout: float = 30.0, params_extra: dict | None = None,
-                 expect_subscribers: int = 0, overwrite: bool = False) -> None:
+                 expect_subscribers: int = 0, overwrite: bool = False, record_timeout: float = 20.0) -> None:
         if discovery_range not in DISCOVERY_RANGES:
             raise ConfigError("--discovery-range", f"must be one of {', '.join(DISCOVERY_RANGES)}")
         self.sc = sc
         self.clock = clock
         self.out = Path(out)
         self.overwrite = overwrite
+        self.record_timeout = record_timeout
         self.requested_domain = domain_id
         self.discovery_range = discovery_range
         self.record = record
@@ -212,6 +213,8 @@ class Orchestrator:
         summary.published = self.published(mon)
         if self.record:
             summary.recorded = json.loads(mon.status.get("recorder", {}).get("counts", "{}"))
+            summary.missing = {t: n - summary.recorded.get(t, 0) for t, n in summary.published.items()
+                               if summary.recorded.get(t, 0) < n}
         ctrl = mon.status["controller"]
         summary.samples = int(ctrl["samples"])
         summary.wall_s = float(ctrl.get("wall_s", "nan"))
@@ -228,7 +231,7 @@ class Orchestrator:
             return
 
         want = self.published(mon)
-        deadline = time.monotonic() + 20.0
+        deadline = time.monotonic() + self.record_timeout
         while time.monotonic() < deadline:
             counts = json.loads(mon.status.get("recorder", {}).get("counts", "{}"))
             if all(counts.get(k, 0) >= v for k, v in want.items()):
@@ -289,6 +292,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="wall clock: run the nodes with SCHED_FIFO priority P (1-99; needs the privilege)")
     ap.add_argument("--no-record", action="store_true", help="do not start the recorder (no run.mcap, no report)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
+    ap.add_argument("--record-timeout", type=float, default=20.0, metavar="S",
+                    help="seconds to wait at the end for the recorder to take every published sample (default 20); "
+                         "a log still missing samples then fails the run")
     args = ap.parse_args(argv)
     sc = load_scenario(args.config)
     if args.duration is not None or args.rate is not None:
@@ -298,9 +304,12 @@ def main(argv: list[str] | None = None) -> int:
         raise ConfigError("--expect-subscribers", "must be 0 or more")
     if not 0 <= args.rt_priority <= 99:
         raise ConfigError("--rt-priority", "must be from 0 to 99")
+    if not 0 < args.record_timeout <= 3600:
+        raise ConfigError("--record-timeout", f"must be above 0 and at most 3600 s, got {args.record_timeout:g}")
     rt = {n: {"rt_priority": args.rt_priority} for n in ("leader", "follower", "controller")} if args.rt_priority else {}
     orch = Orchestrator(sc, args.clock, out, args.domain_id, args.discovery_range, record=not args.no_record,
-                        progress=not args.quiet, expect_subscribers=args.expect_subscribers, params_extra=rt)
+                        progress=not args.quiet, expect_subscribers=args.expect_subscribers, params_extra=rt,
+                        record_timeout=args.record_timeout)
     with RunFolder(out, args.overwrite) as folder:      # held through the report too
         return _run_and_report(orch, folder)
 
@@ -317,6 +326,11 @@ def _run_and_report(orch: Orchestrator, folder: RunFolder) -> int:
         print(f"refmrac-run: error: {exc}", file=sys.stderr)
         return 1
     print(summary.text())
+    if summary.missing:
+        lost = ", ".join(f"{t} {n} of {summary.published[t]}" for t, n in sorted(summary.missing.items()))
+        print(f"refmrac-run: error: the log {orch.log_path} is missing samples: {lost} (the recorder did not "
+              f"take them within {orch.record_timeout:g} s; see {out / 'logs' / 'recorder.log'})", file=sys.stderr)
+        return 1
     if orch.record:
         from refmrac_ros.report.report import report
 

@@ -26,6 +26,7 @@ class RunSummary:
     run_id: str = ""
     counters: dict = field(default_factory=dict)
     published: dict = field(default_factory=dict)
+    missing: dict = field(default_factory=dict)      # topic -> samples published but not in the log
     recorded: dict = field(default_factory=dict)
     exit_codes: dict = field(default_factory=dict)
 
