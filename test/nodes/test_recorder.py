@@ -210,7 +210,7 @@ def test_zero_message_loss_at_1khz(domain, tmp_path):
 def test_a_stalled_recorder_fails_the_run_with_the_missing_counts(domain, tmp_path):
     """No silent loss: a recorder that has not taken every published sample in time makes the run exit 1."""
     out = tmp_path / "run"
-    proc = subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--clock", "sim", "--duration", "30",
+    proc = subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--clock", "wall", "--duration", "5",
                              "--out", str(out), "--domain-id", str(domain), "--quiet", "--record-timeout", "1"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     marker = f"{out}/params.yaml -r __node:=recorder"
@@ -228,11 +228,11 @@ def test_a_stalled_recorder_fails_the_run_with_the_missing_counts(domain, tmp_pa
         time.sleep(0.05)
     os.kill(pid, signal.SIGSTOP)                 # stalled from about the start of the run
     try:
-        time.sleep(6.0)                          # the samples run out meanwhile (30 s of sim, ~2 s here)
+        time.sleep(7.0)                          # past the end of the 5 s run and the 1 s wait
     finally:
         os.kill(pid, signal.SIGCONT)
     _, err = proc.communicate(timeout=90)
     assert proc.returncode == 1, err
-    assert "is missing samples: " in err and "/controller/u " in err and " of 3000" in err, err
+    assert "is missing samples: " in err and "/controller/u " in err and " of 500" in err, err
     s = json.loads((out / "summary.json").read_text())
     assert s["missing"] and all(s["recorded"].get(t, 0) + n == s["published"][t] for t, n in s["missing"].items())
