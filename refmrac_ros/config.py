@@ -8,12 +8,12 @@ form; every error names the dotted field and the reason.
 
 from __future__ import annotations
 
+import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from refmrac_ros.core import aircraft as _aircraft
 from refmrac_ros.core.assumptions import check_plant, sign_of_kp
@@ -54,9 +54,10 @@ from refmrac_ros.validators import (  # noqa: F401  (re-exported)
     number,
 )
 from refmrac_ros.validators import show as _show
+from refmrac_ros.yamltext import MAX_TEXT_PARAM, load_yaml, read_yaml_file  # noqa: F401  (load_yaml re-exported)
 
 #: Limits that keep a run sane on one machine.
-NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 MODELS = {"aircraft": _aircraft.aircraft}
 
 _TOP = {"name": True, "description": False, "scheme": True, "rate": True, "duration": True,
@@ -73,22 +74,6 @@ _ROBUST = {"projection": False, "sigma": False, "dead_zone": False}
 # ---------------------------------------------------------------------------
 # Field readers
 # ---------------------------------------------------------------------------
-
-class _Loader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that also reads ``1e-3`` and ``1e12`` as numbers (YAML 1.2),
-    where YAML 1.1 would read them as strings and the config would refuse them.
-    """
-
-
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"), list("-+0123456789"))
-
-
-def load_yaml(text: str):
-    """Plain data from YAML text (safe: no objects are ever built)."""
-    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
-
 
 def polynomial(value, path: str) -> np.ndarray:
     """Coefficients (highest power first) or ``{roots: [...]}``; complex roots as ``[re, im]`` pairs."""
@@ -426,7 +411,7 @@ def scenario_from_dict(raw) -> Scenario:
     """Validate a parsed YAML mapping and build a :class:`Scenario`."""
     check_keys(raw, "", _TOP)
     name = raw["name"]
-    if not isinstance(name, str) or not NAME_RE.match(name):
+    if not isinstance(name, str) or not NAME_RE.fullmatch(name):
         raise ConfigError("name", "must be 1-64 characters of letters, digits, '_', '.', '-' (it names the run folder)")
     desc = raw.get("description", "")
     if not isinstance(desc, str) or len(desc) > 2000:
@@ -445,6 +430,10 @@ def scenario_from_dict(raw) -> Scenario:
     leader_x0 = _x0(ld, "leader", leader.n)
     k_1m = _k_1m(ld["k_1m"], leader)
     reference = parse_reference(ld["reference"], "leader.reference")
+    for where, value in (("leader.reference", ld["reference"]), ("plant.input_disturbance", p.get("input_disturbance")),
+                         ("plant.changes", p.get("changes"))):
+        if value is not None and len(json.dumps(value, default=str)) > MAX_TEXT_PARAM:
+            raise ConfigError(where, f"is longer than {MAX_TEXT_PARAM} characters as a node parameter")
     leader_noise = parse_noise(ld["noise"], "leader.noise") if "noise" in ld else MeasurementNoise()
 
     c = check_keys(raw["controller"], "controller", _CTRL)
@@ -512,20 +501,7 @@ def scenario_from_dict(raw) -> Scenario:
 def load_scenario(path) -> Scenario:
     """Read and validate a scenario YAML file."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(str(path), "no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(str(path), f"cannot be read ({exc.__class__.__name__})") from None
-    if len(text) > 1_000_000:
-        raise ConfigError(str(path), "is larger than 1 MB")
-    try:
-        raw = load_yaml(text)  # plain data only, never objects
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark else ""
-        raise ConfigError(str(path), f"is not valid YAML{where}") from None
+    raw = read_yaml_file(path)  # plain data only, never objects
     if raw is None:
         raise ConfigError(str(path), "is empty")
     return scenario_from_dict(raw)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import yaml
 
-from refmrac_ros.config import Scenario, load_yaml, parse_changes
+from refmrac_ros.config import Scenario, parse_changes
 from refmrac_ros.core.controller import AdaptiveController, valid_rate
 from refmrac_ros.core.disturbance import MeasurementNoise, parse_input_disturbance, parse_seed
 from refmrac_ros.core.laws import LAWS, AdaptiveLaw
@@ -28,6 +28,7 @@ from refmrac_ros.core.schemes import check_scheme, is_baseline, uses_leader_obse
 from refmrac_ros.core.systems import Leader, Plant
 from refmrac_ros.errors import ConfigError, RefmracError
 from refmrac_ros.validators import boolean, choice, integer, number, show
+from refmrac_ros.yamltext import MAX_TEXT_PARAM, load_yaml
 
 CLOCK_MODES = ("wall", "sim")
 NODE_NAMES = ("leader", "follower", "controller", "recorder")
@@ -208,12 +209,9 @@ def _json_param(p: dict, key: str):
     text = p.get(key, "")
     if text is None or text == "":
         return None
-    if not isinstance(text, str) or len(text) > 200_000:
-        raise ConfigError(key, "must be a YAML/JSON string of at most 200000 characters")
-    try:
-        return load_yaml(text)
-    except yaml.YAMLError:
-        raise ConfigError(key, "is not valid YAML/JSON") from None
+    if not isinstance(text, str) or len(text) > MAX_TEXT_PARAM:
+        raise ConfigError(key, f"must be a YAML/JSON string of at most {MAX_TEXT_PARAM} characters")
+    return load_yaml(text, key)
 
 
 def build_plant(p: dict) -> Plant:
@@ -238,12 +236,9 @@ def build_leader(p: dict) -> Leader:
     """The leader (model, loop gain, reference input) from its node parameters."""
     model = _model(p)
     text = _get(p, "reference")
-    if not isinstance(text, str) or len(text) > 20_000:
-        raise ConfigError("reference", "must be a YAML/JSON string of at most 20000 characters")
-    try:
-        desc = load_yaml(text)  # plain data only; never evaluated
-    except yaml.YAMLError:
-        raise ConfigError("reference", "is not valid YAML/JSON") from None
+    if not isinstance(text, str) or len(text) > MAX_TEXT_PARAM:
+        raise ConfigError("reference", f"must be a YAML/JSON string of at most {MAX_TEXT_PARAM} characters")
+    desc = load_yaml(text, "reference")  # plain data only; never evaluated
     ref = parse_reference(desc, "reference")
     k = _vec(p, "k_1m", model.n)
     if np.max(np.linalg.eigvals(model.A + np.outer(model.b, k)).real) >= 0:
@@ -327,6 +322,15 @@ def follower_clock_every(p: dict) -> int:
 
 
 RUN_ID_RE = re.compile(r"[A-Za-z0-9_-]{0,64}")
+NAMESPACE_RE = re.compile(r"(/[A-Za-z_][A-Za-z0-9_]{0,63}){0,8}/?")
+
+
+def namespace_of(p: dict, key: str) -> str:
+    """A topic namespace parameter (``leader_ns`` ...): ``/a/b`` style, ROS name rules, or ``""``/``/``."""
+    v = p.get(key, COMMON_DEFAULTS[key])
+    if not isinstance(v, str) or not NAMESPACE_RE.fullmatch(v):
+        raise ConfigError(key, f"must be a namespace like /leader (ROS name rules), got {show(v)}")
+    return v
 
 
 def run_id_of(p: dict) -> str:

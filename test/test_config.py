@@ -165,3 +165,29 @@ def test_shipped_params_files_are_generated_from_the_scenarios(fig):
     params = yaml.safe_load(Path(f"config/{fig}.params.yaml").read_text())
     assert set(params) == {"leader", "follower", "controller"}
     assert all("ros__parameters" in v for v in params.values())
+
+
+def test_yaml_text_is_read_safely_everywhere(tmp_path):
+    """One safe YAML reader for configs and node text parameters (refmrac_ros.yamltext)."""
+    import os
+
+    from refmrac_ros.params import build_leader, params_for
+    from refmrac_ros.yamltext import load_yaml
+
+    assert load_yaml("robust: {projection: {theta_max: 1.0e9}}") == {"robust": {"projection": {"theta_max": 1e9}}}
+    assert load_yaml("a: 1e-3\nb: 1E12") == {"a": 1e-3, "b": 1e12}            # YAML 1.2 numbers
+    for text, reason in (("a: &x [1]\nb: *x", "anchors"), ("a: *x", "aliases"),
+                         ("[" * 100 + "]" * 100, "nested deeper"), ("a: 1\na: 2", "duplicate key"),
+                         ("a: " + "1" * 40, "40 digits"), ("? [1, 2]\n: 3", "plain value")):
+        with pytest.raises(ConfigError, match=reason):
+            load_yaml(text, "reference")
+    fifo = tmp_path / "fifo.yaml"
+    os.mkfifo(fifo)
+    with pytest.raises(ConfigError, match="not a regular file"):      # would block forever
+        load_scenario(fifo)
+    with pytest.raises(ConfigError, match="not a regular file"):      # would be read until memory runs out
+        load_scenario("/dev/zero")
+    p = params_for(load_scenario("config/fig1.yaml"), nodes=("leader",))["leader"]["ros__parameters"]
+    bomb = '{a: &a [1,1,1,1,1,1,1,1], b: [*a,*a,*a,*a,*a,*a,*a,*a]}'
+    with pytest.raises(ConfigError, match="^reference: is refused at line 1: anchors"):
+        build_leader(dict(p, reference=bomb))

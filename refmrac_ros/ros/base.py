@@ -26,7 +26,15 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 
 from refmrac_ros.errors import ConfigError, RefmracError
-from refmrac_ros.params import COMMON_DEFAULTS, clock_of, rate_of, rt_priority_of, run_id_of, steps_of
+from refmrac_ros.params import (
+    COMMON_DEFAULTS,
+    clock_of,
+    namespace_of,
+    rate_of,
+    rt_priority_of,
+    run_id_of,
+    steps_of,
+)
 from refmrac_ros.ros.executor import SampleExecutor
 from refmrac_ros.ros.messages import period_ns, stamp_ns
 from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, LATCHED_QOS, START_TOPIC, sample_topics
@@ -93,7 +101,7 @@ class SampleNode(Node):
         self.steps = steps_of(self.p)
         self.h_ns = period_ns(self.rate)
         self.rt_priority = rt_priority_of(self.p)
-        self.topics = sample_topics(self.p["leader_ns"], self.p["follower_ns"], self.p["controller_ns"])
+        self.topics = sample_topics(*(namespace_of(self.p, k) for k in ("leader_ns", "follower_ns", "controller_ns")))
         self.run_id = run_id_of(self.p)
         self.k = 0
         self.started = False
