@@ -47,6 +47,7 @@ from refmrac_ros.validators import (  # noqa: F401  (re-exported)
     MAX_DURATION,
     MAX_ORDER,
     MAX_RATE,
+    MAX_STEPS,
     array,
     boolean,
     check_keys,
@@ -421,6 +422,9 @@ def scenario_from_dict(raw) -> Scenario:
     duration = number(raw["duration"], "duration", positive=True, hi=MAX_DURATION)
     if duration * rate < 1:
         raise ConfigError("duration", "is shorter than one sample period")
+    if duration * rate > MAX_STEPS:
+        raise ConfigError("duration", f"rate x duration = {duration * rate:,.0f} samples is above the limit of "
+                                      f"{MAX_STEPS:,}; shorten the run or lower the rate")
 
     p = check_keys(raw["plant"], "plant", _PLANT)
     plant = _model(p, "plant")

@@ -27,7 +27,7 @@ from refmrac_ros.core.robust import RobustLaw
 from refmrac_ros.core.schemes import check_scheme, is_baseline, uses_leader_observer, uses_state_feedback
 from refmrac_ros.core.systems import Leader, Plant
 from refmrac_ros.errors import ConfigError, RefmracError
-from refmrac_ros.validators import boolean, choice, integer, number, show
+from refmrac_ros.validators import MAX_WALL_RATE, MAX_WINDOW_SAMPLES, boolean, choice, integer, number, show
 from refmrac_ros.yamltext import MAX_TEXT_PARAM, load_yaml
 
 CLOCK_MODES = ("wall", "sim")
@@ -191,10 +191,19 @@ def rate_of(p: dict) -> float:
 
 
 def clock_of(p: dict) -> str:
+    """``clock``: wall or sim; wall mode at most :data:`~refmrac_ros.validators.MAX_WALL_RATE`."""
     clock = _get(p, "clock")
     if clock not in CLOCK_MODES:
         raise ConfigError("clock", f"must be one of {', '.join(CLOCK_MODES)}, got {clock!r:.40}")
+    check_wall_rate(clock, rate_of(p), "rate")
     return clock
+
+
+def check_wall_rate(clock: str, rate: float, field: str) -> None:
+    """Wall mode runs in real time: refuse a rate the nodes cannot keep up with."""
+    if clock == "wall" and rate > MAX_WALL_RATE:
+        raise ConfigError(field, f"wall mode runs at most {MAX_WALL_RATE:g} Hz in real time, got {rate:g}; "
+                                 "use the sim clock for faster rates")
 
 
 def steps_of(p: dict) -> int:
@@ -306,14 +315,15 @@ class ControllerNodeSettings:
     metrics_window: float
 
 
-def controller_node_settings(p: dict) -> ControllerNodeSettings:
-    """``safe_mode``, ``u_safe``, ``stale_periods``, ``metrics_window`` of the controller node."""
+def controller_node_settings(p: dict, rate: float = 100.0) -> ControllerNodeSettings:
+    """``safe_mode``, ``u_safe``, ``stale_periods``, ``metrics_window`` of the controller node at ``rate`` (Hz)."""
     mode = p.get("safe_mode", "hold")
     if mode not in ("hold", "value"):
         raise ConfigError("safe_mode", f"must be hold or value, got {mode!r:.40}")
     u_safe = number(p.get("u_safe", 0.0), "u_safe") if mode == "value" else None
     return ControllerNodeSettings(u_safe, number(p.get("stale_periods", 5.0), "stale_periods", positive=True),
-                                  number(p.get("metrics_window", 10.0), "metrics_window", positive=True, hi=1e5))
+                                  number(p.get("metrics_window", 10.0), "metrics_window", positive=True,
+                                         hi=min(1e5, MAX_WINDOW_SAMPLES / rate)))
 
 
 def follower_clock_every(p: dict) -> int:

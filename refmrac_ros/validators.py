@@ -20,6 +20,12 @@ MAX_ABS = 1e9
 MAX_ORDER = 20
 #: Sample rate (Hz) and duration (s) limits of a run.
 MAX_RATE = 100_000.0
+#: Samples of one run (rate x duration): 10 million, e.g. 100 s at 100 kHz or 28 h at 100 Hz.
+MAX_STEPS = 10_000_000
+#: Wall mode runs in real time; above this rate the nodes cannot keep up on these machines (1 kHz is tested).
+MAX_WALL_RATE = 2_000.0
+#: Samples of the controller's trailing metrics window (metrics_window x rate).
+MAX_WINDOW_SAMPLES = 1_000_000
 MAX_DURATION = 1e6
 
 

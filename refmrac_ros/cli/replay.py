@@ -20,6 +20,7 @@ from refmrac_ros.cli import run_cli
 from refmrac_ros.errors import ConfigError
 from refmrac_ros.record.mcapio import open_log
 from refmrac_ros.record.qos import parse_offered
+from refmrac_ros.validators import integer, number
 
 _stop = False
 
@@ -67,12 +68,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default $ROS_DOMAIN_ID)")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
-    if not (args.rate > 0 and args.rate < 1e6):
-        raise ConfigError("--rate", f"must be positive, got {args.rate}")
-    if args.start_offset < 0:
-        raise ConfigError("--start-offset", "must be 0 or more")
-    if args.clock is not None and not args.clock > 0:
-        raise ConfigError("--clock", "must be a positive frequency")
+    # Limits up front (nan and inf included): a replay that would never end or never start is refused.
+    number(args.rate, "--rate", positive=True, hi=1000.0)
+    number(args.start_offset, "--start-offset", lo=0.0, hi=1e9)
+    number(args.delay, "--delay", lo=0.0, hi=3600.0)
+    if args.clock is not None:
+        number(args.clock, "--clock", positive=True, hi=10_000.0)
+    integer(args.wait_subscribers, "--wait-subscribers", 0, 100)
     log = open_log(args.log)  # an incomplete log says how to recover it
     topics = [t for t in log.topics if (args.topics is None or t in args.topics) and t not in args.exclude_topics]
     if args.clock is not None and "/clock" in topics:

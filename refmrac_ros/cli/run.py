@@ -23,6 +23,7 @@ from refmrac_ros.cli import run_cli
 from refmrac_ros.config import Scenario, load_scenario
 from refmrac_ros.errors import ConfigError
 from refmrac_ros.files import write_output
+from refmrac_ros.orchestration.budget import check_log_fits
 from refmrac_ros.orchestration.children import Child, start_child, stop_children
 from refmrac_ros.orchestration.domains import (
     DISCOVERY_RANGES,
@@ -34,7 +35,7 @@ from refmrac_ros.orchestration.domains import (
 )
 from refmrac_ros.orchestration.runfolder import RunFolder, auto_folder
 from refmrac_ros.orchestration.summary import RunSummary, git_revision
-from refmrac_ros.params import dump_params, params_for
+from refmrac_ros.params import check_wall_rate, dump_params, params_for
 from refmrac_ros.ros.monitor import Monitor
 from refmrac_ros.ros.topics import CLOCK_TOPIC, sample_topics
 
@@ -304,6 +305,9 @@ def main(argv: list[str] | None = None) -> int:
         raise ConfigError("--expect-subscribers", "must be 0 or more")
     if not 0 <= args.rt_priority <= 99:
         raise ConfigError("--rt-priority", "must be from 0 to 99")
+    check_wall_rate(args.clock, sc.rate, "--rate" if args.rate is not None else "rate")
+    if not args.no_record:
+        check_log_fits(sc.steps, out)
     if not 0 < args.record_timeout <= 3600:
         raise ConfigError("--record-timeout", f"must be above 0 and at most 3600 s, got {args.record_timeout:g}")
     rt = {n: {"rt_priority": args.rt_priority} for n in ("leader", "follower", "controller")} if args.rt_priority else {}

@@ -17,6 +17,7 @@ from refmrac_ros.cli import run_cli
 from refmrac_ros.config import load_scenario
 from refmrac_ros.core.simulate import SimResult, simulate
 from refmrac_ros.errors import ConfigError
+from refmrac_ros.orchestration.budget import check_sim_fits
 from refmrac_ros.report.metrics import tracking_metrics
 from refmrac_ros.report.plots import plot_estimates, plot_tracking
 
@@ -107,12 +108,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--between", type=int, default=10, metavar="M",
                     help="points per period at which the exact error between samples is computed (0: off; default 10)")
     args = ap.parse_args(argv)
-    if args.between < 0 or args.between == 1:
-        raise ConfigError("--between", f"must be 0 (off) or at least 2 points per period, got {args.between}")
+    if args.between < 0 or args.between == 1 or args.between > 1000:
+        raise ConfigError("--between", f"must be 0 (off) or 2 to 1000 points per period, got {args.between}")
     sc = load_scenario(args.config)
     if args.duration is not None or args.rate is not None or args.scheme is not None:
         sc = sc.with_overrides(rate=args.rate, duration=args.duration, scheme=args.scheme)
-    r = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps, between=args.between)
+    ctrl = sc.make_controller()
+    check_sim_fits(sc.steps, 12 + ctrl.n_theta, args.between)
+    r = simulate(sc.make_leader(), sc.make_plant(), ctrl, sc.steps, between=args.between)
     if not np.all(np.isfinite(r.u)):
         raise ConfigError("controller", "the simulated loop diverged (non-finite u); check gains and sign_kp")
     out = args.out or Path("runs") / f"{sc.name}-sim"

@@ -82,7 +82,7 @@ class ControllerNode(SampleNode):
     def __init__(self) -> None:
         super().__init__("controller")
         ctrl = build_controller(self.p)
-        settings = controller_node_settings(self.p)
+        settings = controller_node_settings(self.p, self.rate)
         self.stale_periods = settings.stale_periods
         win = settings.metrics_window
         self.sup = SupervisedController(ctrl, settings.u_safe)

@@ -10,6 +10,7 @@ Writes ``compare.txt``, ``compare.json``, ``compare_e.png`` (``e(t)`` and
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -73,13 +74,27 @@ def load_run(path, label: str | None = None) -> Trajectory:
     raise ConfigError(str(path), "must be a .mcap log, a trajectories.npz or a folder holding one")
 
 
+#: The most a trajectories.npz may unpack to (a zip bomb is refused before anything is unpacked).
+MAX_NPZ_BYTES = 2 << 30
+
+
 def _load_npz(p: Path, label: str | None) -> Trajectory:
+    try:
+        with zipfile.ZipFile(p) as zf:
+            unpacked = sum(i.file_size for i in zf.infolist())
+    except (zipfile.BadZipFile, OSError, EOFError):
+        raise ConfigError(str(p), "is not a refmrac-sim trajectories file (not an npz archive)") from None
+    if unpacked > MAX_NPZ_BYTES:
+        raise ConfigError(str(p), f"unpacks to {unpacked / 2**20:,.0f} MiB, more than the "
+                                  f"{MAX_NPZ_BYTES / 2**20:,.0f} MiB a trajectories file may hold")
     try:
         with np.load(p, allow_pickle=False) as z:  # plain arrays only
             t, e, theta, rho = (np.asarray(z[k], float) for k in ("t", "e", "theta", "rho"))
             names = [str(v) for v in z["theta_names"]] if "theta_names" in z else []
-    except (OSError, ValueError, KeyError) as exc:
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
         raise ConfigError(str(p), f"is not a refmrac-sim trajectories file ({exc.__class__.__name__})") from None
+    if not (t.ndim == e.ndim == rho.ndim == 1 and theta.ndim == 2 and len(t) == len(e) == len(rho) == len(theta)):
+        raise ConfigError(str(p), "is not a refmrac-sim trajectories file (arrays of inconsistent shapes)")
     meta = {}
     summary = p.parent / "summary.json"
     if summary.exists():
