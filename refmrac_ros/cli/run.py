@@ -264,6 +264,9 @@ class Orchestrator:
             raise KeyboardInterrupt
         self._check_children()
         mon.spin(0.05)
+        failure = mon.status.get("recorder", {}).get("failure", "")
+        if failure:
+            raise RunError(f"recorder stopped writing the log in {self.out}: {failure}")
 
     def _print_progress(self, ctrl: dict, elapsed: float) -> None:
         k = int(ctrl.get("samples", 0))

@@ -22,7 +22,7 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from refmrac_ros.errors import ConfigError
+from refmrac_ros.errors import ConfigError, OutputError
 from refmrac_ros.params import recorder_settings, run_id_of
 from refmrac_ros.record.mcapio import COMPRESSIONS, RUN_METADATA, LogError, RunWriter
 from refmrac_ros.record.msgdef import MsgDefError, full_definition
@@ -62,6 +62,7 @@ class RecorderNode(Node):
         p = declare_params(self, self.PARAMS)
         st = recorder_settings(p, COMPRESSIONS)
         self.run_id = run_id_of(p)
+        self.failure = ""          # why the recorder stopped writing (a full disk), if it did
         out, comp, chunk, flush, disc, meta = (st.output, st.compression, st.chunk_size, st.flush_period,
                                                st.discovery_period, st.metadata)
         self.only = [t for t in (p["topics"] or []) if t]
@@ -136,24 +137,36 @@ class RecorderNode(Node):
             publish_time = sec * 1_000_000_000 + int.from_bytes(data[8:12], "little")
         else:
             publish_time = int(info.get("source_timestamp", log_time)) if isinstance(info, dict) else log_time
-        self.writer.add(topic, log_time, data, max(publish_time, 0))
+        if self.failure:
+            return
+        try:
+            self.writer.add(topic, log_time, data, max(publish_time, 0))
+        except OutputError as exc:
+            # A full disk: stop writing, say so in the status (the console of the run shows it, since
+            # this node's own log may be on the same disk) and keep the file as it is: recoverable.
+            self.failure = str(exc)
+            self.publish_status()
 
     def publish_status(self) -> None:
         st = DiagnosticStatus()
         st.name = "refmrac/recorder"
         st.hardware_id = self.get_fully_qualified_name()
-        st.level = DiagnosticStatus.OK
-        st.message = f"recording {len(self.writer.channels)} topics to {self.writer.path}"
+        st.level = DiagnosticStatus.ERROR if self.failure else DiagnosticStatus.OK
+        st.message = self.failure or f"recording {len(self.writer.channels)} topics to {self.writer.path}"
         st.values = [KeyValue(key="run_id", value=self.run_id), KeyValue(key="ready", value="True"),
                      KeyValue(key="output", value=str(self.writer.path)),
-                     KeyValue(key="counts", value=json.dumps(self.writer.counts))]
+                     KeyValue(key="counts", value=json.dumps(self.writer.counts)),
+                     KeyValue(key="failure", value=self.failure)]
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [st]
         self._diag.publish(arr)
 
     def destroy_node(self) -> None:
-        self.writer.close()
+        try:
+            self.writer.close()
+        except OutputError:
+            pass               # already reported; the file stays recoverable
         super().destroy_node()
 
 

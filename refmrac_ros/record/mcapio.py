@@ -12,6 +12,7 @@ import io
 import os
 import tempfile
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -23,7 +24,7 @@ from mcap.stream_reader import CRCValidationError, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 from refmrac_ros import __version__
-from refmrac_ros.errors import ConfigError, RefmracError
+from refmrac_ros.errors import ConfigError, OutputError, RefmracError
 from refmrac_ros.files import create_file
 from refmrac_ros.record.msgdef import full_definition
 
@@ -89,7 +90,9 @@ class RunWriter:
     def add(self, topic: str, log_time: int, data: bytes, publish_time: int) -> None:
         cid = self.channels[topic]
         self._seq[cid] += 1
-        self._w.add_message(cid, log_time=log_time, data=data, publish_time=publish_time, sequence=self._seq[cid])
+        with self._writing():
+            self._w.add_message(cid, log_time=log_time, data=data, publish_time=publish_time,
+                                sequence=self._seq[cid])
         self.counts[topic] += 1
         self.maybe_flush()
 
@@ -97,7 +100,17 @@ class RunWriter:
         now = time.monotonic()
         if now - self._last_flush >= self.flush_period:
             self._last_flush = now
-            self._w.flush()
+            with self._writing():
+                self._w.flush()
+
+    @contextmanager
+    def _writing(self):
+        """A failed write (a full disk, say) as an :class:`OutputError` naming the file."""
+        try:
+            yield
+        except OSError as exc:
+            raise OutputError(f"cannot write ({exc.strerror or exc}); what reached the disk is recoverable "
+                              f"with refmrac-recover", field=str(self.path)) from None
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         self._w.add_metadata(name, {k: str(v) for k, v in data.items()})
@@ -106,8 +119,14 @@ class RunWriter:
         """Write the summary and index, and close the file."""
         if not self.closed:
             self.closed = True
-            self._w.finish()
-            self._fh.close()
+            try:
+                with self._writing():
+                    self._w.finish()
+            finally:
+                try:
+                    self._fh.close()
+                except OSError:
+                    pass
 
 
 # ---------------------------------------------------------------------------

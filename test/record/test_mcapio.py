@@ -138,3 +138,29 @@ def test_the_report_on_a_foreign_or_damaged_log_is_one_line(tmp_path, capsys):
     assert run_cli("refmrac-report", report_main, [str(damaged)]) == 2
     err = capsys.readouterr().err
     assert "CRC mismatch" in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_a_full_disk_is_one_line_naming_the_file_and_leaves_a_recoverable_log(tmp_path):
+    """ENOSPC mid-run: the writer says which file and that it is recoverable; what reached the disk is."""
+    import errno
+
+    path = tmp_path / "run.mcap"
+    w = RunWriter(path, compression="none", chunk_size=512, flush_period=1e9)
+    w.add_channel(TOPIC, "std_msgs/msg/String", "", schema_data=b"string data\n")
+    w.add_metadata(RUN_METADATA, {"scenario": "t"})
+    for k in range(100):
+        w.add(TOPIC, 1000 + k, f"message {k:05d}".encode() * 3, 1000 + k)
+    real_write = w._fh.write
+
+    def full(data):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    w._fh.write = full
+    with pytest.raises(OutputError, match=r"run.mcap: cannot write \(No space left on device\).*refmrac-recover"):
+        for k in range(100, 400):
+            w.add(TOPIC, 1000 + k, f"message {k:05d}".encode() * 3, 1000 + k)
+    with pytest.raises(OutputError):
+        w.close()
+    w._fh.write = real_write
+    log, _ = recover(path, tmp_path / "fixed.mcap")
+    assert 50 < open_log(tmp_path / "fixed.mcap").counts[TOPIC] <= 100 and not log.complete
