@@ -36,3 +36,22 @@ def refmrac_run(args: list[str], domain: int | None = None, *, timeout: float = 
     if check:
         assert p.returncode == 0, p.stderr[-3000:]
     return p
+
+
+def node_of_run(out: Path, name: str, timeout: float = 60.0) -> int:
+    """The pid of node ``name`` of the ``refmrac-run`` writing into ``out``, once the sample nodes' peers matched."""
+    import time
+
+    marker = f"{out}/params.yaml -r __node:={name}"
+    deadline = time.time() + timeout
+    pid = None
+    while time.time() < deadline and pid is None:
+        found = subprocess.run(["pgrep", "-f", marker], capture_output=True, text=True).stdout.split()
+        pid = int(found[0]) if found else None
+        time.sleep(0.05)
+    assert pid, f"no process of node {name} for {out}"
+    logs = [out / "logs" / f"{n}.log" for n in ("leader", "follower", "controller")]
+    while time.time() < deadline and not all(f.exists() and "peers matched" in f.read_text(errors="replace")
+                                             for f in logs):
+        time.sleep(0.05)
+    return pid

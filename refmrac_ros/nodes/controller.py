@@ -136,7 +136,9 @@ class ControllerNode(SampleNode):
             self.get_logger().warn(f"{self.topics[key]}: sample rejected: {exc}", throttle_duration_sec=5.0)
             return
         # Never step back in time, nor adopt a stamp from the future (it would block every genuine one).
-        why = self.gates[key].admit(ts, self.get_clock().now().nanoseconds, self.k)
+        # (Sim mode needs only the step index: no clock read on the per-sample path.)
+        now = 0 if self.clock_mode == "sim" else self.get_clock().now().nanoseconds
+        why = self.gates[key].admit(ts, now, self.k)
         if why:
             self.rejected_msgs += 1
             self.get_logger().warn(f"{self.topics[key]}: {why}, sample dropped", throttle_duration_sec=5.0)

@@ -66,8 +66,8 @@ class DomainLease:
             self._fd = None
 
 
-def _try_lock(d: int) -> int | None:
-    fd = os.open(lock_dir() / f"{d}.lock", os.O_CREAT | os.O_RDWR | os.O_NOFOLLOW | os.O_CLOEXEC, 0o600)
+def _try_lock(folder: Path, d: int) -> int | None:
+    fd = os.open(folder / f"{d}.lock", os.O_CREAT | os.O_RDWR | os.O_NOFOLLOW | os.O_CLOEXEC, 0o600)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
@@ -95,12 +95,13 @@ def lease_domain(requested: int | None = None, forced: bool = True) -> DomainLea
     says so in ``note``.
     """
     note = ""
+    folder = lock_dir()
     if requested is not None:
         if isinstance(requested, bool) or not 0 <= requested <= 232:
             raise ConfigError("--domain-id", f"must be 0-232, got {requested}")
         if str(requested) in os.environ.get(HELD_VAR, "").split(","):
             return DomainLease(requested, None)      # the caller holds this id's lease for us
-        fd = _try_lock(requested)
+        fd = _try_lock(folder, requested)
         if fd is not None:
             return DomainLease(requested, fd)
         if forced:
@@ -110,7 +111,7 @@ def lease_domain(requested: int | None = None, forced: bool = True) -> DomainLea
     ids = list(DOMAIN_RANGE)
     random.shuffle(ids)
     for d in ids:
-        fd = _try_lock(d)
+        fd = _try_lock(folder, d)
         if fd is not None:
             lease = DomainLease(d, fd)
             lease.note = f"{note}; this run uses domain {d}" if note else ""

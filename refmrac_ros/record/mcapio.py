@@ -167,16 +167,31 @@ MAX_RECORD = 1 << 30
 class Scan:
     """What a record-by-record pass over an MCAP file found.
 
-    ``records`` are the schemas, channels, messages and metadata that passed
-    their CRCs, in file order; ``dropped`` the damaged parts as ``(offset,
-    bytes, reason)``; ``end`` the reason the pass stopped (``"footer"`` for a
-    finished file).
+    ``records`` are the schemas, channels and metadata that passed their
+    CRCs, in file order, and the messages too when they are kept; ``counts``
+    the intact messages per channel id; ``dropped`` the damaged parts as
+    ``(offset, bytes, reason)``; ``end`` the reason the pass stopped
+    (``"footer"`` for a finished file).
     """
 
     records: list = field(default_factory=list)
+    counts: dict[int, int] = field(default_factory=dict)
     dropped: list[tuple[int, int, str]] = field(default_factory=list)
     end: str = ""
     summary: bool = False      # the writer reached its summary section (DataEnd)
+
+    @property
+    def complete(self) -> bool:
+        """Finished by its writer (summary and footer) and intact."""
+        return self.end == "footer" and self.summary and not self.dropped
+
+    def _take(self, rec, keep_messages: bool) -> None:
+        if isinstance(rec, Message):
+            self.counts[rec.channel_id] = self.counts.get(rec.channel_id, 0) + 1
+            if keep_messages:
+                self.records.append(rec)
+        elif isinstance(rec, (Schema, Channel, Metadata)):
+            self.records.append(rec)
 
 
 def _parse(opcode: int, body: bytes):
@@ -194,8 +209,11 @@ def _parse(opcode: int, body: bytes):
     return None
 
 
-def scan(path) -> Scan:
+def scan(path, keep_messages: bool = True) -> Scan:
     """Walk ``path`` record by record, checking every chunk's CRC; never raises for damage.
+
+    Without ``keep_messages`` the messages are only counted (reading a long
+    log's summary then takes no memory per message).
 
     A chunk whose CRC does not match (or that does not parse) is dropped and
     the walk goes on with the next record; a record whose length runs past
@@ -226,11 +244,8 @@ def scan(path) -> Scan:
                 continue
             try:
                 rec = _parse(opcode, body)
-                if isinstance(rec, Chunk):
-                    out.records.extend(r for r in breakup_chunk(rec, validate_crc=True)
-                                       if isinstance(r, (Schema, Channel, Message)))
-                elif rec is not None:
-                    out.records.append(rec)
+                for r in breakup_chunk(rec, validate_crc=True) if isinstance(rec, Chunk) else (rec,):
+                    out._take(r, keep_messages)
             except CRCValidationError:
                 out.dropped.append((offset, 9 + length, "CRC mismatch"))
             except Exception as exc:  # noqa: BLE001 - a damaged record raises whatever its parser meets
@@ -249,21 +264,22 @@ def _damage(path, sc: Scan) -> str:
     return ""
 
 
-def _from_records(log: RunLog, records) -> None:
+def _from_scan(log: RunLog, sc: Scan) -> None:
+    """Topics, types, QoS, counts and metadata of ``log`` from what ``sc`` found."""
     schemas: dict[int, Schema] = {}
-    chans: dict[int, Channel] = {}
-    for rec in records:
+    channels: dict[int, Channel] = {}      # a channel record is repeated in the summary section
+    for rec in sc.records:
         if isinstance(rec, Schema):
             schemas[rec.id] = rec
         elif isinstance(rec, Channel):
-            chans[rec.id] = rec
-            log.topics[rec.topic] = schemas[rec.schema_id].name if rec.schema_id in schemas else ""
-            log.counts.setdefault(rec.topic, 0)
-            log.qos[rec.topic] = rec.metadata.get("offered_qos_profiles", "")
-        elif isinstance(rec, Message) and rec.channel_id in chans:
-            log.counts[chans[rec.channel_id].topic] += 1
+            channels[rec.id] = rec
         elif isinstance(rec, Metadata):
             log.metadata[rec.name] = dict(rec.metadata)
+    for cid, ch in channels.items():
+        log.topics[ch.topic] = schemas[ch.schema_id].name if ch.schema_id in schemas else ""
+        log.counts[ch.topic] = log.counts.get(ch.topic, 0) + sc.counts.get(cid, 0)
+        log.qos[ch.topic] = ch.metadata.get("offered_qos_profiles", "")
+    log.complete = sc.complete
 
 
 def _stream_messages(path):
@@ -286,28 +302,14 @@ def open_log(path, allow_incomplete: bool = False) -> RunLog:
     path = Path(path)
     if not path.is_file():
         raise LogError("no such file" if not path.exists() else "not a regular file", field=str(path))
-    sc = scan(path)
-    log = RunLog(path)
+    sc = scan(path, keep_messages=False)
     damage = _damage(path, sc)
     if damage and not (allow_incomplete and sc.end != "no MCAP magic"):
         raise LogError(damage, field=str(path))
-    if sc.end == "footer" and sc.summary and not sc.dropped:
-        with open(path, "rb") as f:
-            try:
-                summary = make_reader(f).get_summary()
-            except Exception:  # noqa: BLE001 - a damaged summary section: fall back to the records
-                summary = None
-        if summary is not None and summary.statistics is not None:
-            for cid, ch in summary.channels.items():
-                log.topics[ch.topic] = summary.schemas[ch.schema_id].name if ch.schema_id in summary.schemas else ""
-                log.counts[ch.topic] = summary.statistics.channel_message_counts.get(cid, 0)
-                log.qos[ch.topic] = ch.metadata.get("offered_qos_profiles", "")
-            log.metadata = {r.name: dict(r.metadata) for r in sc.records if isinstance(r, Metadata)}
-            return log
-    if not allow_incomplete:
+    if not sc.complete and not allow_incomplete:
         raise IncompleteLogError(recover_hint(path), field=str(path))
-    log.complete = False
-    _from_records(log, sc.records)
+    log = RunLog(path)
+    _from_scan(log, sc)        # the counts of the scan itself: what the file really holds
     return log
 
 
@@ -338,8 +340,8 @@ def recover(src, dst) -> tuple[RunLog, Scan]:
     sc = scan(src)
     if sc.end == "no MCAP magic":
         raise LogError(_damage(src, sc), field=str(src))
-    log = RunLog(src, complete=sc.end == "footer" and sc.summary and not sc.dropped)
-    _from_records(log, sc.records)
+    log = RunLog(src)
+    _from_scan(log, sc)
     fd, tmp = tempfile.mkstemp(dir=dst.parent, prefix=f".{dst.name}.", suffix=".part")
     os.close(fd)
     try:

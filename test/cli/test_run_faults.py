@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+from helpers import node_of_run
 
 from refmrac_ros.cli.run import Orchestrator
 from refmrac_ros.config import load_scenario
@@ -103,20 +104,7 @@ def test_killing_any_node_stops_the_run_cleanly(domain, tmp_path, victim):
     proc = subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--clock", "wall", "--duration", "60",
                              "--out", str(out), "--domain-id", str(domain), "--quiet"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
-    marker = f"{out}/params.yaml -r __node:={victim}"
-    deadline = time.time() + 60
-    pid = None
-    while time.time() < deadline and pid is None:
-        found = subprocess.run(["pgrep", "-f", marker], capture_output=True, text=True).stdout.split()
-        pid = int(found[0]) if found else None
-        time.sleep(0.1)
-    assert pid
-    def running() -> bool:
-        logs = [out / "logs" / f"{n}.log" for n in ("leader", "follower", "controller")]
-        return all(f.exists() and "peers matched" in f.read_text(errors="replace") for f in logs)
-
-    while time.time() < deadline and not running():
-        time.sleep(0.1)
+    pid = node_of_run(out, victim)
     time.sleep(4.5)  # well into the run (it starts once the recorder too is ready; >= 2 s of samples then)
     os.kill(pid, signal.SIGKILL)
     _, err = proc.communicate(timeout=90)

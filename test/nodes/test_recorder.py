@@ -9,7 +9,7 @@ import threading
 import time
 
 import pytest
-from helpers import refmrac_run
+from helpers import node_of_run, refmrac_run
 
 from refmrac_ros.record.mcapio import IncompleteLogError, open_log
 from refmrac_ros.record.qos import parse_offered
@@ -213,19 +213,7 @@ def test_a_stalled_recorder_fails_the_run_with_the_missing_counts(domain, tmp_pa
     proc = subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--clock", "wall", "--duration", "5",
                              "--out", str(out), "--domain-id", str(domain), "--quiet", "--record-timeout", "1"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    marker = f"{out}/params.yaml -r __node:=recorder"
-    pid = None
-    deadline = time.time() + 60
-    while time.time() < deadline and pid is None:
-        found = subprocess.run(["pgrep", "-f", marker], capture_output=True, text=True).stdout.split()
-        pid = int(found[0]) if found else None
-        time.sleep(0.05)
-    assert pid
-    while time.time() < deadline and not (out / "logs" / "recorder.log").exists():
-        time.sleep(0.05)
-    ctrl_log = out / "logs" / "controller.log"
-    while time.time() < deadline and not (ctrl_log.exists() and "peers matched" in ctrl_log.read_text()):
-        time.sleep(0.05)
+    pid = node_of_run(out, "recorder")
     os.kill(pid, signal.SIGSTOP)                 # stalled from about the start of the run
     try:
         time.sleep(7.0)                          # past the end of the 5 s run and the 1 s wait
