@@ -90,4 +90,4 @@ class AssumptionError(RefmracError, ValueError):
 
 
 class OutputError(RefmracError, OSError):
-    """An output file or folder that cannot be written as asked; ``field`` is its path."""
+    """An output file or folder that cannot be written as asked; ``field`` is its path, or the option naming it."""

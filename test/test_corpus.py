@@ -25,8 +25,13 @@ def expectation(path: Path) -> tuple[str, str]:
     return field, reason
 
 
-def test_corpus_is_large_enough():
+def test_corpus_is_large_enough_and_its_size_is_the_documented_one():
+    import re
+
     assert len(CONFIGS) >= 30
+    doc = (Path(__file__).parent.parent / "docs" / "reliability.md").read_text()
+    assert re.search(r"malformed scenario configs \(`test/corpus/configs/`\) \| (\d+) \|", doc)[1] == str(len(CONFIGS))
+    assert re.search(r"malformed node parameters and `--ros-args` \| (\d+) \|", doc)[1] == str(len(PARAM_CASES))
 
 
 def check_rejection(rc, stdout, stderr, path, out):

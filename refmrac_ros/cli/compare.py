@@ -8,6 +8,7 @@ from pathlib import Path
 
 from refmrac_ros.cli import run_cli
 from refmrac_ros.errors import ConfigError
+from refmrac_ros.files import output_folder
 from refmrac_ros.report import compare as _lib
 from refmrac_ros.report.compare import compare, load_run
 
@@ -27,6 +28,7 @@ def main(argv: list[str] | None = None) -> int:
         raise ConfigError("--label", f"{len(args.label)} labels for {len(args.runs)} runs")
     if not (args.window > 0):
         raise ConfigError("--window", "must be positive")
+    output_folder(args.out)                      # before loading the runs
     labels = args.label + [None] * (len(args.runs) - len(args.label))
     runs = [load_run(p, lab) for p, lab in zip(args.runs, labels, strict=False)]
     _, text = compare(runs, args.out, args.after, args.window, args.title, not args.no_plots)

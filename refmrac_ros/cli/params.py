@@ -13,6 +13,7 @@ from pathlib import Path
 
 from refmrac_ros.cli import run_cli
 from refmrac_ros.config import load_scenario
+from refmrac_ros.files import output_file, write_output
 from refmrac_ros.params import dump_params, params_for
 
 
@@ -29,9 +30,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--clock", choices=("sim", "wall"), default="wall")
     ap.add_argument("-o", "--output", type=Path, default=None, help="file to write (default: standard output)")
     args = ap.parse_args(argv)
+    if args.output:
+        output_file(args.output)
     text = render(args.config, args.clock)
     if args.output:
-        args.output.write_text(text)
+        write_output(args.output, text, replace=True)
     else:
         sys.stdout.write(text)
     return 0

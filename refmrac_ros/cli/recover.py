@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from refmrac_ros.cli import run_cli
+from refmrac_ros.files import output_file
 from refmrac_ros.record.mcapio import open_log, recover
 
 
@@ -16,6 +17,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("-o", "--output", type=Path, default=None, help="output (default: <log>-recovered.mcap)")
     args = ap.parse_args(argv)
     dst = args.output or args.log.with_name(args.log.stem + "-recovered.mcap")
+    output_file(dst)
     src, sc = recover(args.log, dst)
     out = open_log(dst)
     total = sum(out.counts.values())

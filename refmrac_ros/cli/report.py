@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from refmrac_ros.cli import run_cli
+from refmrac_ros.files import output_folder
 from refmrac_ros.report import report as _lib
 from refmrac_ros.report.report import report
 
@@ -19,7 +20,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--follower-ns", default="/follower")
     ap.add_argument("--controller-ns", default="/controller")
     args = ap.parse_args(argv)
-    out = args.out or Path(args.log).resolve().parent
+    out = output_folder(args.out) if args.out is not None else Path(args.log).resolve().parent
     rep = report(args.log, out, args.leader_ns, args.follower_ns, args.controller_ns)
     print(rep.text())
     print(f"wrote {out}/report.txt, report.json, tracking.png, estimates.png")

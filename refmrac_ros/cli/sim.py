@@ -17,6 +17,7 @@ from refmrac_ros.cli import run_cli
 from refmrac_ros.config import load_scenario
 from refmrac_ros.core.simulate import SimResult, simulate
 from refmrac_ros.errors import ConfigError
+from refmrac_ros.files import open_output, output_folder, write_output
 from refmrac_ros.orchestration.budget import check_sim_fits
 from refmrac_ros.report.metrics import tracking_metrics
 from refmrac_ros.report.plots import plot_estimates, plot_tracking
@@ -85,13 +86,14 @@ def summary_text(s: dict) -> str:
 
 
 def write_outputs(out: Path, sc, r: SimResult) -> dict:
-    out.mkdir(parents=True, exist_ok=True)
+    output_folder(out)
     s = summarize(sc, r)
-    (out / "summary.json").write_text(json.dumps(s, indent=2) + "\n")
-    (out / "summary.txt").write_text(summary_text(s) + "\n")
-    np.savez_compressed(out / "trajectories.npz", t=r.t, y=r.y, y_m=r.y_m, u=r.u, u_m=r.u_m, e=r.e,
-                        epsilon=r.epsilon, theta=r.theta, rho=r.rho, theta_names=np.array(r.theta_names),
-                        y_meas=r.y_meas, y_m_meas=r.y_m_meas, d=r.d)
+    write_output(out / "summary.json", json.dumps(s, indent=2) + "\n", replace=True)
+    write_output(out / "summary.txt", summary_text(s) + "\n", replace=True)
+    with open_output(out / "trajectories.npz", "wb", replace=True) as fh:
+        np.savez_compressed(fh, t=r.t, y=r.y, y_m=r.y_m, u=r.u, u_m=r.u_m, e=r.e,
+                            epsilon=r.epsilon, theta=r.theta, rho=r.rho, theta_names=np.array(r.theta_names),
+                            y_meas=r.y_meas, y_m_meas=r.y_m_meas, d=r.d)
     title = f"{sc.name}: {sc.description or sc.scheme}"
     plot_tracking(out / "tracking.png", r.t, r.e, r.y, r.y_m, title)
     plot_estimates(out / "estimates.png", r.t, r.theta, r.theta_names, r.u, r.u_m, title)
@@ -115,10 +117,10 @@ def main(argv: list[str] | None = None) -> int:
         sc = sc.with_overrides(rate=args.rate, duration=args.duration, scheme=args.scheme)
     ctrl = sc.make_controller()
     check_sim_fits(sc.steps, 12 + ctrl.n_theta, args.between)
+    out = output_folder(args.out or Path("runs") / f"{sc.name}-sim")    # before the work, not after
     r = simulate(sc.make_leader(), sc.make_plant(), ctrl, sc.steps, between=args.between)
     if not np.all(np.isfinite(r.u)):
         raise ConfigError("controller", "the simulated loop diverged (non-finite u); check gains and sign_kp")
-    out = args.out or Path("runs") / f"{sc.name}-sim"
     s = write_outputs(out, sc, r)
     print(summary_text(s))
     print(f"wrote {out}/summary.txt, summary.json, trajectories.npz, tracking.png, estimates.png")

@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 from refmrac_ros.errors import ConfigError, OutputError
+from refmrac_ros.files import output_folder
 
 LOCK_NAME = ".refmrac-run.lock"
 
@@ -50,17 +51,8 @@ class RunFolder:
     def open(self) -> RunFolder:
         """Create, check and lock the folder; clear it first with ``overwrite``. A ConfigError says why not."""
         path = self.path
-        if path.is_symlink():
-            raise ConfigError("--out", f"{path} is a symlink; give the folder itself")
-        if path.exists() and not path.is_dir():
-            raise ConfigError("--out", f"{path} is a file, not a folder")
-        self.created = not path.exists()
-        try:
-            path.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise ConfigError("--out", f"cannot create {path} ({exc.strerror or exc})") from None
-        if not os.access(path, os.W_OK | os.X_OK):
-            raise ConfigError("--out", f"{path} is not writable")
+        self.created = not path.exists() and not path.is_symlink()
+        output_folder(path, "--out")
         try:
             fd = os.open(path / LOCK_NAME, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o600)
         except OSError as exc:

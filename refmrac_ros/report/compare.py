@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from refmrac_ros.errors import ConfigError
+from refmrac_ros.files import output_folder, write_output
 from refmrac_ros.report.metrics import settling_time, window_max
 
 #: Largest number of shared estimates drawn one panel each.
@@ -204,11 +205,10 @@ def compare(runs: list[Trajectory], out: Path | None, t_after: float | None = No
     rows = [row(tr, t_after, window) for tr in runs]
     text = table_text(rows, t_after, window)
     if out is not None:
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "compare.txt").write_text(text + "\n")
-        (out / "compare.json").write_text(json.dumps({"t_after_s": t_after, "window_s": window, "runs": rows},
-                                                     indent=2) + "\n")
+        out = output_folder(out)
+        write_output(out / "compare.txt", text + "\n", replace=True)
+        write_output(out / "compare.json", json.dumps({"t_after_s": t_after, "window_s": window, "runs": rows},
+                                                      indent=2) + "\n", replace=True)
         if plots:
             plot_compare(out, runs, title)
     return rows, text

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from refmrac_ros.files import write_output
+from refmrac_ros.files import output_folder, write_output
 from refmrac_ros.record.mcapio import RUN_METADATA, LogError, open_log, require_run_log
 from refmrac_ros.report.metrics import tracking_metrics
 from refmrac_ros.report.plots import plot_estimates, plot_tracking
@@ -147,8 +147,7 @@ def report(path, out: Path | None = None, leader_ns="/leader", follower_ns="/fol
         metrics["tracking_measured"] = tracking_metrics(td, e_meas)
     rep = Report(metrics, {"t": td, "e": e, "theta": theta, "rho": diag.channel("rho")})
     if out is not None:
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
+        out = output_folder(out)
         write_output(out / "report.json", json.dumps(metrics, indent=2, default=float) + "\n", replace=True)
         write_output(out / "report.txt", rep.text() + "\n", replace=True)
         if plots:

@@ -224,3 +224,60 @@ def test_a_stalled_recorder_fails_the_run_with_the_missing_counts(domain, tmp_pa
     assert "is missing samples: " in err and "/controller/u " in err and " of 500" in err, err
     s = json.loads((out / "summary.json").read_text())
     assert s["missing"] and all(s["recorded"].get(t, 0) + n == s["published"][t] for t, n in s["missing"].items())
+
+
+def test_a_full_disk_stops_the_run_with_one_line_and_leaves_a_recoverable_log(domain, tmp_path):
+    """ENOSPC through the recorder node on a real 4 MiB file system that fills mid-run.
+
+    The file system is a tmpfs in a mount namespace of the run's own (``unshare --map-root-user
+    --mount``, which needs no root), so nothing is mounted on the host and it disappears with the
+    run; the folder is copied out before that.
+    """
+    script = tmp_path / "full.sh"
+    script.write_text(f"""set -u
+mount -t tmpfs -o size=4m tmpfs {tmp_path}/disk
+{shutil.which('refmrac-run')} config/fig1.yaml --clock wall --duration 8 --out {tmp_path}/disk/run --quiet \\
+    --domain-id {domain} 2>{tmp_path}/err.txt &
+run=$!
+until grep -qs "peers matched" {tmp_path}/disk/run/logs/controller.log; do sleep 0.05; done
+sleep 3
+dd if=/dev/zero of={tmp_path}/disk/filler bs=4k 2>/dev/null
+wait $run; echo $? >{tmp_path}/rc
+cp -a {tmp_path}/disk/run {tmp_path}/copy
+""")
+    (tmp_path / "disk").mkdir()
+    subprocess.run(["unshare", "--map-root-user", "--mount", "sh", str(script)], check=True, timeout=120)
+    err = (tmp_path / "err.txt").read_text()
+    assert (tmp_path / "rc").read_text().strip() == "1", err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert err.startswith(f"refmrac-run: error: recorder stopped writing the log in {tmp_path}/disk/run: ") and \
+        "No space left on device" in err and "refmrac-recover" in err, err
+    p = subprocess.run([shutil.which("refmrac-recover"), str(tmp_path / "copy" / "run.mcap"), "-o",
+                        str(tmp_path / "fixed.mcap")], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert open_log(tmp_path / "fixed.mcap").counts[T["u"]] > 100     # at least the first flushed second
+
+
+def test_a_recorder_stopped_for_12_s_in_sim_mode_still_gives_a_complete_log(domain, tmp_path):
+    """Sim mode waits for a stalled recorder: 12,000 samples (more than the writers' 10,000-deep history), 12 s stop.
+
+    The writers block on a full history and the orchestrator waits at the end, so every published
+    sample is in the log and the run exits 0.
+    """
+    out = tmp_path / "run"
+    proc = subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--duration", "120", "--out", str(out),
+                             "--domain-id", str(domain), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    pid = node_of_run(out, "recorder")
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        time.sleep(12.0)
+    finally:
+        os.kill(pid, signal.SIGCONT)
+    _, err = proc.communicate(timeout=180)
+    assert proc.returncode == 0, err
+    s = json.loads((out / "summary.json").read_text())
+    counts = open_log(out / "run.mcap").counts
+    assert not s["missing"]
+    for t in SAMPLE:
+        assert counts[t] == s["published"][t] == 12000, (t, counts[t], s["published"][t])

@@ -44,10 +44,10 @@ def test_overwrite_unlinks_planted_symlinks_and_never_follows_them(tmp_path):
 
 def test_bad_folders_are_one_line_errors_and_an_early_failure_leaves_nothing(tmp_path):
     (tmp_path / "file").write_text("x")
-    with pytest.raises(ConfigError, match="is a file, not a folder"):
+    with pytest.raises(OutputError, match="is a file, not a folder"):
         RunFolder(tmp_path / "file").open()
     os.symlink(tmp_path, tmp_path / "link")
-    with pytest.raises(ConfigError, match="is a symlink"):
+    with pytest.raises(OutputError, match="is a symlink"):
         RunFolder(tmp_path / "link").open()
     RunFolder(tmp_path / "new").open().close()      # created, nothing written: removed again
     assert not (tmp_path / "new").exists()
