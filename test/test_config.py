@@ -191,3 +191,21 @@ def test_yaml_text_is_read_safely_everywhere(tmp_path):
     bomb = '{a: &a [1,1,1,1,1,1,1,1], b: [*a,*a,*a,*a,*a,*a,*a,*a]}'
     with pytest.raises(ConfigError, match="^reference: is refused at line 1: anchors"):
         build_leader(dict(p, reference=bomb))
+
+
+def test_what_the_config_accepts_the_leader_node_accepts_and_what_it_cannot_take_is_refused_up_front():
+    """One limit for the validator and the nodes: no reference passes the config only to fail in the leader."""
+    from refmrac_ros.params import build_leader, params_for
+
+    def nested(outer):
+        return {"sum": [{"sum": [{"sine": {"amplitude": 1e-3, "frequency": 0.1 * (i + 1), "phase": 0.5 * j}}
+                                 for i in range(64)]} for j in range(outer)]}
+
+    raw = base()
+    raw["leader"]["reference"] = nested(8)            # 512 sines: long, within the node limit
+    sc = scenario_from_dict(raw)
+    leader = build_leader(params_for(sc, nodes=("leader",))["leader"]["ros__parameters"])
+    assert [leader.reference.at(t) for t in (0.0, 1.7, 33.3)] == [sc.reference.at(t) for t in (0.0, 1.7, 33.3)]
+    raw["leader"]["reference"] = nested(64)           # 4096 sines: more than a node parameter holds
+    with pytest.raises(ConfigError, match="^leader.reference: is longer than 200000 characters as a node parameter"):
+        scenario_from_dict(raw)
