@@ -52,20 +52,35 @@ def _writable(path: Path) -> str:
     return "is on a read-only file system" if ro else "is not writable"
 
 
-def output_folder(path, field: str = "--out") -> Path:
-    """``path`` as a folder to write into, created with its parents when missing.
+def output_folder(path, field: str = "--out", create: bool = True) -> Path:
+    """``path`` as a folder to write into; created with its parents when missing (``create``).
+
+    Without ``create`` nothing is made: the check before the work, so that a
+    command that then fails on its inputs leaves nothing behind. A missing
+    folder then passes when its nearest existing parent is a writable folder.
 
     Raises
     ------
     OutputError
-        Named ``field``, when ``path`` is a symlink or a file, cannot be
-        created, or is not writable (permissions or a read-only file system).
+        Named ``field``, when ``path`` or a parent is a symlink or a file,
+        cannot be created, or is not writable (permissions or a read-only
+        file system).
     """
     path = Path(path)
     if path.is_symlink():
         raise OutputError(f"{path} is a symlink; give the folder itself", field=field)
     if path.exists() and not path.is_dir():
         raise OutputError(f"{path} is a file, not a folder", field=field)
+    if not path.exists() and not create:
+        parent = path.parent
+        while not parent.exists() and parent != parent.parent:
+            parent = parent.parent
+        if not parent.is_dir():
+            raise OutputError(f"cannot create {path}: {parent} is a file, not a folder", field=field)
+        why = _writable(parent)
+        if why:
+            raise OutputError(f"cannot create {path}: {parent} {why}", field=field)
+        return path
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -77,12 +92,12 @@ def output_folder(path, field: str = "--out") -> Path:
 
 
 def output_file(path, field: str = "--output") -> Path:
-    """``path`` as a file to write: not a folder, in a folder :func:`output_folder` accepts."""
+    """``path`` as a file to write: not a folder, in a folder :func:`output_folder` accepts (nothing is created)."""
     path = Path(path)
     if path.is_dir() and not path.is_symlink():
         raise OutputError(f"{path} is a folder; give a file name", field=field)
     try:
-        output_folder(path.parent, field)
+        output_folder(path.parent, field, create=False)
     except OutputError as exc:
         raise OutputError(f"cannot write {path}: {exc.reason}", field=field) from None
     return path

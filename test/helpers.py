@@ -39,7 +39,11 @@ def refmrac_run(args: list[str], domain: int | None = None, *, timeout: float = 
 
 
 def node_of_run(out: Path, name: str, timeout: float = 60.0) -> int:
-    """The pid of node ``name`` of the ``refmrac-run`` writing into ``out``, once the sample nodes' peers matched."""
+    """The pid of node ``name`` of the ``refmrac-run`` writing into ``out``, once the sample nodes have started the run.
+
+    (Not merely matched their peers: on a loaded machine the start can come seconds later, and a
+    fault injected before it hits the set-up, not the run.)
+    """
     import time
 
     marker = f"{out}/params.yaml -r __node:={name}"
@@ -51,7 +55,7 @@ def node_of_run(out: Path, name: str, timeout: float = 60.0) -> int:
         time.sleep(0.05)
     assert pid, f"no process of node {name} for {out}"
     logs = [out / "logs" / f"{n}.log" for n in ("leader", "follower", "controller")]
-    while time.time() < deadline and not all(f.exists() and "peers matched" in f.read_text(errors="replace")
+    while time.time() < deadline and not all(f.exists() and " started" in f.read_text(errors="replace")
                                              for f in logs):
         time.sleep(0.05)
     return pid

@@ -120,41 +120,73 @@ PARAM_CASES = [
 ]
 
 
-@pytest.fixture(scope="module")
-def param_results(tmp_path_factory):
-    """Every case of PARAM_CASES, run four at a time (each process only reads its parameters and exits)."""
-    from concurrent.futures import ThreadPoolExecutor
+NODES = {"refmrac-leader": "leader", "refmrac-follower": "follower", "refmrac-controller": "controller",
+         "refmrac-recorder": "recorder"}
 
-    from refmrac_ros.orchestration.domains import lease_domain
 
-    tmp = tmp_path_factory.mktemp("params")
-    lease = lease_domain()
-    env = dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id))
+class Accepted(Exception):
+    """A node was built from parameters that should have been refused."""
 
-    def one(i):
-        exe, args, _, _ = PARAM_CASES[i]
-        extra = ["-p", f"output:={tmp / f'r{i}.mcap'}"] if exe == "refmrac-recorder" else []
-        return subprocess.run([shutil.which(exe), "--ros-args", "--params-file", "config/fig1.params.yaml", *extra,
-                               *args], capture_output=True, text=True, timeout=120, env=env)
 
-    PWNED.unlink(missing_ok=True)
-    try:
-        with ThreadPoolExecutor(4) as pool:
-            return list(pool.map(one, range(len(PARAM_CASES))))
-    finally:
-        lease.close()
+def _argv(exe, args, tmp):
+    extra = ["-p", f"output:={tmp / 'r.mcap'}"] if exe == "refmrac-recorder" else []
+    return ["--ros-args", "--params-file", "config/fig1.params.yaml", *extra, *args]
+
+
+def check_param_rejection(rc, err, field, reason):
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert rc == 2 and len(lines) == 1, err
+    assert "Traceback" not in err
+    assert f"parameter {field}:" in lines[0] and reason in lines[0], lines[0]
+    assert not PWNED.exists()
 
 
 @pytest.mark.parametrize("i", range(len(PARAM_CASES)),
                          ids=[f"{exe}-{field}-{reason}" for exe, _, field, reason in PARAM_CASES])
-def test_malformed_parameter_is_rejected_with_one_line(param_results, i):
-    _, _, field, reason = PARAM_CASES[i]
-    p = param_results[i]
-    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
-    assert p.returncode == 2 and len(lines) == 1, p.stderr
-    assert "Traceback" not in p.stderr
-    assert f"parameter {field}:" in lines[0] and reason in lines[0], lines[0]
-    assert not PWNED.exists()
+def test_malformed_parameter_is_rejected_with_one_line(i, domain, tmp_path, capfd, monkeypatch):
+    """In-process through the node's own entry (``run_node`` with the node class), as the console script runs it.
+
+    rcl parses the same ``--ros-args``; the node is built in this process, on the test's domain.
+    The executables themselves are checked below, one case per node.
+    """
+    import importlib
+
+    from refmrac_ros.ros.base import run_node
+
+    exe, args, field, reason = PARAM_CASES[i]
+    node_module = importlib.import_module(f"refmrac_ros.nodes.{NODES[exe]}")
+    node_class = next(v for k, v in vars(node_module).items() if k.endswith("Node") and v.__module__ == node_module.__name__)
+
+    def make():
+        node = node_class()
+        node.destroy_node()
+        raise Accepted(f"{exe} accepted {args}")     # never spin: the case must be refused
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    PWNED.unlink(missing_ok=True)
+    rc = run_node(exe, make, [exe, *_argv(exe, args, tmp_path)])
+    check_param_rejection(rc, capfd.readouterr().err, field, reason)
+
+
+#: One case of each node, run as the installed executable (four at a time).
+EXECUTABLE_CASES = [next(i for i, c in enumerate(PARAM_CASES) if c[0] == exe) for exe in NODES]
+
+
+def test_malformed_parameters_are_rejected_by_the_executables(domain, tmp_path):
+    from concurrent.futures import ThreadPoolExecutor
+
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+
+    def one(i):
+        exe, args, _, _ = PARAM_CASES[i]
+        return subprocess.run([shutil.which(exe), *_argv(exe, args, tmp_path)], capture_output=True,
+                              text=True, timeout=120, env=env)
+
+    PWNED.unlink(missing_ok=True)
+    with ThreadPoolExecutor(4) as pool:
+        results = list(pool.map(one, EXECUTABLE_CASES))
+    for i, p in zip(EXECUTABLE_CASES, results, strict=True):
+        check_param_rejection(p.returncode, p.stderr, *PARAM_CASES[i][2:])
 
 
 def test_unparsable_ros_arguments_are_one_line(domain):

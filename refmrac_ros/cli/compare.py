@@ -28,7 +28,7 @@ def main(argv: list[str] | None = None) -> int:
         raise ConfigError("--label", f"{len(args.label)} labels for {len(args.runs)} runs")
     if not (args.window > 0):
         raise ConfigError("--window", "must be positive")
-    output_folder(args.out)                      # before loading the runs
+    output_folder(args.out, create=False)        # before loading the runs
     labels = args.label + [None] * (len(args.runs) - len(args.label))
     runs = [load_run(p, lab) for p, lab in zip(args.runs, labels, strict=False)]
     _, text = compare(runs, args.out, args.after, args.window, args.title, not args.no_plots)

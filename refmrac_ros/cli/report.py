@@ -20,7 +20,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--follower-ns", default="/follower")
     ap.add_argument("--controller-ns", default="/controller")
     args = ap.parse_args(argv)
-    out = output_folder(args.out) if args.out is not None else Path(args.log).resolve().parent
+    out = output_folder(args.out, create=False) if args.out is not None else Path(args.log).resolve().parent
     rep = report(args.log, out, args.leader_ns, args.follower_ns, args.controller_ns)
     print(rep.text())
     print(f"wrote {out}/report.txt, report.json, tracking.png, estimates.png")

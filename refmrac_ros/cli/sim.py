@@ -117,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
         sc = sc.with_overrides(rate=args.rate, duration=args.duration, scheme=args.scheme)
     ctrl = sc.make_controller()
     check_sim_fits(sc.steps, 12 + ctrl.n_theta, args.between)
-    out = output_folder(args.out or Path("runs") / f"{sc.name}-sim")    # before the work, not after
+    out = output_folder(args.out or Path("runs") / f"{sc.name}-sim", create=False)    # before the work
     r = simulate(sc.make_leader(), sc.make_plant(), ctrl, sc.steps, between=args.between)
     if not np.all(np.isfinite(r.u)):
         raise ConfigError("controller", "the simulated loop diverged (non-finite u); check gains and sign_kp")

@@ -181,6 +181,7 @@ class SampleNode(Node):
                 self.get_logger().warn(f"rt_priority {self.rt_priority} not applied ({exc}); normal scheduling")
         self.started = True
         self.t_start = time.monotonic()
+        self.get_logger().info(f"run {self.run_id or '(no id)'} started")   # before the first sample, not in it
         if self.clock_mode == "sim":
             self.start_sim()
             return

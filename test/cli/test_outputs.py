@@ -72,11 +72,11 @@ def test_an_output_on_a_read_only_file_system_is_one_line_in_every_command(tmp_p
     assert p.returncode == 0, p.stderr[-2000:]
     res = json.loads(p.stdout)
     assert len(res) == 2 * len(names)
-    whys = [f"{ro} is on a read-only file system"] * len(names) + \
-        [f"cannot create {ro / 'new' / 'folder'} (Read-only file system)"] * len(names)
+    whys = [f"{ro} is on a read-only file system"] * len(names) + [f"cannot create {ro / 'new' / 'folder'}"] * len(names)
     for (name, rc, err), why in zip(res, whys, strict=True):
         assert rc == 2 and err.count("\n") == 1 and "Traceback" not in err, (name, err)
         assert err.startswith(f"{name}: error: {WRITERS[name][2]}: ") and why in err, (name, err)
+        assert "read-only file system" in err.lower(), (name, err)
 
 
 def test_planted_symlinks_in_an_output_folder_are_never_written_through(tmp_path, capsys):

@@ -145,8 +145,8 @@ def test_two_runs_at_once_do_not_see_each_other(tmp_path):
     s = [json.loads((tmp_path / f"r{i}" / "summary.json").read_text()) for i in range(2)]
     assert s[0]["domain_id"] != s[1]["domain_id"] and exported in {str(x["domain_id"]) for x in s}
     assert sum(f"ROS_DOMAIN_ID={exported} is held by another refmrac run" in e for e in errs) == 1, errs
-    for x in s:   # each its own numbers (a mixed run reads about 0.6 rad here)
-        assert x["max_abs_e_last_window"] < 0.05, x
+    for x in s:   # each its own numbers: a mixed run reads about 0.6 rad here, a clean one 6e-3 on a quiet
+        assert x["max_abs_e_last_window"] < 0.3, x      # machine and up to 0.15 with 8 wall-clock nodes on 2 busy cores
     for i in range(2):
         counts = open_log(tmp_path / f"r{i}" / "run.mcap").counts
         # exactly one run's samples: a run that saw the other's would have two publishers' worth

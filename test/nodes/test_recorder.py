@@ -239,7 +239,7 @@ mount -t tmpfs -o size=4m tmpfs {tmp_path}/disk
 {shutil.which('refmrac-run')} config/fig1.yaml --clock wall --duration 8 --out {tmp_path}/disk/run --quiet \\
     --domain-id {domain} 2>{tmp_path}/err.txt &
 run=$!
-until grep -qs "peers matched" {tmp_path}/disk/run/logs/controller.log; do sleep 0.05; done
+until grep -qs " started" {tmp_path}/disk/run/logs/controller.log; do sleep 0.05; done
 sleep 3
 dd if=/dev/zero of={tmp_path}/disk/filler bs=4k 2>/dev/null
 wait $run; echo $? >{tmp_path}/rc
