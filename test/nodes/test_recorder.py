@@ -240,7 +240,9 @@ mount -t tmpfs -o size=4m tmpfs {tmp_path}/disk
     --domain-id {domain} 2>{tmp_path}/err.txt &
 run=$!
 until grep -qs " started" {tmp_path}/disk/run/logs/controller.log; do sleep 0.05; done
-sleep 3
+# fill once a few chunks of samples are on the disk (flushed every second), or after 6 s
+i=0; until [ "$(stat -c %s {tmp_path}/disk/run/run.mcap)" -gt 30000 ] || [ $i -ge 120 ]; do sleep 0.05; i=$((i+1)); done
+stat -c %s {tmp_path}/disk/run/run.mcap >{tmp_path}/size_at_fill
 dd if=/dev/zero of={tmp_path}/disk/filler bs=4k 2>/dev/null
 wait $run; echo $? >{tmp_path}/rc
 cp -a {tmp_path}/disk/run {tmp_path}/copy
@@ -255,7 +257,8 @@ cp -a {tmp_path}/disk/run {tmp_path}/copy
     p = subprocess.run([shutil.which("refmrac-recover"), str(tmp_path / "copy" / "run.mcap"), "-o",
                         str(tmp_path / "fixed.mcap")], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
-    assert open_log(tmp_path / "fixed.mcap").counts[T["u"]] > 100     # at least the first flushed second
+    n = open_log(tmp_path / "fixed.mcap").counts.get(T["u"], 0)
+    assert n > 100, (n, (tmp_path / "size_at_fill").read_text(), p.stdout)     # at least the first flushed second
 
 
 def test_a_recorder_stopped_for_12_s_in_sim_mode_still_gives_a_complete_log(domain, tmp_path):
