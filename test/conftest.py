@@ -50,5 +50,5 @@ def figure_runs(tmp_path_factory):
     for fig, dur in FIGURE_RUN_S.items():
         d = tmp_path_factory.mktemp(fig)
         out[fig] = (d, refmrac_run([f"config/{fig}.yaml", "--clock", "sim", "--out", str(d), "--duration", str(dur)],
-                                   timeout=300))
+                                   timeout=300, plots=fig == "fig1"))
     return out

@@ -16,10 +16,11 @@ FIGURE_RUN_S = {"fig1": 30.0, "fig2": 30.0, "fig3": 30.0, "fig4": 30.0}
 
 
 def refmrac_run(args: list[str], domain: int | None = None, *, timeout: float = 240, check: bool = True,
-                quiet: bool = True, **kw) -> subprocess.CompletedProcess:
+                quiet: bool = True, plots: bool = False, **kw) -> subprocess.CompletedProcess:
     """``refmrac-run args`` on ``domain``, or on a domain leased for this call when ``domain`` is None.
 
-    With ``check`` a non-zero exit fails the test with the end of stderr.
+    With ``check`` a non-zero exit fails the test with the end of stderr. Without ``plots`` the
+    report has no figures (about 1.5 s a run saved; the tests that look at figures ask for them).
     """
     from refmrac_ros.orchestration.domains import lease_domain
 
@@ -29,7 +30,8 @@ def refmrac_run(args: list[str], domain: int | None = None, *, timeout: float = 
         kw["env"] = dict(kw.get("env") or os.environ, **lease.env())
     try:
         p = subprocess.run([shutil.which("refmrac-run"), *map(str, args), "--domain-id", str(dom),
-                            *(["--quiet"] if quiet else [])], capture_output=True, text=True, timeout=timeout, **kw)
+                            *(["--quiet"] if quiet else []), *([] if plots else ["--no-plots"])],
+                           capture_output=True, text=True, timeout=timeout, **kw)
     finally:
         if lease is not None:
             lease.close()

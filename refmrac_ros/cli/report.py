@@ -19,11 +19,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--leader-ns", default="/leader")
     ap.add_argument("--follower-ns", default="/follower")
     ap.add_argument("--controller-ns", default="/controller")
+    ap.add_argument("--no-plots", action="store_true", help="metrics only (no tracking.png, estimates.png)")
     args = ap.parse_args(argv)
     out = output_folder(args.out, create=False) if args.out is not None else Path(args.log).resolve().parent
-    rep = report(args.log, out, args.leader_ns, args.follower_ns, args.controller_ns)
+    rep = report(args.log, out, args.leader_ns, args.follower_ns, args.controller_ns, plots=not args.no_plots)
     print(rep.text())
-    print(f"wrote {out}/report.txt, report.json, tracking.png, estimates.png")
+    print(f"wrote {out}/report.txt, report.json" + ("" if args.no_plots else ", tracking.png, estimates.png"))
     return 0
 
 

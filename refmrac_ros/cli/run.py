@@ -295,6 +295,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rt-priority", type=int, default=0, metavar="P",
                     help="wall clock: run the nodes with SCHED_FIFO priority P (1-99; needs the privilege)")
     ap.add_argument("--no-record", action="store_true", help="do not start the recorder (no run.mcap, no report)")
+    ap.add_argument("--no-plots", action="store_true", help="report without its figures (tracking.png, estimates.png)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     ap.add_argument("--record-timeout", type=float, default=20.0, metavar="S",
                     help="seconds to wait at the end for the recorder to take every published sample (default 20); "
@@ -318,10 +319,10 @@ def main(argv: list[str] | None = None) -> int:
                         progress=not args.quiet, expect_subscribers=args.expect_subscribers, params_extra=rt,
                         record_timeout=args.record_timeout)
     with RunFolder(out, args.overwrite) as folder:      # held through the report too
-        return _run_and_report(orch, folder)
+        return _run_and_report(orch, folder, plots=not args.no_plots)
 
 
-def _run_and_report(orch: Orchestrator, folder: RunFolder) -> int:
+def _run_and_report(orch: Orchestrator, folder: RunFolder, plots: bool = True) -> int:
     out = folder.path
     try:
         summary = orch.run(folder)
@@ -341,9 +342,10 @@ def _run_and_report(orch: Orchestrator, folder: RunFolder) -> int:
     if orch.record:
         from refmrac_ros.report.report import report
 
-        rep = report(orch.log_path, out)
+        rep = report(orch.log_path, out, plots=plots)
         print(rep.text())
-        print(f"wrote {orch.log_path}, the report (report.txt, report.json, tracking.png, estimates.png), "
+        figures = ", tracking.png, estimates.png" if plots else ""
+        print(f"wrote {orch.log_path}, the report (report.txt, report.json{figures}), "
               f"summary.json, params.yaml, logs/ in {out}")
     else:
         print(f"wrote {out}/summary.json, params.yaml, logs/")

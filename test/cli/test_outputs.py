@@ -94,3 +94,15 @@ def test_planted_symlinks_in_an_output_folder_are_never_written_through(tmp_path
     (tmp_path / "link").symlink_to(out)
     rc = run_cli("refmrac-sim", main, ["config/fig1.yaml", "--duration", "1", "--out", str(tmp_path / "link")])
     assert rc == 2 and "is a symlink; give the folder itself" in capsys.readouterr().err
+
+
+def test_a_reader_that_goes_away_is_no_traceback():
+    """``refmrac-... | head``: every command's wrapper (run_cli) ends quietly with 141 (128 + SIGPIPE)."""
+    code = ("import sys\nfrom refmrac_ros.cli import run_cli\n"
+            "def main(argv):\n    for _ in range(20000):\n        print('x' * 100)\n    return 0\n"
+            "sys.exit(run_cli('refmrac-x', main))")
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert p.stdout.read(10) == b"x" * 10
+    p.stdout.close()                               # the reader goes away
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=60) == 141 and err == "", err

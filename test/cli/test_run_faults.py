@@ -98,20 +98,49 @@ def test_stale_input_gives_safe_output_and_resumes(domain, tmp_path):
     assert "leader stale" in logs
 
 
-@pytest.mark.parametrize("victim", ["leader", "follower", "controller", "recorder"])
-def test_killing_any_node_stops_the_run_cleanly(domain, tmp_path, victim):
-    out = tmp_path / victim
-    proc = subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--clock", "wall", "--duration", "60",
-                             "--out", str(out), "--domain-id", str(domain), "--quiet"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    pid = node_of_run(out, victim)
-    time.sleep(4.5)  # well into the run (it starts once the recorder too is ready; >= 2 s of samples then)
-    os.kill(pid, signal.SIGKILL)
-    _, err = proc.communicate(timeout=90)
-    assert proc.returncode == 1
-    assert f"node '{victim}' was killed by signal 9" in err and err.strip().count("\n") == 0
+VICTIMS = ["leader", "follower", "controller", "recorder"]
+
+
+@pytest.fixture(scope="module")
+def killed_runs(tmp_path_factory):
+    """Four wall-mode runs at once, each on a domain of its own, one node of each killed with SIGKILL.
+
+    ``{victim: (exit status, stderr, run folder, processes left)}``. At once because each run is
+    mostly waiting on the wall clock; the kill comes 2.5 s after the nodes started the run.
+    """
+    from refmrac_ros.orchestration.domains import lease_domain
+
+    base = tmp_path_factory.mktemp("killed")
+    leases = {v: lease_domain() for v in VICTIMS}
+    procs: dict = {}
+    try:
+        procs = {v: subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--clock", "wall", "--duration",
+                                      "60", "--out", str(base / v), "--domain-id", str(leases[v].domain_id), "--quiet"],
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                     env=dict(os.environ, **leases[v].env()))
+                 for v in VICTIMS}
+        pids = {v: node_of_run(base / v, v, timeout=120) for v in VICTIMS}
+        time.sleep(2.5)      # >= 2 s of samples in every run (the first started no later than the last)
+        for v in VICTIMS:
+            os.kill(pids[v], signal.SIGKILL)
+        errs = {v: procs[v].communicate(timeout=90)[1] for v in VICTIMS}
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+        for lease in leases.values():
+            lease.close()
     time.sleep(0.5)
-    left = subprocess.run(["pgrep", "-f", str(out)], capture_output=True, text=True).stdout.split()
+    return {v: (procs[v].returncode, errs[v], base / v,
+                subprocess.run(["pgrep", "-f", str(base / v)], capture_output=True, text=True).stdout.split())
+            for v in VICTIMS}
+
+
+@pytest.mark.parametrize("victim", VICTIMS)
+def test_killing_any_node_stops_the_run_cleanly(killed_runs, victim):
+    rc, err, out, left = killed_runs[victim]
+    assert rc == 1, err
+    assert f"node '{victim}' was killed by signal 9" in err and err.strip().count("\n") == 0, err
     assert left == []                                            # no orphan
     if victim == "recorder":
         with pytest.raises(IncompleteLogError):
@@ -134,7 +163,7 @@ def test_two_runs_at_once_do_not_see_each_other(tmp_path):
     probe_lease.close()
     env = {k: v for k, v in os.environ.items() if k != "REFMRAC_DOMAIN_HELD"} | {"ROS_DOMAIN_ID": exported}
     procs = [subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--clock", "wall", "--duration", "6",
-                               "--out", str(tmp_path / f"r{i}")], stdout=subprocess.PIPE,
+                               "--out", str(tmp_path / f"r{i}"), "--no-plots"], stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True, env=env)
              for i in range(2)]
     errs = []

@@ -269,7 +269,7 @@ def test_a_recorder_stopped_for_12_s_in_sim_mode_still_gives_a_complete_log(doma
     """
     out = tmp_path / "run"
     proc = subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--duration", "120", "--out", str(out),
-                             "--domain-id", str(domain), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             "--domain-id", str(domain), "--quiet", "--no-plots"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     pid = node_of_run(out, "recorder")
     os.kill(pid, signal.SIGSTOP)

@@ -25,9 +25,12 @@ def record(args):
 @pytest.mark.parametrize("fig", ["fig1", "fig2", "fig3", "fig4"])
 def test_report_matches_offline_simulator(figure_runs, fig):
     d, p = figure_runs[fig]
-    for f in ("report.txt", "report.json", "tracking.png", "estimates.png"):
+    figures = ("tracking.png", "estimates.png") if fig == "fig1" else ()    # the other runs are made --no-plots
+    for f in ("report.txt", "report.json", *figures):
         assert (d / f).stat().st_size > 0, f
-    assert (d / "tracking.png").read_bytes()[:4] == b"\x89PNG"
+    for f in figures:
+        assert (d / f).read_bytes()[:4] == b"\x89PNG"
+    assert fig == "fig1" or not (d / "tracking.png").exists()
     got = json.loads((d / "report.json").read_text())
     sc = load_scenario(f"config/{fig}.yaml").with_overrides(duration=FIGURE_RUN_S[fig])
     ctrl = sc.make_controller()
