@@ -19,8 +19,12 @@ if not any(os.environ.get(k) for k in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDD
 # The console scripts live next to the interpreter running the tests.
 os.environ["PATH"] = os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", "")
 
+import shutil  # noqa: E402
+import tempfile  # noqa: E402
+from concurrent.futures import Future, ThreadPoolExecutor  # noqa: E402
+
 import pytest  # noqa: E402
-from helpers import FIGURE_RUN_S, ROOT, refmrac_run  # noqa: E402
+from helpers import BACKGROUND_JOBS, FIGURE_RUN_S, ROOT, refmrac_run  # noqa: E402
 
 # Relative paths in the tests ("config/fig1.yaml") mean the repository's, from any working directory.
 os.chdir(ROOT)
@@ -52,3 +56,41 @@ def figure_runs(tmp_path_factory):
         out[fig] = (d, refmrac_run([f"config/{fig}.yaml", "--clock", "sim", "--out", str(d), "--duration", str(dur)],
                                    timeout=300, plots=fig == "fig1"))
     return out
+
+
+def pytest_collection_modifyitems(config, items):
+    """The ROS-free tests first (a stable sort): the core fails fast, and the background jobs overlap it."""
+    items.sort(key=lambda item: item.get_closest_marker("ros") is not None)
+
+
+#: The background jobs of this session: test name -> (future result, its workspace folder).
+_BACKGROUND: dict[str, tuple[Future, Path]] = {}
+
+
+def pytest_collection_finish(session):
+    names = {item.originalname for item in session.items}
+    jobs = [n for n in BACKGROUND_JOBS if n in names]
+    if jobs:
+        pool = ThreadPoolExecutor(1, thread_name_prefix="refmrac-background")   # one after another, one core
+        for name in jobs:
+            ws = Path(tempfile.mkdtemp(prefix="refmrac-background-"))
+            _BACKGROUND[name] = (pool.submit(BACKGROUND_JOBS[name], ws), ws)
+        pool.shutdown(wait=False)
+
+
+def pytest_sessionfinish(session):
+    for fut, ws in _BACKGROUND.values():
+        fut.cancel()
+        if fut.done():
+            shutil.rmtree(ws, ignore_errors=True)
+
+
+@pytest.fixture
+def background_job(request, tmp_path):
+    """``(result, workspace)`` of this test's job in ``helpers.BACKGROUND_JOBS``: started at collection, or run now."""
+    name = request.node.originalname
+    if name in _BACKGROUND:
+        fut, ws = _BACKGROUND.pop(name)
+        request.addfinalizer(lambda: shutil.rmtree(ws, ignore_errors=True))
+        return fut.result(timeout=1200), ws
+    return BACKGROUND_JOBS[name](tmp_path), tmp_path

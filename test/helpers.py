@@ -61,3 +61,32 @@ def node_of_run(out: Path, name: str, timeout: float = 60.0) -> int:
                                              for f in logs):
         time.sleep(0.05)
     return pid
+
+
+def tool(*cmd: str, cwd: Path = ROOT, env: dict | None = None, timeout: float = 600) -> subprocess.CompletedProcess:
+    """``cmd`` with its executable from the venv running the tests, output captured."""
+    import sys
+
+    exe = shutil.which(cmd[0], path=str(Path(sys.executable).parent)) or cmd[0]
+    return subprocess.run([exe, *cmd[1:]], cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env)
+
+
+def colcon_build(ws: Path) -> subprocess.CompletedProcess:
+    """Copy the package's git-tracked files to ``ws/src/refmrac_ros`` and ``colcon build`` ``ws``."""
+    src = ws / "src" / "refmrac_ros"
+    files = subprocess.run(["git", "ls-files"], capture_output=True, text=True, check=True, cwd=ROOT).stdout.split()
+    if not files:  # not a git checkout: copy the package parts
+        files = [str(p.relative_to(ROOT)) for p in ROOT.rglob("*") if p.is_file() and ".venv" not in p.parts]
+    for f in files:
+        (src / f).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / f, src / f)
+    return tool("colcon", "build", "--base-paths", "src", cwd=ws)
+
+
+#: Checks that need nothing but a process of their own (the type check, the colcon build): started
+#: in the background once the session's tests are collected (``conftest.pytest_collection_finish``),
+#: so that they use the second core while the ROS-free tests run first; their tests wait for them.
+BACKGROUND_JOBS = {
+    "test_mypy_on_the_core_is_clean": lambda ws: tool("mypy", "--no-incremental"),
+    "test_colcon_build_installs_executables_and_ament_marker": colcon_build,
+}

@@ -1,7 +1,6 @@
 """colcon build of the package (colcon-core and colcon-ros from PyPI), as a ROS user builds it."""
 
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -14,18 +13,8 @@ EXECUTABLES = ["refmrac-leader", "refmrac-follower", "refmrac-controller", "refm
                "refmrac-params"]
 
 
-def test_colcon_build_installs_executables_and_ament_marker(tmp_path):
-    src = tmp_path / "ws" / "src" / "refmrac_ros"
-    files = subprocess.run(["git", "ls-files"], capture_output=True, text=True, check=True).stdout.split()
-    if not files:  # not a git checkout: copy the package parts
-        files = [str(p) for p in Path(".").rglob("*") if p.is_file() and ".venv" not in p.parts]
-    for f in files:
-        (src / f).parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(f, src / f)
-    colcon = Path(sys.executable).parent / "colcon"
-    ws = tmp_path / "ws"
-    p = subprocess.run([str(colcon), "build", "--base-paths", "src"], cwd=ws, capture_output=True, text=True,
-                       timeout=600)
+def test_colcon_build_installs_executables_and_ament_marker(background_job, tmp_path):
+    p, ws = background_job              # helpers.colcon_build, started in the background at collection
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
     prefix = ws / "install" / "refmrac_ros"
     for exe in EXECUTABLES:

@@ -22,8 +22,8 @@ def test_ruff_is_clean():
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-2000:]
 
 
-def test_mypy_on_the_core_is_clean():
-    p = _run("mypy", "--no-incremental")
+def test_mypy_on_the_core_is_clean(background_job):
+    p, _ = background_job               # mypy --no-incremental, started in the background at collection
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-2000:]
 
 

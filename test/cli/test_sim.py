@@ -20,12 +20,14 @@ def test_sim_writes_summary_and_plots(tmp_path):
     assert (out / "tracking.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_sim_bad_config_is_one_line_exit_2(tmp_path):
+def test_sim_bad_config_is_one_line_exit_2(tmp_path, capsys):
+    from refmrac_ros.cli import run_cli
+    from refmrac_ros.cli.sim import main
+
     bad = tmp_path / "bad.yaml"
     bad.write_text((open("config/fig1.yaml").read()).replace("rate: 100.0", "rate: -3"))
-    p = subprocess.run([shutil.which("refmrac-sim"), str(bad), "--out", str(tmp_path / "o")],
-                       capture_output=True, text=True, timeout=120)
-    assert p.returncode == 2
-    assert p.stderr.strip().count("\n") == 0 and "Traceback" not in p.stderr
-    assert "rate" in p.stderr and "positive" in p.stderr
+    assert run_cli("refmrac-sim", main, [str(bad), "--out", str(tmp_path / "o")]) == 2     # in-process: same entry
+    err = capsys.readouterr().err
+    assert err.strip().count("\n") == 0 and "Traceback" not in err
+    assert err.startswith("refmrac-sim: error: ") and "rate" in err and "positive" in err
     assert not (tmp_path / "o").exists()

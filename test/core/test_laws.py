@@ -1,8 +1,6 @@
 """Adaptive laws (refmrac_ros.core.laws): least squares, per-parameter scaling, the step bound, a realistic start."""
 
 import dataclasses
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
@@ -264,11 +262,15 @@ def test_least_squares_works_with_the_robust_modifications_and_the_continuous_de
         assert np.all(np.linalg.norm(r.theta, axis=1) <= 1.2 * th * (1 + 1e-9))
 
 
-def test_refmrac_sim_runs_a_least_squares_scenario(tmp_path):
-    p = subprocess.run([shutil.which("refmrac-sim"), "config/unknown_leader_20_fig2.yaml", "--duration", "30",
-                        "--out", str(tmp_path / "s")], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 0, p.stderr
-    assert "least_squares" in p.stdout
+def test_refmrac_sim_runs_a_least_squares_scenario(tmp_path, capsys):
+    from refmrac_ros.cli import run_cli
+    from refmrac_ros.cli.sim import main
+
+    rc = run_cli("refmrac-sim", main, ["config/unknown_leader_20_fig2.yaml", "--duration", "30", "--out",
+                                       str(tmp_path / "s"), "--between", "0"])
+    out = capsys.readouterr()
+    assert rc == 0, out.err
+    assert "least_squares" in out.out and (tmp_path / "s" / "tracking.png").exists()
 
 
 @pytest.mark.parametrize("settings", [{"forgetting": 0.05, "P_max_factor": 1.0}, {"reset": 0.01}])

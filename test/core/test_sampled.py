@@ -9,8 +9,6 @@ table (``./scripts/bench sampled``) shows the measured values.
 from __future__ import annotations
 
 import dataclasses
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
@@ -246,14 +244,18 @@ def test_every_shipped_scenario_is_valid_with_the_sampled_design():
         assert np.all(np.isfinite(r.u)), cfg.name
 
 
-def test_refmrac_sim_reports_the_error_between_samples(tmp_path):
-    p = subprocess.run([shutil.which("refmrac-sim"), "config/unlike_leader.yaml", "--duration", "60",
-                        "--out", str(tmp_path / "s")], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 0, p.stderr
-    assert "sampled design" in p.stdout and "between samples" in p.stdout and "Nyquist part of u" in p.stdout
-    p = subprocess.run([shutil.which("refmrac-sim"), "config/unlike_leader.yaml", "--between", "1",
-                        "--out", str(tmp_path / "t")], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "--between" in p.stderr
+def test_refmrac_sim_reports_the_error_between_samples(tmp_path, capsys):
+    from refmrac_ros.cli import run_cli
+    from refmrac_ros.cli.sim import main
+
+    assert run_cli("refmrac-sim", main, ["config/unlike_leader.yaml", "--duration", "60", "--out",
+                                         str(tmp_path / "s")]) == 0
+    out = capsys.readouterr().out
+    assert "sampled design" in out and "between samples" in out and "Nyquist part of u" in out
+    assert run_cli("refmrac-sim", main, ["config/unlike_leader.yaml", "--between", "1", "--out",
+                                         str(tmp_path / "t")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--between" in err
 
 
 @pytest.mark.ros
