@@ -27,7 +27,17 @@ from refmrac_ros.core.robust import RobustLaw
 from refmrac_ros.core.schemes import check_scheme, is_baseline, uses_leader_observer, uses_state_feedback
 from refmrac_ros.core.systems import Leader, Plant
 from refmrac_ros.errors import ConfigError, RefmracError
-from refmrac_ros.validators import MAX_WALL_RATE, MAX_WINDOW_SAMPLES, boolean, choice, integer, number, show
+from refmrac_ros.record.settings import RecorderSettings, recorder_settings  # noqa: F401  (re-exported)
+from refmrac_ros.validators import (
+    MAX_WALL_RATE,
+    MAX_WINDOW_SAMPLES,
+    boolean,
+    choice,
+    integer,
+    number,
+    run_id_of,  # noqa: F401  (re-exported)
+    show,
+)
 from refmrac_ros.yamltext import MAX_TEXT_PARAM, load_yaml
 
 CLOCK_MODES = ("wall", "sim")
@@ -331,7 +341,6 @@ def follower_clock_every(p: dict) -> int:
     return integer(p.get("clock_every", 1), "clock_every", 1, 1000)
 
 
-RUN_ID_RE = re.compile(r"[A-Za-z0-9_-]{0,64}")
 NAMESPACE_RE = re.compile(r"(/[A-Za-z_][A-Za-z0-9_]{0,63}){0,8}/?")
 
 
@@ -343,46 +352,8 @@ def namespace_of(p: dict, key: str) -> str:
     return v
 
 
-def run_id_of(p: dict) -> str:
-    """``run_id``: letters, digits, ``_`` and ``-``, at most 64 (empty for nodes started on their own)."""
-    v = p.get("run_id", "")
-    if not isinstance(v, str) or not RUN_ID_RE.fullmatch(v):
-        raise ConfigError("run_id", f"must be up to 64 letters, digits, '_' or '-', got {show(v)}")
-    return v
-
-
 def leader_window(p: dict, max_window: int) -> int:
     """``window``: samples the leader may run ahead in sim mode."""
     return integer(p.get("window", 50), "window", 1, max_window)
 
 
-@dataclass(frozen=True)
-class RecorderSettings:
-    """The recorder node's checked parameters."""
-
-    output: str
-    compression: str
-    chunk_size: int
-    flush_period: float
-    discovery_period: float
-    metadata: dict
-
-
-def recorder_settings(p: dict, compressions) -> RecorderSettings:
-    """``output``, ``compression`` (one of ``compressions``), ``chunk_size``, periods and ``metadata``."""
-    out = p.get("output")
-    if not isinstance(out, str) or not out:
-        raise ConfigError("output", "parameter is required (path of the .mcap file)")
-    comp = p.get("compression")
-    if comp not in compressions:
-        raise ConfigError("compression", f"must be one of {', '.join(compressions)}, got {comp!r:.40}")
-    chunk = integer(p.get("chunk_size"), "chunk_size", 1024, 1 << 30, "2^30")
-    flush = number(p.get("flush_period"), "flush_period", positive=True, hi=60.0)
-    disc = number(p.get("discovery_period"), "discovery_period", positive=True, hi=60.0)
-    try:
-        meta = json.loads(p.get("metadata", "{}"))
-        if not isinstance(meta, dict):
-            raise ValueError
-    except (TypeError, ValueError):
-        raise ConfigError("metadata", "must be a JSON object") from None
-    return RecorderSettings(out, comp, chunk, flush, disc, meta)

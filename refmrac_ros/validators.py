@@ -9,6 +9,7 @@ errors the same way: ``<field>: <reason>``.
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
@@ -111,3 +112,15 @@ def integer(value, path: str, lo: int, hi: int, hi_text: str | None = None) -> i
     if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
         raise ConfigError(path, f"must be an integer from {lo} to {hi_text or hi}, got {value!r:.40}")
     return value
+
+
+#: A run id: what ``refmrac-run`` draws (12 hex digits) or any other of at most 64 such characters.
+RUN_ID_RE = re.compile(r"[A-Za-z0-9_-]{0,64}")
+
+
+def run_id_of(p: dict) -> str:
+    """The ``run_id`` node parameter: letters, digits, ``_`` and ``-``, at most 64 (empty for a node run alone)."""
+    v = p.get("run_id", "")
+    if not isinstance(v, str) or not RUN_ID_RE.fullmatch(v):
+        raise ConfigError("run_id", f"must be up to 64 letters, digits, '_' or '-', got {show(v)}")
+    return v

@@ -23,12 +23,13 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from refmrac_ros.errors import ConfigError, OutputError
-from refmrac_ros.params import recorder_settings, run_id_of
 from refmrac_ros.record.mcapio import COMPRESSIONS, RUN_METADATA, LogError, RunWriter
 from refmrac_ros.record.msgdef import MsgDefError, full_definition
 from refmrac_ros.record.qos import offered_qos_yaml
-from refmrac_ros.ros.base import declare_params, run_node
+from refmrac_ros.record.settings import recorder_settings
+from refmrac_ros.ros.node import declare_params, run_node
 from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, SAMPLE_DEPTH
+from refmrac_ros.validators import run_id_of
 
 #: Topics never recorded unless listed explicitly (graph chatter).
 DEFAULT_EXCLUDE = ("/parameter_events", "/rosout")

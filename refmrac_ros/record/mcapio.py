@@ -10,17 +10,18 @@ from __future__ import annotations
 
 import io
 import os
+import struct
 import tempfile
 import time
+import zlib
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
-from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Message, Metadata, Schema
-from mcap.stream_reader import CRCValidationError, breakup_chunk
+from mcap.stream_reader import CRCValidationError
 from mcap.writer import CompressionType, Writer
 
 from refmrac_ros import __version__
@@ -145,17 +146,28 @@ class RunLog:
     complete: bool = True
 
     def messages(self, topics=None):
-        """``(topic, log_time, publish_time, data)`` in log-time order."""
+        """``(topic, log_time, publish_time, data)`` of the intact messages, in file order.
+
+        One pass over the file, a chunk in memory at a time. The recorder
+        receives and writes on one thread, so for its logs file order is
+        log-time order.
+        """
         want = set(topics) if topics is not None else None
-        with open(self.path, "rb") as f:
-            if self.complete:
-                reader = make_reader(f)
-                for _, channel, msg in reader.iter_messages(topics=list(want) if want else None, log_time_order=True):
-                    yield channel.topic, msg.log_time, msg.publish_time, msg.data
-            else:
-                for topic, msg in _stream_messages(self.path):
-                    if want is None or topic in want:
-                        yield topic, msg.log_time, msg.publish_time, msg.data
+        channels: dict[int, str] = {}
+        for rec in _walk(self.path, Scan()):
+            if isinstance(rec, Message):
+                topic = channels.get(rec.channel_id)
+                if topic is not None and (want is None or topic in want):
+                    yield topic, rec.log_time, rec.publish_time, rec.data
+            elif isinstance(rec, Channel):
+                channels[rec.id] = rec.topic
+
+    def read(self, topics) -> dict[str, list[tuple[int, int, bytes]]]:
+        """``{topic: [(log_time, publish_time, data), ...]}`` for ``topics``, in one pass over the file."""
+        out: dict[str, list[tuple[int, int, bytes]]] = {t: [] for t in topics}
+        for topic, log_time, publish_time, data in self.messages(out):
+            out[topic].append((log_time, publish_time, data))
+        return out
 
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -185,14 +197,6 @@ class Scan:
         """Finished by its writer (summary and footer) and intact."""
         return self.end == "footer" and self.summary and not self.dropped
 
-    def _take(self, rec, keep_messages: bool) -> None:
-        if isinstance(rec, Message):
-            self.counts[rec.channel_id] = self.counts.get(rec.channel_id, 0) + 1
-            if keep_messages:
-                self.records.append(rec)
-        elif isinstance(rec, (Schema, Channel, Metadata)):
-            self.records.append(rec)
-
 
 def _parse(opcode: int, body: bytes):
     stream = ReadDataStream(io.BytesIO(body))
@@ -209,6 +213,93 @@ def _parse(opcode: int, body: bytes):
     return None
 
 
+_RECORD_HEAD = struct.Struct("<BQ")
+_MESSAGE_HEAD = struct.Struct("<HIQQ")     # channel id, sequence, log time, publish time
+
+
+def _chunk_records(chunk: Chunk) -> list:
+    """The records of ``chunk``, its CRC checked: what ``mcap``'s ``breakup_chunk`` gives, about 10x faster.
+
+    Messages are cut straight out of the decompressed bytes with one
+    ``struct`` call each instead of a stream read per field.
+    """
+    if chunk.compression == "zstd":
+        import zstandard
+
+        data = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+    elif chunk.compression == "lz4":
+        import lz4.frame
+
+        data = lz4.frame.decompress(chunk.data)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:
+        raise ValueError(f"unknown chunk compression {chunk.compression!r:.20}")
+    if chunk.uncompressed_crc != 0 and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise CRCValidationError(expected=chunk.uncompressed_crc, actual=zlib.crc32(data), record=chunk)
+    out: list = []
+    pos, n = 0, len(data)
+    while pos < n:
+        opcode, length = _RECORD_HEAD.unpack_from(data, pos)
+        pos += 9
+        if pos + length > n:
+            raise ValueError("a record runs past the end of its chunk")
+        if opcode == Opcode.MESSAGE:
+            cid, seq, log_time, pub_time = _MESSAGE_HEAD.unpack_from(data, pos)
+            out.append(Message(channel_id=cid, sequence=seq, log_time=log_time, publish_time=pub_time,
+                               data=data[pos + 22:pos + length]))
+        elif opcode in (Opcode.CHANNEL, Opcode.SCHEMA):
+            out.append(_parse(opcode, data[pos:pos + length]))
+        pos += length
+    return out
+
+
+def _walk(path, out: Scan):
+    """Yield the intact records of ``path`` in file order (chunks broken up), noting in ``out`` what was found.
+
+    Never raises for damage: see :func:`scan`.
+    """
+    with open(path, "rb") as f:
+        if f.read(len(MAGIC)) != MAGIC:
+            out.end = "no MCAP magic"
+            return
+        size = os.fstat(f.fileno()).st_size
+        while True:
+            offset = f.tell()
+            head = f.read(9)
+            if len(head) < 9:
+                out.end = "truncated" if head or offset < size else "end of file without footer"
+                return
+            opcode, length = head[0], int.from_bytes(head[1:], "little")
+            if length > MAX_RECORD or offset + 9 + length > size:
+                out.end = "truncated"
+                return
+            if opcode in (Opcode.MESSAGE_INDEX, Opcode.CHUNK_INDEX, Opcode.STATISTICS, Opcode.SUMMARY_OFFSET,
+                          Opcode.METADATA_INDEX, Opcode.ATTACHMENT_INDEX):
+                f.seek(length, os.SEEK_CUR)      # indexes: nothing a reader here needs
+                continue
+            body = f.read(length)
+            if opcode == Opcode.FOOTER:
+                out.end = "footer"
+                return
+            if opcode == Opcode.DATA_END:
+                out.summary = True
+                continue
+            try:
+                rec = _parse(opcode, body)
+                recs = _chunk_records(rec) if isinstance(rec, Chunk) else (rec,) if rec is not None else ()
+            except CRCValidationError:
+                out.dropped.append((offset, 9 + length, "CRC mismatch"))
+                continue
+            except Exception as exc:  # noqa: BLE001 - a damaged record raises whatever its parser meets
+                out.dropped.append((offset, 9 + length, f"unreadable ({type(exc).__name__})"))
+                continue
+            for r in recs:
+                if isinstance(r, Message):
+                    out.counts[r.channel_id] = out.counts.get(r.channel_id, 0) + 1
+                yield r
+
+
 def scan(path, keep_messages: bool = True) -> Scan:
     """Walk ``path`` record by record, checking every chunk's CRC; never raises for damage.
 
@@ -220,36 +311,10 @@ def scan(path, keep_messages: bool = True) -> Scan:
     the end of the file (a killed writer) ends the walk.
     """
     out = Scan()
-    with open(path, "rb") as f:
-        if f.read(len(MAGIC)) != MAGIC:
-            out.end = "no MCAP magic"
-            return out
-        size = os.fstat(f.fileno()).st_size
-        while True:
-            offset = f.tell()
-            head = f.read(9)
-            if len(head) < 9:
-                out.end = "truncated" if head or offset < size else "end of file without footer"
-                return out
-            opcode, length = head[0], int.from_bytes(head[1:], "little")
-            if length > MAX_RECORD or offset + 9 + length > size:
-                out.end = "truncated"
-                return out
-            body = f.read(length)
-            if opcode == Opcode.FOOTER:
-                out.end = "footer"
-                return out
-            if opcode == Opcode.DATA_END:
-                out.summary = True
-                continue
-            try:
-                rec = _parse(opcode, body)
-                for r in breakup_chunk(rec, validate_crc=True) if isinstance(rec, Chunk) else (rec,):
-                    out._take(r, keep_messages)
-            except CRCValidationError:
-                out.dropped.append((offset, 9 + length, "CRC mismatch"))
-            except Exception as exc:  # noqa: BLE001 - a damaged record raises whatever its parser meets
-                out.dropped.append((offset, 9 + length, f"unreadable ({type(exc).__name__})"))
+    for rec in _walk(path, out):
+        if keep_messages or not isinstance(rec, Message):
+            out.records.append(rec)
+    return out
 
 
 def _damage(path, sc: Scan) -> str:
@@ -280,15 +345,6 @@ def _from_scan(log: RunLog, sc: Scan) -> None:
         log.counts[ch.topic] = log.counts.get(ch.topic, 0) + sc.counts.get(cid, 0)
         log.qos[ch.topic] = ch.metadata.get("offered_qos_profiles", "")
     log.complete = sc.complete
-
-
-def _stream_messages(path):
-    channels: dict[int, Channel] = {}
-    for rec in scan(path).records:
-        if isinstance(rec, Channel):
-            channels[rec.id] = rec
-        elif isinstance(rec, Message) and rec.channel_id in channels:
-            yield channels[rec.channel_id].topic, rec
 
 
 def open_log(path, allow_incomplete: bool = False) -> RunLog:

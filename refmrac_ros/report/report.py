@@ -40,9 +40,11 @@ class Series:
         return self.values[:, self.names.index(name)]
 
 
-def read_series(log, topic: str, required: bool = True) -> Series | None:
+def read_series(log, topic: str, required: bool = True, messages=None) -> Series | None:
+    """The ``JointState`` samples of ``topic``: from ``messages`` (``RunLog.read``'s list for it) or the log."""
     stamps, logs, rows, names = [], [], [], None
-    for _, log_time, _, data in log.messages([topic]):
+    source = messages if messages is not None else ((lt, pt, d) for _, lt, pt, d in log.messages([topic]))
+    for log_time, _, data in source:
         try:
             st, nm, vals = decode_joint_state(data)
         except CdrError:
@@ -108,12 +110,13 @@ def report(path, out: Path | None = None, leader_ns="/leader", follower_ns="/fol
     """Metrics (and plots into ``out``) of the run log at ``path``."""
     log = require_run_log(open_log(path))
     t = sample_topics(leader_ns, follower_ns, controller_ns)
-    diag = read_series(log, t["diagnostics"])
-    lead = read_series(log, t["leader"])
-    foll = read_series(log, t["follower"])
-    u = read_series(log, t["u"])
-    foll_truth = read_series(log, t["truth"], required=False)
-    lead_truth = read_series(log, t["leader_truth"], required=False)
+    msgs = log.read([t[k] for k in ("diagnostics", "leader", "follower", "u", "truth", "leader_truth")])  # one pass
+    diag = read_series(log, t["diagnostics"], messages=msgs[t["diagnostics"]])
+    lead = read_series(log, t["leader"], messages=msgs[t["leader"]])
+    foll = read_series(log, t["follower"], messages=msgs[t["follower"]])
+    u = read_series(log, t["u"], messages=msgs[t["u"]])
+    foll_truth = read_series(log, t["truth"], required=False, messages=msgs[t["truth"]])
+    lead_truth = read_series(log, t["leader_truth"], required=False, messages=msgs[t["leader_truth"]])
     meta = log.metadata.get(RUN_METADATA, {})
     steps = diag.stamps.size
     if "rate_hz" in meta:

@@ -12,20 +12,14 @@ from __future__ import annotations
 
 import gc
 import os
-import sys
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_msgs.msg import Header
 
-from refmrac_ros.errors import ConfigError, RefmracError
 from refmrac_ros.params import (
     COMMON_DEFAULTS,
     clock_of,
@@ -35,8 +29,8 @@ from refmrac_ros.params import (
     run_id_of,
     steps_of,
 )
-from refmrac_ros.ros.executor import SampleExecutor
 from refmrac_ros.ros.messages import period_ns, stamp_ns
+from refmrac_ros.ros.node import declare_params, run_node  # noqa: F401  (run_node re-exported)
 from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, LATCHED_QOS, START_TOPIC, sample_topics
 
 COMMON_DOCS = {
@@ -59,27 +53,6 @@ MODEL_PARAMS = {
     "c": (list, "output row, n doubles"),
     "x0": (list, "initial state, n doubles"),
 }
-
-
-def declare_params(node: Node, spec: dict) -> dict:
-    """Declare read-only parameters with descriptors; return their values.
-
-    ``spec`` maps a name to ``(default, description)``; a type instead of a
-    default marks a parameter without default (its value is then ``None``
-    unless given).  Values are validated by the callers, which name the
-    parameter in their errors.
-    """
-    values = {}
-    for name, (default, doc) in spec.items():
-        desc = ParameterDescriptor(description=doc, read_only=True, dynamic_typing=True)
-        try:
-            node.declare_parameter(name, None if isinstance(default, type) else default, desc)
-            values[name] = node.get_parameter(name).value
-        except ParameterUninitializedException:
-            values[name] = None
-        except Exception as exc:  # rclpy type errors etc.
-            raise ConfigError(name, f"invalid value ({exc.__class__.__name__})") from None
-    return values
 
 
 class SampleNode(Node):
@@ -237,31 +210,3 @@ class SampleNode(Node):
         arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [st]
         self._diag_pub.publish(arr)
-
-
-def run_node(prog: str, make, args=None) -> int:
-    """``rclpy.init``, build the node, spin, and shut down cleanly.
-
-    A bad parameter ends the process with one line on stderr and status 2.
-    """
-    try:
-        rclpy.init(args=args)
-    except Exception as exc:  # rcl rejects the command line (e.g. a -p value it cannot parse)
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else exc.__class__.__name__
-        print(f"{prog}: error: invalid ROS arguments ({first})", file=sys.stderr)
-        return 2
-    node = None
-    code = 0
-    try:
-        node = make()
-        SampleExecutor(node).spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RefmracError as exc:      # a parameter the core rejects: its one-line message names it
-        print(f"{prog}: error: parameter {exc}", file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
