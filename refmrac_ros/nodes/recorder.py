@@ -80,7 +80,8 @@ class RecorderNode(Node):
         self._diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self.create_timer(disc, self.discover, clock=self._steady)
         self.create_timer(min(flush, 0.5), self.writer.maybe_flush, clock=self._steady)
-        self.create_timer(1.0, self.publish_status, clock=self._steady)
+        # Often enough that the orchestrator, waiting at the end for every sample to be logged, waits little.
+        self.create_timer(0.25, self.publish_status, clock=self._steady)
         self.discover()
 
     # -- discovery ------------------------------------------------------------------
