@@ -71,8 +71,16 @@ def tool(*cmd: str, cwd: Path = ROOT, env: dict | None = None, timeout: float = 
     return subprocess.run([exe, *cmd[1:]], cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env)
 
 
-def colcon_build(ws: Path) -> subprocess.CompletedProcess:
-    """Copy the package's git-tracked files to ``ws/src/refmrac_ros`` and ``colcon build`` ``ws``."""
+def colcon_build(ws: Path) -> dict[str, subprocess.CompletedProcess]:
+    """Copy the package's git-tracked files to ``ws/src/refmrac_ros``, ``colcon build`` ``ws``, and use the result.
+
+    Returns the processes by name: ``build``; then, as ``ros2 run refmrac_ros <exe>`` does (the
+    prefix from the ament index, then ``<prefix>/lib/refmrac_ros/<exe>``), ``prefix`` (the index
+    lookup), ``sim`` (a 2 s ``refmrac-sim`` of the installed copy, its kernels compiled afresh, into
+    ``ws/o``) and ``module`` (where ``import refmrac_ros`` comes from).
+    """
+    import sys
+
     src = ws / "src" / "refmrac_ros"
     files = subprocess.run(["git", "ls-files"], capture_output=True, text=True, check=True, cwd=ROOT).stdout.split()
     if not files:  # not a git checkout: copy the package parts
@@ -80,7 +88,20 @@ def colcon_build(ws: Path) -> subprocess.CompletedProcess:
     for f in files:
         (src / f).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / f, src / f)
-    return tool("colcon", "build", "--base-paths", "src", cwd=ws)
+    out = {"build": tool("colcon", "build", "--base-paths", "src", cwd=ws)}
+    prefix = ws / "install" / "refmrac_ros"
+    site = next((prefix / "lib").glob("python3*/site-packages"), None)
+    if out["build"].returncode != 0 or site is None:
+        return out
+    env = dict(os.environ, AMENT_PREFIX_PATH=str(prefix), PYTHONPATH=str(site))
+    run = dict(capture_output=True, text=True, env=env, cwd=ws, timeout=600)
+    out["prefix"] = subprocess.run([sys.executable, "-c", "from ament_index_python.packages import "
+                                    "get_package_prefix as g; print(g('refmrac_ros'))"], **run)
+    out["sim"] = subprocess.run([str(prefix / "lib" / "refmrac_ros" / "refmrac-sim"),
+                                 str(prefix / "share/refmrac_ros/config/fig1.yaml"), "--duration", "2",
+                                 "--out", str(ws / "o")], **run)
+    out["module"] = subprocess.run([sys.executable, "-c", "import refmrac_ros; print(refmrac_ros.__file__)"], **run)
+    return out
 
 
 #: Checks that need nothing but a process of their own (the type check, the colcon build): started

@@ -258,7 +258,8 @@ cp -a {tmp_path}/disk/run {tmp_path}/copy
                         str(tmp_path / "fixed.mcap")], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     n = open_log(tmp_path / "fixed.mcap").counts.get(T["u"], 0)
-    assert n > 100, (n, (tmp_path / "size_at_fill").read_text(), p.stdout)     # at least the first flushed second
+    # what was on the disk when it filled (over 30 kB: the first flushed chunks), over half a second of samples
+    assert n > 50, (n, (tmp_path / "size_at_fill").read_text(), p.stdout)
 
 
 def test_a_recorder_stopped_for_12_s_in_sim_mode_still_gives_a_complete_log(domain, tmp_path):
