@@ -44,17 +44,44 @@ def domain(monkeypatch):
     lease.close()
 
 
+class FigureRuns(dict):
+    """``{fig: (folder, process)}``, and ``probe``: what an outside subscriber got of Figure 1's run."""
+
+    probe: dict
+
+
 @pytest.fixture(scope="session")
 def figure_runs(tmp_path_factory):
     """The Figure 1-4 scenarios through the nodes in sim mode, recorded: ``{fig: (folder, process)}``.
 
-    Shared by the recorder's and the report's tests (made once, when the first asks).
+    Shared by the recorder's, the report's and the nodes' tests (made once, when the first asks).
+    Figure 1's run also has a probe subscribed to the four sample topics (``.probe``, the
+    samples by topic, as :class:`refmrac_ros.ros.testing.Probe` keeps them): the run waits for it.
     """
-    out = {}
+    import time
+
+    from refmrac_ros.orchestration.domains import lease_domain
+    from refmrac_ros.ros.testing import Probe
+    from refmrac_ros.ros.topics import sample_topics
+
+    out = FigureRuns()
+    t = sample_topics()
     for fig, dur in FIGURE_RUN_S.items():
         d = tmp_path_factory.mktemp(fig)
-        out[fig] = (d, refmrac_run([f"config/{fig}.yaml", "--clock", "sim", "--out", str(d), "--duration", str(dur)],
-                                   timeout=300, plots=fig == "fig1"))
+        args = [f"config/{fig}.yaml", "--clock", "sim", "--out", str(d), "--duration", str(dur)]
+        if fig != "fig1":
+            out[fig] = (d, refmrac_run(args, timeout=300))
+            continue
+        lease = lease_domain()
+        probe = Probe(lease.domain_id, [t["leader"], t["follower"], t["u"], t["diagnostics"]])
+        try:
+            out[fig] = (d, refmrac_run([*args, "--expect-subscribers", "1"], lease.domain_id, timeout=300, plots=True,
+                                       env=dict(os.environ, **lease.env())))
+        finally:
+            time.sleep(0.5)
+            probe.close()
+            lease.close()
+        out.probe = probe.samples
     return out
 
 

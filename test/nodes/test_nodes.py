@@ -9,6 +9,7 @@ import time
 import helpers
 import numpy as np
 import pytest
+from helpers import FIGURE_RUN_S
 
 from refmrac_ros.config import load_scenario
 from refmrac_ros.core.simulate import simulate
@@ -31,23 +32,20 @@ def by_index(samples, rate):
     return {round(stamp / h_ns): vals for _, stamp, _, vals in samples}
 
 
-def test_sim_mode_equals_offline_simulator(domain, tmp_path):
-    # 50 s of Figure 1 (30 s of each figure also run recorded, in the figure_runs fixture)
-    sc = load_scenario("config/fig1.yaml").with_overrides(duration=50.0)
+def test_sim_mode_equals_offline_simulator(figure_runs):
+    """What a subscriber of the topics gets of a sim-mode run is the offline simulator's run, sample for sample.
+
+    The run is Figure 1's of the figure_runs fixture (30 s), with a probe subscribed to the four topics.
+    """
+    sc = load_scenario("config/fig1.yaml").with_overrides(duration=FIGURE_RUN_S["fig1"])
     ref = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
-    probe = Probe(domain, [TOPICS["leader"], TOPICS["follower"], TOPICS["u"], TOPICS["diagnostics"]])
-    try:
-        p = refmrac_run(["config/fig1.yaml", "--clock", "sim", "--out", str(tmp_path / "run"), "--duration", "50",
-                         "--expect-subscribers", "1"], domain)
-    finally:
-        time.sleep(0.5)
-        probe.close()
-    assert p.returncode == 0, p.stderr[-2000:]
-    lead = by_index(probe.samples[TOPICS["leader"]], sc.rate)
-    foll = by_index(probe.samples[TOPICS["follower"]], sc.rate)
-    u = by_index(probe.samples[TOPICS["u"]], sc.rate)
+    _, p = figure_runs["fig1"]
+    samples = figure_runs.probe
+    lead = by_index(samples[TOPICS["leader"]], sc.rate)
+    foll = by_index(samples[TOPICS["follower"]], sc.rate)
+    u = by_index(samples[TOPICS["u"]], sc.rate)
     assert sorted(u) == list(range(sc.steps))          # every sample exactly once
-    assert len(probe.samples[TOPICS["u"]]) == sc.steps
+    assert len(samples[TOPICS["u"]]) == sc.steps
     assert set(range(sc.steps)) <= set(lead) and set(range(sc.steps)) <= set(foll)
     y = np.array([foll[k][0] for k in range(sc.steps)])
     y_m = np.array([lead[k][0] for k in range(sc.steps)])
