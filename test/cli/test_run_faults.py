@@ -66,13 +66,16 @@ def test_stale_input_gives_safe_output_and_resumes(domain, tmp_path):
     L = sample_topics("/gap/leader", "/follower", "/controller")
     relay = LossyRelay(domain, [(T["leader"], L["leader"])], drop=0.0, delay_p=0.0)
     probe = Probe(domain, [T["diagnostics"], T["u"]])
-    sc = load_scenario("config/fig1.yaml").with_overrides(duration=12.0)
+    sc = load_scenario("config/fig1.yaml").with_overrides(duration=8.0)
     extra = {"controller": {"leader_ns": "/gap/leader"}}
 
     import threading
 
     def gap():
-        time.sleep(6.0)
+        # 1.5 s into the run (counted in the controller's samples, so a slow start does not matter)
+        deadline = time.monotonic() + 120
+        while len(probe._raw[T["diagnostics"]]) < 150 and time.monotonic() < deadline:
+            time.sleep(0.01)
         relay.drop = 1.0
         time.sleep(1.0)
         relay.drop = 0.0
@@ -162,7 +165,7 @@ def test_two_runs_at_once_do_not_see_each_other(tmp_path):
     exported = str(probe_lease.domain_id)
     probe_lease.close()
     env = {k: v for k, v in os.environ.items() if k != "REFMRAC_DOMAIN_HELD"} | {"ROS_DOMAIN_ID": exported}
-    procs = [subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--clock", "wall", "--duration", "6",
+    procs = [subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--clock", "wall", "--duration", "3",
                                "--out", str(tmp_path / f"r{i}"), "--no-plots"], stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True, env=env)
              for i in range(2)]
@@ -179,5 +182,5 @@ def test_two_runs_at_once_do_not_see_each_other(tmp_path):
     for i in range(2):
         counts = open_log(tmp_path / f"r{i}" / "run.mcap").counts
         # exactly one run's samples: a run that saw the other's would have two publishers' worth
-        assert counts[T["leader"]] == s[i]["published"][T["leader"]] == 600
+        assert counts[T["leader"]] == s[i]["published"][T["leader"]] == 300
         assert counts["/refmrac/start"] == 1

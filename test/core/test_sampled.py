@@ -260,12 +260,12 @@ def test_refmrac_sim_reports_the_error_between_samples(tmp_path, capsys):
 
 @pytest.mark.ros
 def test_wall_mode_runs_the_sampled_design(tmp_path):
-    """5 s of config/unlike_leader.yaml on wall time: the nodes take `design` and track."""
-    p = refmrac_run(["config/unlike_leader.yaml", "--clock", "wall", "--duration", "5", "--out", tmp_path / "w",
+    """3 s of config/unlike_leader.yaml on wall time: the nodes take `design` and track."""
+    p = refmrac_run(["config/unlike_leader.yaml", "--clock", "wall", "--duration", "3", "--out", tmp_path / "w",
                      "--no-record"], timeout=120)
     params = yaml.safe_load((tmp_path / "w" / "params.yaml").read_text())
     assert params["controller"]["ros__parameters"]["design"] == "sampled"
-    sc = load_scenario("config/unlike_leader.yaml").with_overrides(duration=5.0)
+    sc = load_scenario("config/unlike_leader.yaml").with_overrides(duration=3.0)
     ref = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
     # wall timing is not deterministic; the error stays the size of the offline run's transient
     final = float(p.stdout.split("final max |e|")[1].split()[0])

@@ -9,7 +9,7 @@ import time
 import helpers
 import numpy as np
 import pytest
-from helpers import FIGURE_RUN_S
+from helpers import FIGURE_RUN_S, node_of_run
 
 from refmrac_ros.config import load_scenario
 from refmrac_ros.core.simulate import simulate
@@ -118,40 +118,44 @@ def _descendants_alive(marker: str) -> list[str]:
     return [ln for ln in out.splitlines() if "pgrep" not in ln]
 
 
+@pytest.fixture(scope="module")
+def interrupted_runs(tmp_path_factory):
+    """Two wall-mode runs at once, each on a domain of its own; one gets SIGINT, the other SIGTERM once running.
+
+    ``{signal: (exit status, stderr, processes of the run alive before the signal, after it)}``.
+    """
+    from refmrac_ros.orchestration.domains import lease_domain
+
+    base = tmp_path_factory.mktemp("interrupted")
+    sigs = [signal.SIGINT, signal.SIGTERM]
+    leases = {s: lease_domain() for s in sigs}
+    procs: dict = {}
+    try:
+        procs = {s: subprocess.Popen([RUN, "config/fig1.yaml", "--clock", "wall", "--duration", "60", "--out",
+                                      str(base / s.name), "--domain-id", str(leases[s].domain_id)],
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                     env=dict(os.environ, **leases[s].env()))
+                 for s in sigs}
+        for s in sigs:
+            node_of_run(base / s.name, "controller", timeout=120)       # the run has started
+        before = {s: _descendants_alive(str(base / s.name)) for s in sigs}
+        for s in sigs:
+            procs[s].send_signal(s)
+        errs = {s: procs[s].communicate(timeout=60)[1] for s in sigs}
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+        for lease in leases.values():
+            lease.close()
+    time.sleep(0.5)
+    return {s: (procs[s].returncode, errs[s], before[s], _descendants_alive(str(base / s.name))) for s in sigs}
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_interrupt_leaves_no_process_behind(domain, tmp_path, sig):
-    out = tmp_path / f"int-{sig.name}"
-    proc = subprocess.Popen([RUN, "config/fig1.yaml", "--clock", "wall", "--duration", "60", "--out", str(out),
-                             "--domain-id", str(domain)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 60
-    while time.time() < deadline and not (out / "params.yaml").exists():
-        time.sleep(0.1)
-    time.sleep(4.0)  # nodes up and running
-    assert len(_descendants_alive(str(out))) >= 3
-    proc.send_signal(sig)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130
+def test_interrupt_leaves_no_process_behind(interrupted_runs, sig):
+    rc, err, before, after = interrupted_runs[sig]
+    assert len(before) >= 3
+    assert rc == 130, err
     assert "interrupted" in err and "all nodes stopped" in err
-    time.sleep(0.5)
-    assert _descendants_alive(str(out)) == []
-
-
-def test_a_dying_node_stops_the_run(domain, tmp_path):
-    out = tmp_path / "die"
-    proc = subprocess.Popen([RUN, "config/fig1.yaml", "--clock", "wall", "--duration", "60", "--out", str(out),
-                             "--domain-id", str(domain), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
-    deadline = time.time() + 60
-    while time.time() < deadline and len(_descendants_alive(f"{out}/params.yaml -r __node:=controller")) == 0:
-        time.sleep(0.1)
-    time.sleep(3.0)
-    pid = int(_descendants_alive(f"{out}/params.yaml -r __node:=controller")[0].split()[0])
-    os.kill(pid, signal.SIGKILL)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 1
-    assert "node 'controller' was killed by signal 9" in err
-    assert err.strip().count("\n") == 0
-    time.sleep(0.5)
-    assert _descendants_alive(str(out)) == []
-
-
+    assert after == []

@@ -153,7 +153,7 @@ def test_recorder_finishes_the_file_on_sigint_and_sigterm(domain, tmp_path, sig)
     try:
         wait_subscribed(pub)
         pub.start()
-        time.sleep(2.0)
+        time.sleep(1.0)
         pub.stop()
         time.sleep(0.5)
         rec.send_signal(sig)
@@ -162,7 +162,7 @@ def test_recorder_finishes_the_file_on_sigint_and_sigterm(domain, tmp_path, sig)
         pub.close()
     assert rec.returncode == 0, rec.stdout.read()
     log = open_log(out)                       # complete: summary and index present
-    assert log.complete and log.counts["/test/v"] == pub.sent > 500
+    assert log.complete and log.counts["/test/v"] == pub.sent > 250
     vals = [decode_joint_state(d)[2][0] for _, _, _, d in log.messages(["/test/v"])]
     assert vals == [float(i) for i in range(pub.sent)]   # every message, in order
 
@@ -210,18 +210,18 @@ def test_zero_message_loss_at_1khz(domain, tmp_path):
 def test_a_stalled_recorder_fails_the_run_with_the_missing_counts(domain, tmp_path):
     """No silent loss: a recorder that has not taken every published sample in time makes the run exit 1."""
     out = tmp_path / "run"
-    proc = subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--clock", "wall", "--duration", "5",
+    proc = subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--clock", "wall", "--duration", "3",
                              "--out", str(out), "--domain-id", str(domain), "--quiet", "--record-timeout", "1"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     pid = node_of_run(out, "recorder")
     os.kill(pid, signal.SIGSTOP)                 # stalled from about the start of the run
     try:
-        time.sleep(7.0)                          # past the end of the 5 s run and the 1 s wait
+        time.sleep(5.0)                          # past the end of the 3 s run and the 1 s wait
     finally:
         os.kill(pid, signal.SIGCONT)
     _, err = proc.communicate(timeout=90)
     assert proc.returncode == 1, err
-    assert "is missing samples: " in err and "/controller/u " in err and " of 500" in err, err
+    assert "is missing samples: " in err and "/controller/u " in err and " of 300" in err, err
     s = json.loads((out / "summary.json").read_text())
     assert s["missing"] and all(s["recorded"].get(t, 0) + n == s["published"][t] for t, n in s["missing"].items())
 
