@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import subprocess
@@ -111,3 +112,29 @@ BACKGROUND_JOBS = {
     "test_mypy_on_the_core_is_clean": lambda ws: tool("mypy", "--no-incremental"),
     "test_colcon_build_installs_executables_and_ament_marker": colcon_build,
 }
+
+
+@contextlib.contextmanager
+def wall_runs_at_once(base: Path, names, args: list[str]):
+    """``{name: Popen}`` of one ``refmrac-run args --out base/<name>`` per name, all at once, each on its own domain.
+
+    Wall-mode runs mostly wait on the clock, so several share the two cores well. On leaving, a
+    run still going is killed and the domains are given back.
+    """
+    from refmrac_ros.orchestration.domains import lease_domain
+
+    leases = {n: lease_domain() for n in names}
+    procs: dict = {}
+    try:
+        procs = {n: subprocess.Popen([shutil.which("refmrac-run"), *args, "--out", str(base / n), "--domain-id",
+                                      str(leases[n].domain_id)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True, env=dict(os.environ, **leases[n].env()))
+                 for n in names}
+        yield procs
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+        for lease in leases.values():
+            lease.close()

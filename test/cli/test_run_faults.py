@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers import node_of_run
+from helpers import node_of_run, wall_runs_at_once
 
 from refmrac_ros.cli.run import Orchestrator
 from refmrac_ros.config import load_scenario
@@ -111,28 +111,14 @@ def killed_runs(tmp_path_factory):
     ``{victim: (exit status, stderr, run folder, processes left)}``. At once because each run is
     mostly waiting on the wall clock; the kill comes 2.5 s after the nodes started the run.
     """
-    from refmrac_ros.orchestration.domains import lease_domain
-
     base = tmp_path_factory.mktemp("killed")
-    leases = {v: lease_domain() for v in VICTIMS}
-    procs: dict = {}
-    try:
-        procs = {v: subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--clock", "wall", "--duration",
-                                      "60", "--out", str(base / v), "--domain-id", str(leases[v].domain_id), "--quiet"],
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                     env=dict(os.environ, **leases[v].env()))
-                 for v in VICTIMS}
+    with wall_runs_at_once(base, VICTIMS, ["config/fig1.yaml", "--clock", "wall", "--duration", "60",
+                                           "--quiet"]) as procs:
         pids = {v: node_of_run(base / v, v, timeout=120) for v in VICTIMS}
         time.sleep(2.5)      # >= 2 s of samples in every run (the first started no later than the last)
         for v in VICTIMS:
             os.kill(pids[v], signal.SIGKILL)
         errs = {v: procs[v].communicate(timeout=90)[1] for v in VICTIMS}
-    finally:
-        for p in procs.values():
-            if p.poll() is None:
-                p.kill()
-        for lease in leases.values():
-            lease.close()
     time.sleep(0.5)
     return {v: (procs[v].returncode, errs[v], base / v,
                 subprocess.run(["pgrep", "-f", str(base / v)], capture_output=True, text=True).stdout.split())

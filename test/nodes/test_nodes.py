@@ -1,6 +1,5 @@
 """Integration tests of the node set, started without launch, each test on its own domain."""
 
-import os
 import shutil
 import signal
 import subprocess
@@ -9,7 +8,7 @@ import time
 import helpers
 import numpy as np
 import pytest
-from helpers import FIGURE_RUN_S, node_of_run
+from helpers import FIGURE_RUN_S, node_of_run, wall_runs_at_once
 
 from refmrac_ros.config import load_scenario
 from refmrac_ros.core.simulate import simulate
@@ -124,32 +123,18 @@ def interrupted_runs(tmp_path_factory):
 
     ``{signal: (exit status, stderr, processes of the run alive before the signal, after it)}``.
     """
-    from refmrac_ros.orchestration.domains import lease_domain
-
     base = tmp_path_factory.mktemp("interrupted")
-    sigs = [signal.SIGINT, signal.SIGTERM]
-    leases = {s: lease_domain() for s in sigs}
-    procs: dict = {}
-    try:
-        procs = {s: subprocess.Popen([RUN, "config/fig1.yaml", "--clock", "wall", "--duration", "60", "--out",
-                                      str(base / s.name), "--domain-id", str(leases[s].domain_id)],
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                     env=dict(os.environ, **leases[s].env()))
-                 for s in sigs}
-        for s in sigs:
-            node_of_run(base / s.name, "controller", timeout=120)       # the run has started
-        before = {s: _descendants_alive(str(base / s.name)) for s in sigs}
-        for s in sigs:
-            procs[s].send_signal(s)
-        errs = {s: procs[s].communicate(timeout=60)[1] for s in sigs}
-    finally:
-        for p in procs.values():
-            if p.poll() is None:
-                p.kill()
-        for lease in leases.values():
-            lease.close()
+    sigs = {s.name: s for s in (signal.SIGINT, signal.SIGTERM)}
+    with wall_runs_at_once(base, sigs, ["config/fig1.yaml", "--clock", "wall", "--duration", "60"]) as procs:
+        for name in sigs:
+            node_of_run(base / name, "controller", timeout=120)       # the run has started
+        before = {name: _descendants_alive(str(base / name)) for name in sigs}
+        for name, s in sigs.items():
+            procs[name].send_signal(s)
+        errs = {name: procs[name].communicate(timeout=60)[1] for name in sigs}
     time.sleep(0.5)
-    return {s: (procs[s].returncode, errs[s], before[s], _descendants_alive(str(base / s.name))) for s in sigs}
+    return {s: (procs[name].returncode, errs[name], before[name], _descendants_alive(str(base / name)))
+            for name, s in sigs.items()}
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
