@@ -341,6 +341,11 @@ def follower_clock_every(p: dict) -> int:
     return integer(p.get("clock_every", 1), "clock_every", 1, 1000)
 
 
+def follower_record_window(p: dict, max_window: int) -> int:
+    """``record_window``: sim mode, how many samples the follower may be ahead of the recorder (0: no wait)."""
+    return integer(p.get("record_window", 0), "record_window", 0, max_window)
+
+
 NAMESPACE_RE = re.compile(r"(/[A-Za-z_][A-Za-z0-9_]{0,63}){0,8}/?")
 
 

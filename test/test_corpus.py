@@ -104,6 +104,7 @@ PARAM_CASES = [
     ("refmrac-follower", ["-p", "clock:=moon"], "clock", "must be one of"),
     ("refmrac-follower", ["-p", "clock_every:=0"], "clock_every", "integer from 1"),
     ("refmrac-follower", ["-p", "steps:=-3"], "steps", "non-negative"),
+    ("refmrac-follower", ["-p", "clock:=sim", "-p", "record_window:=20000"], "record_window", "integer from 0 to 5000"),
     ("refmrac-controller", ["-p", "sigma0:=0.1"], "M0", "switching sigma needs"),
     ("refmrac-controller", ["-p", "dead_zone:=-1.0"], "dead_zone", "at least 0"),
     ("refmrac-controller", ["-p", "theta_max:=1.0"], "theta_max", "outside the projection ball"),

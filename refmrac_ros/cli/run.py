@@ -37,7 +37,7 @@ from refmrac_ros.orchestration.runfolder import RunFolder, auto_folder
 from refmrac_ros.orchestration.summary import RunSummary, git_revision
 from refmrac_ros.params import check_wall_rate, dump_params, params_for
 from refmrac_ros.ros.monitor import Monitor
-from refmrac_ros.ros.topics import CLOCK_TOPIC, sample_topics
+from refmrac_ros.ros.topics import CLOCK_TOPIC, SAMPLE_DEPTH, sample_topics
 
 
 class Orchestrator:
@@ -103,6 +103,8 @@ class Orchestrator:
                  for name in self.node_names()}
         if self.record:
             extra["recorder"] = dict(extra.get("recorder", {}), **self.recorder_params())
+            if self.clock == "sim":       # pause for a recorder that falls behind rather than lose samples
+                extra["follower"].setdefault("record_window", SAMPLE_DEPTH // 2)
         params = params_for(sc, self.clock, nodes=self.node_names(), extra=extra)
         for name in params:
             params[name]["ros__parameters"]["wait_for_start"] = True
@@ -204,6 +206,9 @@ class Orchestrator:
             if samples != last_samples:
                 last_samples, last_change = samples, time.monotonic()
             elif time.monotonic() - last_change > self.stall_timeout:
+                if foll.get("waiting_for_recorder") == "True":
+                    raise RunError(f"run paused at sample {samples} for {self.stall_timeout:g} s waiting for the "
+                                   f"recorder, which logged nothing meanwhile (see {self.out / 'logs' / 'recorder.log'})")
                 raise RunError(f"run stalled at sample {samples} for {self.stall_timeout:g} s")
             if ctrl.get("done") == "True" and foll.get("done") == "True":
                 break

@@ -4,6 +4,11 @@ Publishes ``y`` (and ``x`` when ``publish_state``) once per sample, as the
 channels of one ``JointState`` on ``<follower_ns>/signals``, and holds
 the last ``u`` received over each period.  In ``sim`` mode it is the source
 of sim time: after applying ``u_k`` it publishes ``y_{k+1}`` and ``/clock``.
+With ``record_window`` > 0 (``refmrac-run`` sets it when it records a sim-mode
+run) it also waits whenever it is that many samples ahead of the recorder,
+as the recorder's status says: since every node paces on this one, a stalled
+recorder then pauses the run instead of losing samples from the writers'
+histories.
 
 Real-world conditions (all off by default, see :mod:`refmrac_ros.core.disturbance`):
 ``noise_std`` adds seeded white noise to the published ``y``; an
@@ -14,16 +19,26 @@ node also publishes the true ``y`` and ``d`` on ``<follower_ns>/truth``.
 
 from __future__ import annotations
 
+import json
 import sys
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from refmrac_ros.params import build_plant, follower_clock_every
+from refmrac_ros.params import build_plant, follower_clock_every, follower_record_window
 from refmrac_ros.ros.base import MODEL_PARAMS, SampleNode, run_node
 from refmrac_ros.ros.cdr import CdrError, ForeignSampleError, JointStateCodec
 from refmrac_ros.ros.messages import set_stamp
-from refmrac_ros.ros.topics import CLOCK_QOS, CLOCK_TOPIC, SAMPLE_QOS, TRUTH_CHANNELS, follower_channels
+from refmrac_ros.ros.topics import (
+    CLOCK_QOS,
+    CLOCK_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    SAMPLE_DEPTH,
+    SAMPLE_QOS,
+    TRUTH_CHANNELS,
+    follower_channels,
+)
 
 
 class FollowerNode(SampleNode):
@@ -37,6 +52,7 @@ class FollowerNode(SampleNode):
         "noise_seed": (0, "seed of the measurement noise"),
         "input_disturbance": ("", "d(t) added to u: YAML/JSON description (constant, sine, step, noise, sum); '' = none"),
         "changes": ("", "scheduled plant changes: YAML/JSON list of {at, A, b, c, b_scale}; '' = none"),
+        "record_window": (0, "sim mode: wait while this many samples ahead of the recorder's count; 0 = never wait"),
     }
     PHASE = 0.0
 
@@ -62,9 +78,16 @@ class FollowerNode(SampleNode):
         self.u_received = 0
         self.u_rejected = 0
         self.clock_every = follower_clock_every(self.p)
+        # The recorder's writers keep SAMPLE_DEPTH samples for it: never run further ahead than half that.
+        self.record_window = follower_record_window(self.p, SAMPLE_DEPTH // 2) if self.clock_mode == "sim" else 0
+        self.recorded = 0              # samples of our topic in the log, per the recorder's newest status
+        self.waiting = False           # a step held back until the recorder catches up
+        self.recorder_waits = 0
         if self.clock_mode == "sim":
             self.pub_clock = self.sample_publisher(ClockMsg, CLOCK_TOPIC, CLOCK_QOS)
             self.clock_msg = ClockMsg()
+        if self.record_window:
+            self.sample_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self.on_status, 10, raw=False)
 
     def peer_topics(self):
         return [self.topics["follower"]], [self.topics["u"]]
@@ -116,6 +139,31 @@ class FollowerNode(SampleNode):
             return
         if u is not None:
             self.u_last = u
+        if self.record_window and self.k - self.recorded >= self.record_window:
+            self.waiting = True            # stepped by on_status once the recorder has caught up
+            self.recorder_waits += 1
+            self.get_logger().info(f"waiting for the recorder ({self.k - self.recorded} samples behind)",
+                                   throttle_duration_sec=5.0)
+            return
+        self._advance_sim()
+
+    def on_status(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name != "refmrac/recorder":
+                continue
+            values = {kv.key: kv.value for kv in st.values}
+            if values.get("run_id", "") != self.run_id:
+                continue           # another run's recorder
+            try:
+                self.recorded = int(json.loads(values.get("counts", "{}")).get(self.topics["follower"], 0))
+            except (ValueError, TypeError, AttributeError):
+                continue
+            if self.waiting and self.k - self.recorded < self.record_window and not self.done:
+                self.waiting = False
+                self._advance_sim()
+
+    def _advance_sim(self) -> None:
+        """Apply the held ``u`` over sample ``k``, then publish sample ``k + 1`` (and ``/clock``)."""
         self.plant.advance(self.u_last)
         self.k += 1
         t_ns = self.k * self.h_ns
@@ -139,7 +187,8 @@ class FollowerNode(SampleNode):
         return {"published": self.published, "u_received": self.u_received, "u_rejected": self.u_rejected,
                 "y": self.plant.output(), "truth_published": self.truth_published,
                 "clock_published": self.clock_published,
-                "model": self.plant.current_segment, "foreign": self.foreign}
+                "model": self.plant.current_segment, "foreign": self.foreign,
+                "waiting_for_recorder": self.waiting, "recorder_waits": self.recorder_waits}
 
 
 def main(args=None) -> int:

@@ -265,8 +265,10 @@ cp -a {tmp_path}/disk/run {tmp_path}/copy
 def test_a_recorder_stopped_for_12_s_in_sim_mode_still_gives_a_complete_log(domain, tmp_path):
     """Sim mode waits for a stalled recorder: 12,000 samples (more than the writers' 10,000-deep history), 12 s stop.
 
-    The writers block on a full history and the orchestrator waits at the end, so every published
-    sample is in the log and the run exits 0.
+    The follower, which paces every node, pauses 5,000 samples ahead of the recorder's count (its
+    ``record_window``), so the writers never drop a sample from their history; the orchestrator waits
+    at the end. Every published sample is in the log and the run exits 0. (Without the pause the
+    writers overwrote about 1,800 samples of each topic.)
     """
     out = tmp_path / "run"
     proc = subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--duration", "120", "--out", str(out),
@@ -285,3 +287,4 @@ def test_a_recorder_stopped_for_12_s_in_sim_mode_still_gives_a_complete_log(doma
     assert not s["missing"]
     for t in SAMPLE:
         assert counts[t] == s["published"][t] == 12000, (t, counts[t], s["published"][t])
+    assert "waiting for the recorder (5000 samples behind)" in (out / "logs" / "follower.log").read_text()
