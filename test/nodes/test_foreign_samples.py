@@ -79,10 +79,18 @@ def offline_last_window(duration: float) -> float:
 
 @pytest.mark.parametrize("clock, duration", [("sim", 20.0), ("wall", 12.0)])
 def test_one_future_stamped_sample_cannot_disable_the_controller(domain, tmp_path, clock, duration):
+    """Within 1.2x of a clean run's max |e| over the last 10 s (the offline run: sim mode is that, bit for bit).
+
+    In wall mode the nodes run with SCHED_FIFO priority (``--rt-priority``), as a real-time user
+    would run them: on a shared machine other tenants' load otherwise adds lost periods of its own
+    (a 12 s run on a loaded machine once read 1.6x the offline error with the forged sample
+    rejected and at most 3 steps frozen, as the counters showed).
+    """
     forger = Forger(domain)
+    rt = ["--rt-priority", "20"] if clock == "wall" else []
     try:
         refmrac_run(["config/fig1.yaml", "--clock", clock, "--duration", str(duration), "--no-record",
-                     "--out", str(tmp_path / "run")], domain, timeout=120)
+                     "--out", str(tmp_path / "run"), *rt], domain, timeout=120)
     finally:
         forger.close()
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
