@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 import yaml
-from helpers import refmrac_run
+from helpers import FIGURE_RUN_S, refmrac_run
 
 from refmrac_ros.record.mcapio import open_log
 from refmrac_ros.ros.cdr import decode_joint_state
@@ -54,17 +54,21 @@ def test_replay_reproduces_recorded_sequence_and_spacing(domain, tmp_path):
     assert abs(span_got - span_want) < 0.1 * span_want, (span_got, span_want)
 
 
-def test_controller_runs_against_replayed_topics(domain, tmp_path):
+def test_controller_runs_against_replayed_topics(domain, tmp_path, figure_runs):
+    """A controller node alone, fed the leader's and follower's samples of a log, gives the log's u bit for bit.
+
+    The log is Figure 1's figure run (30 s, sim mode), replayed at 0.7x its recorded pace.
+    """
     from refmrac_ros.cli.params import render
 
-    rec = tmp_path / "sim"
-    record(["config/fig1.yaml", "--clock", "sim", "--duration", "20", "--out", str(rec)])
+    rec = figure_runs["fig1"][0]
+    steps = round(FIGURE_RUN_S["fig1"] * 100)
     log = open_log(rec / "run.mcap")
     recorded_u = [decode_joint_state(d)[2][0] for _, _, _, d in log.messages([T["u"]])]
     params = yaml.safe_load(render("config/fig1.yaml", "sim"))
     # The log's samples carry its run's id: a node driven by them takes that id (else they are foreign).
     run_id = log.metadata["refmrac_run"]["run_id"]
-    params["controller"]["ros__parameters"].update(steps=2000, use_sim_time=False, run_id=run_id)
+    params["controller"]["ros__parameters"].update(steps=steps, use_sim_time=False, run_id=run_id)
     pf = tmp_path / "ctrl.yaml"
     pf.write_text(yaml.safe_dump(params))
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
@@ -73,11 +77,11 @@ def test_controller_runs_against_replayed_topics(domain, tmp_path):
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         p = subprocess.run([shutil.which("refmrac-replay"), str(rec / "run.mcap"), "--topics", T["leader"],
-                            T["follower"], "--wait-subscribers", "1", "--delay", "1.0", "--rate", "0.25"],
+                            T["follower"], "--wait-subscribers", "1", "--delay", "1.0", "--rate", "0.7"],
                            capture_output=True, text=True, timeout=120, env=env)
         assert p.returncode == 0, p.stderr
         deadline = time.time() + 60
-        while time.time() < deadline and len(probe._raw[T["u"]]) < 2000:
+        while time.time() < deadline and len(probe._raw[T["u"]]) < steps:
             time.sleep(0.1)
         got = [s[3][0] for s in probe.samples[T["u"]]]
     finally:
