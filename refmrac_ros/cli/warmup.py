@@ -4,7 +4,10 @@ The set-up step of ``./scripts/demo`` and ``./scripts/test`` runs it, so that
 the first simulation, node or test after a fresh clone does not pay for the
 compilation (about 40 s on the reference machine). It runs a few steps of
 every shipped scenario, with each adaptive law and design, through both the
-offline loop and the nodes' per-sample step code.
+offline loop and the nodes' per-sample step code, and of followers behind
+leaders of first and second order without a loop of their own (the shapes
+numba specialises on that no shipped scenario has: no ``Lambda_e`` for a
+first-order leader).
 """
 
 from __future__ import annotations
@@ -42,9 +45,41 @@ def warm(config_dir: Path = CONFIG_DIR, steps: int = 20) -> int:
     return n
 
 
+def warm_unlike_leaders(steps: int = 20) -> int:
+    """A few steps behind random leaders of order 1 (``of_xm``) and 2 (``of_ym``), both designs and both laws."""
+    import numpy as np
+
+    from refmrac_ros.core.controller import AdaptiveController
+    from refmrac_ros.core.design import nominal_design
+    from refmrac_ros.core.laws import GRADIENT, LEAST_SQUARES
+    from refmrac_ros.core.lti import poly_from_roots
+    from refmrac_ros.core.random_models import random_model
+    from refmrac_ros.core.reference import Reference
+    from refmrac_ros.core.systems import Leader, Plant
+
+    rng = np.random.default_rng(0)
+    plant = random_model(rng, 3, 1)
+    ref = Reference("sine", (0.1, 0.4, 0.0))
+    n = 0
+    for n_m, scheme in ((1, "of_xm"), (2, "of_ym")):
+        leader = random_model(rng, n_m, 1)
+        P_m, Lam = poly_from_roots([-1.0]), poly_from_roots([-2.0] * (plant.n - 1))
+        Lam_e = poly_from_roots([-2.0] * (n_m - 1)) if n_m >= 2 else None
+        nd = nominal_design(scheme, plant, leader, P_m, Lam, Lam_e)
+        for design in ("continuous", "sampled"):
+            for law in (GRADIENT, LEAST_SQUARES):
+                c = AdaptiveController(scheme=scheme, n=plant.n, n_m=n_m, P_m=P_m, rate=100.0, Gamma=5.0, gamma=5.0,
+                                       sign_kp=int(np.sign(nd.rho)), theta0=nd.theta, rho0=nd.rho, Lambda=Lam,
+                                       Lambda_e=Lam_e, hold="foh", design=design, law=law)
+                simulate(Leader(leader, np.zeros(n_m), ref, 0.01), Plant(plant, 0.01), c, steps, between=10)
+                n += 1
+    return n
+
+
 def main(argv=None) -> int:
     t0 = time.monotonic()
     n = warm()
+    warm_unlike_leaders()
     print(f"[setup] numba kernels compiled and cached ({n} scenarios, {time.monotonic() - t0:.1f} s)",
           file=sys.stderr)
     return 0
