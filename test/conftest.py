@@ -24,7 +24,7 @@ import tempfile  # noqa: E402
 from concurrent.futures import Future, ThreadPoolExecutor  # noqa: E402
 
 import pytest  # noqa: E402
-from helpers import BACKGROUND_JOBS, FIGURE_RUN_S, ROOT, refmrac_run  # noqa: E402
+from helpers import BACKGROUND_JOBS, FIGURE_2_RECORDER_STOP_S, FIGURE_RUN_S, ROOT, node_of_run, refmrac_run  # noqa: E402
 
 # Relative paths in the tests ("config/fig1.yaml") mean the repository's, from any working directory.
 os.chdir(ROOT)
@@ -57,7 +57,12 @@ def figure_runs(tmp_path_factory):
     Shared by the recorder's, the report's and the nodes' tests (made once, when the first asks).
     Figure 1's run also has a probe subscribed to the four sample topics (``.probe``, the
     samples by topic, as :class:`refmrac_ros.ros.testing.Probe` keeps them): the run waits for it.
+    Figure 2's run is 120 s (12,000 samples, more than the writers' history) and its recorder is
+    stopped for ``FIGURE_2_RECORDER_STOP_S`` once the run has started: the run must come out
+    complete and with the offline simulator's numbers all the same.
     """
+    import signal
+    import threading
     import time
 
     from refmrac_ros.orchestration.domains import lease_domain
@@ -69,6 +74,20 @@ def figure_runs(tmp_path_factory):
     for fig, dur in FIGURE_RUN_S.items():
         d = tmp_path_factory.mktemp(fig)
         args = [f"config/{fig}.yaml", "--clock", "sim", "--out", str(d), "--duration", str(dur)]
+        if fig == "fig2":
+            def stop_recorder(d=d):
+                pid = node_of_run(d, "recorder", timeout=120)
+                os.kill(pid, signal.SIGSTOP)
+                try:
+                    time.sleep(FIGURE_2_RECORDER_STOP_S)
+                finally:
+                    os.kill(pid, signal.SIGCONT)
+
+            stopper = threading.Thread(target=stop_recorder, daemon=True)
+            stopper.start()
+            out[fig] = (d, refmrac_run(args, timeout=300, check=False))
+            stopper.join(timeout=60)
+            continue
         if fig != "fig1":
             out[fig] = (d, refmrac_run(args, timeout=300))
             continue

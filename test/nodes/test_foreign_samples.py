@@ -121,6 +121,21 @@ def test_a_second_publisher_on_a_sample_topic_is_named_and_refused(domain, tmp_p
     assert "/controller/u has 2 publishers, expected 1" in p.stderr and "/impostor" in p.stderr, p.stderr
 
 
+def _first_done_status(path) -> float:
+    """Seconds from a log's first ``/diagnostics`` message to its first status saying ``done``."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    from refmrac_ros.record.mcapio import open_log
+
+    msgs = open_log(path).read(["/diagnostics"])["/diagnostics"]
+    for log_time, _, data in msgs:
+        if any(kv.key == "done" and kv.value == "True" for st in deserialize_message(data, DiagnosticArray).status
+               for kv in st.values):
+            return (log_time - msgs[0][0]) / 1e9
+    raise AssertionError(f"{path}: no status says done")
+
+
 def test_a_log_replayed_into_a_live_run_is_foreign_to_it(domain, tmp_path, figure_runs):
     """The replayed samples, statuses and start message carry the old run's id: the live run ignores them."""
     import os
@@ -128,6 +143,7 @@ def test_a_log_replayed_into_a_live_run_is_foreign_to_it(domain, tmp_path, figur
     from refmrac_ros.ros.testing import Probe
 
     log = figure_runs["fig1"][0] / "run.mcap"
+    done_at = _first_done_status(log)
     probe = Probe(domain, [T["u"]])
     replay = []
 
@@ -136,9 +152,10 @@ def test_a_log_replayed_into_a_live_run_is_foreign_to_it(domain, tmp_path, figur
         while time.time() < deadline and not probe.samples[T["u"]]:
             time.sleep(0.05)
         # The log is a sim-mode run (about 20x real time): its samples replayed at 1/20 come at 100 Hz;
-        # its statuses ("done" at the end) and start message at their own pace.
+        # its start message at its own pace, and its statuses from 1 s before the first "done" one.
         for args in (["--topics", T["leader"], T["follower"], "--rate", "0.05"],
-                     ["--topics", "/diagnostics", "/refmrac/start"]):
+                     ["--topics", "/refmrac/start"],
+                     ["--topics", "/diagnostics", "--start-offset", f"{max(0.0, done_at - 1.0):.3f}"]):
             replay.append(subprocess.Popen([shutil.which("refmrac-replay"), str(log), *args],
                                            env=dict(os.environ, ROS_DOMAIN_ID=str(domain)),
                                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
@@ -146,8 +163,9 @@ def test_a_log_replayed_into_a_live_run_is_foreign_to_it(domain, tmp_path, figur
     t = threading.Thread(target=start_replay_once_the_run_is_live, daemon=True)
     t.start()
     try:
-        p = refmrac_run(["config/fig1.yaml", "--clock", "wall", "--duration", "10", "--no-record",
-                         "--out", str(tmp_path / "run")], domain, timeout=120)
+        # 6 s: the replayed "done" statuses come about 1 s into it
+        p = refmrac_run(["config/fig1.yaml", "--clock", "wall", "--duration", "6", "--no-record",
+                         "--out", str(tmp_path / "run"), "--rt-priority", "20"], domain, timeout=120)
     finally:
         t.join(timeout=60)
         probe.close()
@@ -156,7 +174,7 @@ def test_a_log_replayed_into_a_live_run_is_foreign_to_it(domain, tmp_path, figur
             r.communicate()
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert s["counters"]["foreign"] > 100, s["counters"]      # the replayed samples reached it, unused
-    assert s["samples"] == s["steps"] == 1000                  # not ended early by the replayed "done" statuses
+    assert s["samples"] == s["steps"] == 600                   # not ended early by the replayed "done" statuses
     # Its own numbers: mixed with the log's samples it would read about 0.6 rad. (The replay's CPU load on
     # two cores may cost a few periods in wall mode, so this is not the 1.2x of the forged-stamp test.)
-    assert s["max_abs_e_last_window"] < 2 * offline_last_window(10.0), p.stdout
+    assert s["max_abs_e_last_window"] < 2 * offline_last_window(6.0), p.stdout

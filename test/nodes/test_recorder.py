@@ -9,7 +9,7 @@ import threading
 import time
 
 import pytest
-from helpers import node_of_run, refmrac_run
+from helpers import FIGURE_2_RECORDER_STOP_S, node_of_run, refmrac_run
 
 from refmrac_ros.record.mcapio import IncompleteLogError, open_log
 from refmrac_ros.record.qos import parse_offered
@@ -262,26 +262,18 @@ cp -a {tmp_path}/disk/run {tmp_path}/copy
     assert n > 50, (n, (tmp_path / "size_at_fill").read_text(), p.stdout)
 
 
-def test_a_recorder_stopped_for_12_s_in_sim_mode_still_gives_a_complete_log(domain, tmp_path):
+def test_a_recorder_stopped_for_12_s_in_sim_mode_still_gives_a_complete_log(figure_runs):
     """Sim mode waits for a stalled recorder: 12,000 samples (more than the writers' 10,000-deep history), 12 s stop.
 
     The follower, which paces every node, pauses 5,000 samples ahead of the recorder's count (its
     ``record_window``), so the writers never drop a sample from their history; the orchestrator waits
     at the end. Every published sample is in the log and the run exits 0. (Without the pause the
-    writers overwrote about 1,800 samples of each topic.)
+    writers overwrote about 1,800 samples of each topic.) The run is Figure 2's figure run, whose
+    numbers the report tests compare with the offline simulator's.
     """
-    out = tmp_path / "run"
-    proc = subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--duration", "120", "--out", str(out),
-                             "--domain-id", str(domain), "--quiet", "--no-plots"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
-    pid = node_of_run(out, "recorder")
-    os.kill(pid, signal.SIGSTOP)
-    try:
-        time.sleep(12.0)
-    finally:
-        os.kill(pid, signal.SIGCONT)
-    _, err = proc.communicate(timeout=180)
-    assert proc.returncode == 0, err
+    out, proc = figure_runs["fig2"]
+    assert FIGURE_2_RECORDER_STOP_S == 12.0
+    assert proc.returncode == 0, proc.stderr[-2000:]
     s = json.loads((out / "summary.json").read_text())
     counts = open_log(out / "run.mcap").counts
     assert not s["missing"]
