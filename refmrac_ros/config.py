@@ -134,8 +134,23 @@ _CORE_FIELDS = {"P0": "controller.law", "law": "controller.law",
 # Scenario
 # ---------------------------------------------------------------------------
 
+class _Timed:
+    """``h`` and ``steps`` of a run of ``rate`` (Hz) for ``duration`` (s)."""
+
+    rate: float
+    duration: float
+
+    @property
+    def h(self) -> float:
+        return 1.0 / self.rate
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.duration * self.rate))
+
+
 @dataclass(kw_only=True)
-class Scenario:
+class Scenario(_Timed):
     """A validated scenario (see module docstring)."""
 
     name: str
@@ -172,14 +187,6 @@ class Scenario:
     controller_design: str = "continuous"
     #: ``controller.law``: the paper's gradient law (default) or least squares.
     law: AdaptiveLaw = GRADIENT
-
-    @property
-    def h(self) -> float:
-        return 1.0 / self.rate
-
-    @property
-    def steps(self) -> int:
-        return int(round(self.duration * self.rate))
 
     def make_leader(self) -> Leader:
         return Leader(self.leader, self.k_1m, self.reference, self.h, self.leader_x0, self.leader_noise)
@@ -242,7 +249,7 @@ def _x0(d: dict, path: str, n: int) -> np.ndarray:
     return x0
 
 
-def _k_1m(value, leader: StateSpace) -> np.ndarray:
+def _k_1m(value, leader: StateSpace, check_loop: bool = True) -> np.ndarray:
     path = "leader.k_1m"
     if value == "paper":
         k = _aircraft.k_1m.copy()
@@ -257,7 +264,7 @@ def _k_1m(value, leader: StateSpace) -> np.ndarray:
     if k.size != leader.n:
         raise ConfigError(path, f"must have n_m = {leader.n} entries, got {k.size}")
     eig = np.linalg.eigvals(leader.A + np.outer(leader.b, k))
-    if np.max(eig.real) >= 0:
+    if check_loop and np.max(eig.real) >= 0:
         raise ConfigError(path, f"leader loop A_m + b_m k_1m^T is not stable (eigenvalues {np.round(eig, 4).tolist()})")
     return k
 
@@ -408,8 +415,13 @@ def parse_changes(value, plant: StateSpace, sign: int | None, duration: float,
     return tuple(out)
 
 
-def scenario_from_dict(raw) -> Scenario:
-    """Validate a parsed YAML mapping and build a :class:`Scenario`."""
+def scenario_from_dict(raw, *, leader_loop: bool = True) -> Scenario:
+    """Validate a parsed YAML mapping and build a :class:`Scenario`.
+
+    Without ``leader_loop`` the leader's own loop ``A_m + b_m k_1m^T`` may be
+    unstable: a formation's follower tracking another follower, whose input
+    (its controller's) keeps it bounded (the remark after Theorem 5.1).
+    """
     check_keys(raw, "", _TOP)
     name = raw["name"]
     if not isinstance(name, str) or not NAME_RE.fullmatch(name):
@@ -432,7 +444,7 @@ def scenario_from_dict(raw) -> Scenario:
     ld = check_keys(raw["leader"], "leader", _LEADER)
     leader = _model(ld, "leader")
     leader_x0 = _x0(ld, "leader", leader.n)
-    k_1m = _k_1m(ld["k_1m"], leader)
+    k_1m = _k_1m(ld["k_1m"], leader, leader_loop)
     reference = parse_reference(ld["reference"], "leader.reference")
     for where, value in (("leader.reference", ld["reference"]), ("plant.input_disturbance", p.get("input_disturbance")),
                          ("plant.changes", p.get("changes"))):
@@ -502,10 +514,146 @@ def scenario_from_dict(raw) -> Scenario:
     return sc
 
 
+def is_formation(raw) -> bool:
+    """A parsed config is a formation when it has a ``followers:`` list (in place of ``plant:``)."""
+    return isinstance(raw, dict) and "followers" in raw
+
+
 def load_scenario(path) -> Scenario:
     """Read and validate a scenario YAML file."""
     path = Path(path)
     raw = read_yaml_file(path)  # plain data only, never objects
     if raw is None:
         raise ConfigError(str(path), "is empty")
+    if is_formation(raw):
+        raise ConfigError("followers", "this is a formation: refmrac-sim simulates it; the nodes do not run "
+                                       "formations yet")
     return scenario_from_dict(raw)
+
+
+# ---------------------------------------------------------------------------
+# Formations (issue #14): one leader, followers that track it or each other
+# ---------------------------------------------------------------------------
+
+_FORMATION_TOP = {k: v for k, v in _TOP.items() if k != "plant"} | {"followers": True}
+_FOLLOWER = {"name": True, "tracks": True, "plant": True, "scheme": False, "controller": False,
+             "publish_state": False}
+
+
+@dataclass
+class FormationMember:
+    """One follower of a formation: whom it tracks, and its pair as a one-follower :class:`Scenario`.
+
+    In ``pair`` the tracked member is the leader: the real leader, or the
+    tracked follower's plant with no loop of its own (``k_1m = 0``).
+    """
+
+    name: str
+    tracks: str
+    publish_state: bool
+    pair: Scenario
+
+
+@dataclass
+class Formation(_Timed):
+    """A validated formation: the members in the order their ``tracks`` links allow."""
+
+    name: str
+    description: str
+    rate: float
+    duration: float
+    members: list[FormationMember]
+    raw: dict = field(default_factory=dict)
+
+    def make_leader(self) -> Leader:
+        return next(m.pair for m in self.members if m.tracks == "leader").make_leader()
+
+    def make_followers(self):
+        """Fresh :class:`refmrac_ros.core.formation.Follower` objects, in the order of the links."""
+        from refmrac_ros.core.formation import Follower
+
+        return [Follower(m.name, m.tracks, m.pair.make_plant(), m.pair.make_controller()) for m in self.members]
+
+
+def _uses_x_m(scheme: str) -> bool:
+    return scheme.endswith("_xm")
+
+
+def formation_from_dict(raw) -> Formation:
+    """Validate a parsed formation mapping (a ``followers:`` list in place of ``plant:``).
+
+    Each follower has ``name``, ``tracks`` (``leader`` or another follower's
+    name), its ``plant``, and optionally its ``scheme``, ``controller``
+    (entries over the top-level ``controller``) and ``publish_state``. Every
+    error names the follower: unknown names, cycles, duplicate names, more
+    than 64 followers, an ``x_m`` scheme behind a follower that does not
+    publish its state, and every pair's own checks (assumptions (A1), (A2),
+    relative degrees, the tracked member's order as ``n_m``).
+    """
+    from refmrac_ros.core.formation import LEADER, MAX_FOLLOWERS, formation_order
+
+    check_keys(raw, "", _FORMATION_TOP)
+    name = raw["name"]
+    if not isinstance(name, str) or not NAME_RE.fullmatch(name):
+        raise ConfigError("name", "must be 1-64 characters of letters, digits, '_', '.', '-' (it names the run folder)")
+    fl = raw["followers"]
+    if not isinstance(fl, list) or not fl:
+        raise ConfigError("followers", "must be a list of one or more followers")
+    if len(fl) > MAX_FOLLOWERS:
+        raise ConfigError("followers", f"{len(fl)} followers, more than the {MAX_FOLLOWERS} supported")
+    entries: dict[str, tuple[int, dict]] = {}
+    for i, f in enumerate(fl):
+        f = check_keys(f, f"followers[{i}]", _FOLLOWER)
+        name = f["name"]
+        if not isinstance(name, str) or not NAME_RE.fullmatch(name) or name == LEADER:
+            raise ConfigError(f"followers[{i}].name", f"must be 1-64 letters, digits, '_', '.', '-' and not "
+                                                      f"'leader', got {_show(name)}")
+        if name in entries:
+            raise ConfigError(f"followers[{i}].name", f"duplicate name {name!r} (also followers[{entries[name][0]}])")
+        if not isinstance(f["tracks"], str):
+            raise ConfigError(f"followers[{i}].tracks", f"must be 'leader' or a follower's name, got {_show(f['tracks'])}")
+        entries[name] = (i, f)
+    order = formation_order({n: f["tracks"] for n, (_, f) in entries.items()})
+    schemes = {n: _guard(f"followers[{i}].scheme", check_scheme, f.get("scheme", raw["scheme"]))
+               for n, (i, f) in entries.items()}
+    members: list[FormationMember] = []
+    for name in order:
+        i, f = entries[name]
+        where = f"followers[{i}]"
+        publish = boolean(f.get("publish_state", uses_state_feedback(schemes[name])), f"{where}.publish_state")
+        ctrl = f.get("controller", {})
+        if not isinstance(ctrl, dict):
+            raise ConfigError(f"{where}.controller", "must be a mapping (entries over the top-level controller)")
+        whom = f["tracks"]
+        if whom == LEADER:
+            leader_raw = raw["leader"]
+        else:
+            j, g = entries[whom]
+            if _uses_x_m(schemes[name]) and not next(m.publish_state for m in members if m.name == whom):
+                raise ConfigError(f"{where}.scheme", f"{schemes[name]} needs the state x of {whom!r}, which does "
+                                                     f"not publish it; give followers[{j}] publish_state: true")
+            pred = check_keys(g["plant"], f"followers[{j}].plant", _PLANT)
+            n_pred = _model(pred, f"followers[{j}].plant").n
+            leader_raw = {k: pred[k] for k in ("model", "A", "b", "c", "x0") if k in pred}
+            leader_raw.update(k_1m=[0.0] * n_pred, reference=0.0)
+        pair_raw = {"name": f"{raw['name']}.{name}"[:64], "description": raw.get("description", ""),
+                    "scheme": schemes[name], "rate": raw["rate"], "duration": raw["duration"], "plant": f["plant"],
+                    "leader": leader_raw, "controller": {**raw["controller"], **ctrl}}
+        try:
+            pair = scenario_from_dict(pair_raw, leader_loop=whom == LEADER)
+        except RefmracError as exc:
+            what = exc.field
+            if whom != LEADER and what.startswith("leader"):
+                what = f"tracks ({whom}'s plant as its leader){what[len('leader'):]}"
+            raise exc.at(f"{where}.{what}" if what else where) from None
+        members.append(FormationMember(name, whom, publish, pair))
+    return Formation(raw["name"], raw.get("description", ""), members[0].pair.rate, members[0].pair.duration, members, raw)
+
+
+def load_formation(path) -> Formation:
+    """Read and validate a formation YAML file."""
+    path = Path(path)
+    raw = read_yaml_file(path)
+    if raw is None:
+        raise ConfigError(str(path), "is empty")
+    return formation_from_dict(raw)

@@ -209,3 +209,112 @@ def test_what_the_config_accepts_the_leader_node_accepts_and_what_it_cannot_take
     raw["leader"]["reference"] = nested(64)           # 4096 sines: more than a node parameter holds
     with pytest.raises(ConfigError, match="^leader.reference: is longer than 200000 characters as a node parameter"):
         scenario_from_dict(raw)
+
+
+# -- formations (issue #14, offline) ---------------------------------------------------------
+
+FORMATIONS = {"star": "config/formation_star.yaml", "chain": "config/formation_chain.yaml"}
+
+
+def formation_raw(which: str, duration: float | None = None) -> dict:
+    from refmrac_ros.yamltext import read_yaml_file
+
+    raw = read_yaml_file(Path(FORMATIONS[which]))
+    return raw if duration is None else dict(raw, duration=duration)
+
+
+@pytest.mark.parametrize("which", FORMATIONS)
+def test_shipped_formations_track(which):
+    """Star (3) and chain (4) of followers unlike the leader and each other, 200 s of Figure 2's input:
+    every follower's max |e_i| over the last 10 s below 5e-4 rad and below its first 10 s / 20.
+    """
+    from refmrac_ros.config import formation_from_dict
+    from refmrac_ros.core.formation import simulate_formation
+
+    fm = formation_from_dict(formation_raw(which))
+    assert len(fm.members) == {"star": 3, "chain": 4}[which] and fm.duration == 200.0
+    r = simulate_formation(fm.make_leader(), fm.make_followers(), fm.steps)
+    for m in fm.members:
+        first, last = r.max_abs_e(m.name, 0.0, 10.0), r.max_abs_e(m.name, 190.0)
+        assert last < 5e-4 and last < first / 20, (m.name, first, last)
+    if which == "chain":
+        assert [m.tracks for m in fm.members] == ["leader", "f1", "f2", "f3"]
+
+
+def test_refmrac_sim_runs_a_formation_and_other_commands_say_it_is_one(tmp_path, capsys):
+    import json
+
+    from refmrac_ros.cli import run_cli
+    from refmrac_ros.cli.params import main as params_main
+    from refmrac_ros.cli.sim import main
+
+    cfg = tmp_path / "chain.yaml"
+    cfg.write_text(yaml.safe_dump(formation_raw("chain", duration=30.0)))
+    assert run_cli("refmrac-sim", main, [str(cfg), "--out", str(tmp_path / "s")]) == 0
+    out = capsys.readouterr().out
+    assert "formation formation_chain: 4 followers, 3000 samples" in out
+    s = json.loads((tmp_path / "s" / "summary.json").read_text())
+    assert list(s["followers"]) == ["f1", "f2", "f3", "f4"] and s["followers"]["f3"]["tracks"] == "f2"
+    for f in s["followers"].values():
+        assert f["max_abs_e_last_window"] < f["max_abs_e"] and f["max_abs_e"] < 0.1
+    assert "l2_ratio_to_tracked" not in s["followers"]["f1"] and s["followers"]["f2"]["l2_ratio_to_tracked"] > 0
+    assert (tmp_path / "s" / "formation.png").read_bytes()[:4] == b"\x89PNG"
+    assert {"y_f1", "u_f4", "e_f2", "theta_f3", "y_m"} <= set(np.load(tmp_path / "s" / "trajectories.npz").files)
+    assert run_cli("refmrac-params", params_main, [str(cfg)]) == 2
+    err = capsys.readouterr().err
+    assert err == "refmrac-params: error: followers: this is a formation: refmrac-sim simulates it; the nodes do " \
+                  "not run formations yet\n", err
+
+
+def test_a_formation_of_one_means_the_one_follower_scenario():
+    from refmrac_ros.config import formation_from_dict
+    from refmrac_ros.core.formation import simulate_formation
+    from refmrac_ros.core.simulate import simulate
+
+    raw = base()
+    raw.update(duration=10.0)
+    sc = scenario_from_dict(raw)
+    one = dict(raw)
+    one["followers"] = [{"name": "f1", "tracks": "leader", "plant": one.pop("plant")}]
+    fm = formation_from_dict(one)
+    r = simulate_formation(fm.make_leader(), fm.make_followers(), fm.steps)
+    ref = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
+    assert np.array_equal(r.y["f1"], ref.y) and np.array_equal(r.u["f1"], ref.u)
+    assert np.array_equal(r.theta["f1"], ref.theta)
+
+
+def _f3_of_relative_degree_one(raw):
+    raw["followers"][2].update(plant={"A": [[0.0, 1.0], [-2.0, -3.0]], "b": [0.0, 1.0], "c": [-3.0, -1.0]},
+                               controller={"P_m": {"roots": [-1]}, "Lambda": {"roots": [-2]}})
+    raw["followers"][3]["controller"]["Lambda_e"] = {"roots": [-2]}
+
+
+def _bad(edit):
+    import copy
+
+    raw = copy.deepcopy(formation_raw("chain", duration=10.0))
+    edit(raw)
+    return raw
+
+
+@pytest.mark.parametrize("edit, field, reason", [
+    (lambda r: r["followers"][0].update(tracks="f4"), "followers.f1.tracks", "cycle (f1 -> f4 -> f3 -> f2 -> f1)"),
+    (lambda r: r["followers"][2].update(tracks="f9"), "followers.f3.tracks", "unknown 'f9'"),
+    (lambda r: r["followers"][3].update(name="f2"), "followers[3].name", "duplicate name 'f2' (also followers[1])"),
+    (lambda r: r["followers"][2].update(scheme="of_xm"), "followers[2].scheme",
+     "of_xm needs the state x of 'f2', which does not publish it; give followers[1] publish_state: true"),
+    (lambda r: r.update(followers=[dict(r["followers"][0], name=f"g{i}") for i in range(65)]), "followers",
+     "more than the 64 supported"),
+    # a pair's own assumptions: f4 (n* = 2) behind f3 made of relative degree 1 (n_m* = 1 < n*)
+    (_f3_of_relative_degree_one, "followers[3].tracks (f3's plant as its leader)",
+     "relative degree n_m* = 1 is below n* = 2 (assumption A2)"),
+    (lambda r: r["followers"][1].update(controller={"sign_kp": 1}), "followers[1].controller.sign_kp",
+     "stated sign +1 differs from the plant's k_p"),
+])
+def test_malformed_formations_are_one_line_naming_the_follower(edit, field, reason):
+    from refmrac_ros.config import formation_from_dict
+
+    with pytest.raises(RefmracError) as exc:
+        formation_from_dict(_bad(edit))
+    assert exc.value.field.startswith(field) and reason in exc.value.reason, str(exc.value)
+    assert "\n" not in str(exc.value)

@@ -1,7 +1,9 @@
 """``refmrac-sim``: run a scenario in the offline simulator (no ROS).
 
 Writes ``summary.json``, ``summary.txt``, ``trajectories.npz`` and the
-Figure-style plots into ``--out`` and prints the summary.
+Figure-style plots into ``--out`` and prints the summary. A formation config
+(a ``followers:`` list) is simulated follower by follower in the order of
+their ``tracks`` links; its summary has a ``followers`` map.
 """
 
 from __future__ import annotations
@@ -14,13 +16,15 @@ from pathlib import Path
 import numpy as np
 
 from refmrac_ros.cli import run_cli
-from refmrac_ros.config import load_scenario
+from refmrac_ros.config import Formation, formation_from_dict, is_formation, load_scenario
+from refmrac_ros.core.formation import FormationResult, simulate_formation
 from refmrac_ros.core.simulate import SimResult, simulate
 from refmrac_ros.errors import ConfigError
 from refmrac_ros.files import open_output, output_folder, write_output
 from refmrac_ros.orchestration.budget import check_sim_fits
 from refmrac_ros.report.metrics import tracking_metrics
-from refmrac_ros.report.plots import plot_estimates, plot_tracking
+from refmrac_ros.report.plots import plot_estimates, plot_formation, plot_tracking
+from refmrac_ros.yamltext import read_yaml_file
 
 
 def summarize(sc, r: SimResult) -> dict:
@@ -100,6 +104,59 @@ def write_outputs(out: Path, sc, r: SimResult) -> dict:
     return s
 
 
+def summarize_formation(fm: Formation, r: FormationResult) -> dict:
+    """Summary of an offline formation run: per-follower metrics, and the chain's error amplification."""
+    followers = {}
+    for m in fm.members:
+        met = tracking_metrics(r.t, r.e[m.name])
+        followers[m.name] = {"tracks": m.tracks, "scheme": m.pair.scheme, "max_abs_e": met["max_abs_e"],
+                             "max_abs_e_first_window": met["max_abs_e_first_window"],
+                             "max_abs_e_last_window": met["max_abs_e_last_window"], "rms_e": met["rms_e"],
+                             "settling_time_1e-4": met["settling_time_1e-4"], "window_s": met["window_s"],
+                             "theta_final": r.theta[m.name][-1].tolist()}
+    for name, f in followers.items():
+        ahead = f["tracks"]
+        if ahead != "leader":       # string amplification: this error against the one it tracks
+            e, e_ahead = r.e[name], r.e[ahead]
+            f["l2_ratio_to_tracked"] = float(np.linalg.norm(e) / max(np.linalg.norm(e_ahead), 1e-300))
+            f["peak_ratio_to_tracked"] = float(np.max(np.abs(e)) / max(np.max(np.abs(e_ahead)), 1e-300))
+    return {"scenario": fm.name, "rate_hz": fm.rate, "duration_s": fm.duration, "steps": fm.steps,
+            "order": r.order, "followers": followers}
+
+
+def formation_text(s: dict) -> str:
+    lines = [f"formation {s['scenario']}: {len(s['followers'])} followers, {s['steps']} samples at {s['rate_hz']:g} Hz",
+             f"  {'follower':12s} {'tracks':12s} {'max |e|':>10s} {'first 10 s':>10s} {'last 10 s':>10s} "
+             f"{'L2 ratio':>9s}"]
+    for name, f in s["followers"].items():
+        ratio = f"{f['l2_ratio_to_tracked']:.3f}" if "l2_ratio_to_tracked" in f else "-"
+        lines.append(f"  {name:12s} {f['tracks']:12s} {f['max_abs_e']:10.3e} {f['max_abs_e_first_window']:10.3e} "
+                     f"{f['max_abs_e_last_window']:10.3e} {ratio:>9s}")
+    return "\n".join(lines)
+
+
+def _run_formation(raw: dict, out_arg: Path | None) -> int:
+    fm = formation_from_dict(raw)
+    check_sim_fits(fm.steps, 12 * len(fm.members) + sum(m.pair.make_controller().n_theta for m in fm.members), 0)
+    out = output_folder(out_arg or Path("runs") / f"{fm.name}-sim", create=False)
+    r = simulate_formation(fm.make_leader(), fm.make_followers(), fm.steps)
+    if not all(np.all(np.isfinite(u)) for u in r.u.values()):
+        raise ConfigError("controller", "the simulated formation diverged (non-finite u); check gains and sign_kp")
+    output_folder(out)
+    s = summarize_formation(fm, r)
+    write_output(out / "summary.json", json.dumps(s, indent=2) + "\n", replace=True)
+    write_output(out / "summary.txt", formation_text(s) + "\n", replace=True)
+    arrays = {"t": r.t, "y_m": r.y_m, "u_m": r.u_m}
+    for n in r.order:
+        arrays.update({f"y_{n}": r.y[n], f"u_{n}": r.u[n], f"e_{n}": r.e[n], f"theta_{n}": r.theta[n]})
+    with open_output(out / "trajectories.npz", "wb", replace=True) as fh:
+        np.savez_compressed(fh, **arrays)
+    plot_formation(out / "formation.png", r.t, r.y_m, r.y, r.e, r.theta, f"{fm.name}: {len(fm.members)} followers")
+    print(formation_text(s))
+    print(f"wrote {out}/summary.txt, summary.json, trajectories.npz, formation.png")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="refmrac-sim", description=__doc__.splitlines()[0])
     ap.add_argument("config", help="scenario YAML (see config/fig1.yaml)")
@@ -112,6 +169,12 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.between < 0 or args.between == 1 or args.between > 1000:
         raise ConfigError("--between", f"must be 0 (off) or 2 to 1000 points per period, got {args.between}")
+    raw = read_yaml_file(Path(args.config))
+    if is_formation(raw):
+        if args.duration is not None or args.rate is not None or args.scheme is not None:
+            raw = {**raw, **{k: v for k, v in (("duration", args.duration), ("rate", args.rate),
+                                               ("scheme", args.scheme)) if v is not None}}
+        return _run_formation(raw, args.out)
     sc = load_scenario(args.config)
     if args.duration is not None or args.rate is not None or args.scheme is not None:
         sc = sc.with_overrides(rate=args.rate, duration=args.duration, scheme=args.scheme)

@@ -68,3 +68,24 @@ def plot_estimates(path: Path, t, theta, theta_names, u, u_m, title: str, t_u=No
     a2.plot(tu, u, lw=0.8, label="u(t) (follower)")
     a2.set_ylabel("elevator input (model units)")
     return _finish(plt, fig, (a1, a2), path)
+
+
+def plot_formation(path: Path, t, y_m, y: dict, e: dict, theta: dict, title: str) -> Path:
+    """A formation: ``|e_i(t)|`` on a log scale, every ``y_i(t)`` against ``y_m(t)``, and how far each ``theta_i`` moved.
+
+    The last panel is ``||theta_i(t) - theta_i(0)|| / ||theta_i(0)||``: the norms themselves differ by
+    orders of magnitude between followers and hide the adaptation.
+    """
+    plt = _pyplot()
+    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(7.5, 8.5), sharex=True)
+    a1.set_title(title)
+    for name in y:
+        a1.semilogy(t, np.maximum(np.abs(e[name]), 1e-12), lw=0.8, label=name)
+        a2.plot(t, y[name], lw=0.9, label=name)
+        th = np.asarray(theta[name])
+        a3.plot(t, np.linalg.norm(th - th[0], axis=1) / max(float(np.linalg.norm(th[0])), 1e-300), lw=0.9, label=name)
+    a2.plot(t, y_m, "k--", lw=1.2, label="y_m (leader)")
+    a1.set_ylabel("|e_i(t)| (rad)")
+    a2.set_ylabel("y_i(t), y_m(t) (rad)")
+    a3.set_ylabel("||theta_i - theta_i(0)|| / ||theta_i(0)||")
+    return _finish(plt, fig, (a1, a2, a3), path)

@@ -238,6 +238,8 @@ def test_every_shipped_scenario_is_valid_with_the_sampled_design():
         if cfg.name.endswith(".params.yaml"):
             continue
         raw = yaml.safe_load(cfg.read_text())
+        if "followers" in raw:
+            continue                  # formations: test_config.py::test_shipped_formations_track
         raw["controller"]["design"] = "sampled"
         sc = scenario_from_dict(raw)
         r = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
