@@ -210,15 +210,12 @@ class Scenario(_Timed):
     def with_overrides(self, *, rate: float | None = None, duration: float | None = None,
                        scheme: str | None = None) -> Scenario:
         """The same scenario with a different rate, duration or scheme (re-validated)."""
-        raw = dict(self.raw)
-        if rate is not None:
-            raw["rate"] = rate
-        if duration is not None:
-            raw["duration"] = duration
-        if scheme is not None:
-            raw["scheme"] = scheme
-            raw["controller"] = dict(raw["controller"])
-        return scenario_from_dict(raw)
+        return scenario_from_dict(_overridden(self.raw, rate, duration, scheme))
+
+
+def _overridden(raw: dict, rate, duration, scheme) -> dict:
+    """``raw`` with the top-level ``rate``, ``duration``, ``scheme`` that are not None replaced."""
+    return dict(raw) | {k: v for k, v in (("rate", rate), ("duration", duration), ("scheme", scheme)) if v is not None}
 
 
 def _model(d: dict, path: str) -> StateSpace:
@@ -519,12 +516,16 @@ def is_formation(raw) -> bool:
     return isinstance(raw, dict) and "followers" in raw
 
 
-def load_scenario(path) -> Scenario:
-    """Read and validate a scenario YAML file."""
-    path = Path(path)
-    raw = read_yaml_file(path)  # plain data only, never objects
+def _read_config(path) -> dict:
+    raw = read_yaml_file(Path(path))  # plain data only, never objects
     if raw is None:
         raise ConfigError(str(path), "is empty")
+    return raw
+
+
+def load_scenario(path) -> Scenario:
+    """Read and validate a scenario YAML file (one follower)."""
+    raw = _read_config(path)
     if is_formation(raw):
         raise ConfigError("followers", "this is a formation: refmrac-sim simulates it; the nodes do not run "
                                        "formations yet")
@@ -564,6 +565,11 @@ class Formation(_Timed):
     duration: float
     members: list[FormationMember]
     raw: dict = field(default_factory=dict)
+
+    def with_overrides(self, *, rate: float | None = None, duration: float | None = None,
+                       scheme: str | None = None) -> Formation:
+        """The same formation with a different rate, duration or top-level scheme (re-validated)."""
+        return formation_from_dict(_overridden(self.raw, rate, duration, scheme))
 
     def make_leader(self) -> Leader:
         return next(m.pair for m in self.members if m.tracks == "leader").make_leader()
@@ -650,10 +656,7 @@ def formation_from_dict(raw) -> Formation:
     return Formation(raw["name"], raw.get("description", ""), members[0].pair.rate, members[0].pair.duration, members, raw)
 
 
-def load_formation(path) -> Formation:
-    """Read and validate a formation YAML file."""
-    path = Path(path)
-    raw = read_yaml_file(path)
-    if raw is None:
-        raise ConfigError(str(path), "is empty")
-    return formation_from_dict(raw)
+def load_config(path) -> Scenario | Formation:
+    """Read and validate a scenario or a formation YAML file (a formation has a ``followers:`` list)."""
+    raw = _read_config(path)
+    return formation_from_dict(raw) if is_formation(raw) else scenario_from_dict(raw)

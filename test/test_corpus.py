@@ -155,8 +155,7 @@ def test_malformed_parameter_is_rejected_with_one_line(i, domain, tmp_path, capf
     from refmrac_ros.ros.base import run_node
 
     exe, args, field, reason = PARAM_CASES[i]
-    node_module = importlib.import_module(f"refmrac_ros.nodes.{NODES[exe]}")
-    node_class = next(v for k, v in vars(node_module).items() if k.endswith("Node") and v.__module__ == node_module.__name__)
+    node_class = getattr(importlib.import_module(f"refmrac_ros.nodes.{NODES[exe]}"), f"{NODES[exe].title()}Node")
 
     def make():
         node = node_class()

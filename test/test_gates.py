@@ -4,21 +4,16 @@ from __future__ import annotations
 
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from helpers import tool
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _run(*cmd: str, cwd: Path = ROOT, env: dict | None = None) -> subprocess.CompletedProcess:
-    exe = shutil.which(cmd[0], path=str(Path(sys.executable).parent)) or cmd[0]
-    return subprocess.run([exe, *cmd[1:]], cwd=cwd, capture_output=True, text=True, timeout=300, env=env)
-
-
 def test_ruff_is_clean():
-    p = _run("ruff", "check", "--no-cache", ".")
+    p = tool("ruff", "check", "--no-cache", ".")
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-2000:]
 
 
@@ -28,7 +23,7 @@ def test_mypy_on_the_core_is_clean(background_job):
 
 
 def test_import_contracts_are_kept():
-    p = _run("lint-imports", "--no-cache")
+    p = tool("lint-imports", "--no-cache")
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-2000:]
     assert "0 broken" in p.stdout
 
@@ -41,7 +36,7 @@ def _lint_edited_copy(tmp_path: Path, module: str, edit) -> subprocess.Completed
     shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
     f = tmp_path / "refmrac_ros" / module
     f.write_text(edit(f.read_text()))
-    return _run("lint-imports", "--no-cache", cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(tmp_path)))
+    return tool("lint-imports", "--no-cache", cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(tmp_path)))
 
 
 def test_a_core_module_importing_rclpy_breaks_the_contract(tmp_path):

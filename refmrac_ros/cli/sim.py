@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from refmrac_ros.cli import run_cli
-from refmrac_ros.config import Formation, formation_from_dict, is_formation, load_scenario
+from refmrac_ros.config import Formation, load_config
 from refmrac_ros.core.formation import FormationResult, simulate_formation
 from refmrac_ros.core.simulate import SimResult, simulate
 from refmrac_ros.errors import ConfigError
@@ -24,7 +24,6 @@ from refmrac_ros.files import open_output, output_folder, write_output
 from refmrac_ros.orchestration.budget import check_sim_fits
 from refmrac_ros.report.metrics import tracking_metrics
 from refmrac_ros.report.plots import plot_estimates, plot_formation, plot_tracking
-from refmrac_ros.yamltext import read_yaml_file
 
 
 def summarize(sc, r: SimResult) -> dict:
@@ -135,11 +134,11 @@ def formation_text(s: dict) -> str:
     return "\n".join(lines)
 
 
-def _run_formation(raw: dict, out_arg: Path | None) -> int:
-    fm = formation_from_dict(raw)
-    check_sim_fits(fm.steps, 12 * len(fm.members) + sum(m.pair.make_controller().n_theta for m in fm.members), 0)
+def _run_formation(fm: Formation, out_arg: Path | None) -> int:
+    followers = fm.make_followers()
+    check_sim_fits(fm.steps, sum(12 + f.controller.n_theta for f in followers), 0)
     out = output_folder(out_arg or Path("runs") / f"{fm.name}-sim", create=False)
-    r = simulate_formation(fm.make_leader(), fm.make_followers(), fm.steps)
+    r = simulate_formation(fm.make_leader(), followers, fm.steps)
     if not all(np.all(np.isfinite(u)) for u in r.u.values()):
         raise ConfigError("controller", "the simulated formation diverged (non-finite u); check gains and sign_kp")
     output_folder(out)
@@ -169,15 +168,11 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.between < 0 or args.between == 1 or args.between > 1000:
         raise ConfigError("--between", f"must be 0 (off) or 2 to 1000 points per period, got {args.between}")
-    raw = read_yaml_file(Path(args.config))
-    if is_formation(raw):
-        if args.duration is not None or args.rate is not None or args.scheme is not None:
-            raw = {**raw, **{k: v for k, v in (("duration", args.duration), ("rate", args.rate),
-                                               ("scheme", args.scheme)) if v is not None}}
-        return _run_formation(raw, args.out)
-    sc = load_scenario(args.config)
+    sc = load_config(args.config)
     if args.duration is not None or args.rate is not None or args.scheme is not None:
         sc = sc.with_overrides(rate=args.rate, duration=args.duration, scheme=args.scheme)
+    if isinstance(sc, Formation):
+        return _run_formation(sc, args.out)
     ctrl = sc.make_controller()
     check_sim_fits(sc.steps, 12 + ctrl.n_theta, args.between)
     out = output_folder(args.out or Path("runs") / f"{sc.name}-sim", create=False)    # before the work

@@ -16,11 +16,10 @@ import sys
 import time
 from pathlib import Path
 
-from refmrac_ros.config import formation_from_dict, is_formation, load_scenario, scenario_from_dict
+from refmrac_ros.config import Formation, load_config, scenario_from_dict
 from refmrac_ros.core.formation import simulate_formation
 from refmrac_ros.core.simulate import simulate
 from refmrac_ros.errors import RefmracError
-from refmrac_ros.yamltext import read_yaml_file
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
 
@@ -31,13 +30,11 @@ def warm(config_dir: Path = CONFIG_DIR, steps: int = 20) -> int:
     for path in sorted(config_dir.glob("*.yaml")):
         if path.name.endswith(".params.yaml"):
             continue
-        raw = read_yaml_file(path)
-        if is_formation(raw):                                # every pair's kernels
-            fm = formation_from_dict(raw)
-            simulate_formation(fm.make_leader(), fm.make_followers(), steps)
+        sc = load_config(path)
+        if isinstance(sc, Formation):                        # every pair's kernels
+            simulate_formation(sc.make_leader(), sc.make_followers(), steps)
             n += 1
             continue
-        sc = load_scenario(path)
         variants = [sc]
         try:
             variants.append(scenario_from_dict({**sc.raw, "controller": {**sc.raw["controller"], "design": "sampled"}}))

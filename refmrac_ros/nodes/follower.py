@@ -29,7 +29,7 @@ from sensor_msgs.msg import JointState
 from refmrac_ros.params import build_plant, follower_clock_every, follower_record_window
 from refmrac_ros.ros.base import MODEL_PARAMS, SampleNode, run_node
 from refmrac_ros.ros.cdr import CdrError, ForeignSampleError, JointStateCodec
-from refmrac_ros.ros.messages import set_stamp
+from refmrac_ros.ros.messages import run_statuses, set_stamp
 from refmrac_ros.ros.topics import (
     CLOCK_QOS,
     CLOCK_TOPIC,
@@ -148,19 +148,16 @@ class FollowerNode(SampleNode):
         self._advance_sim()
 
     def on_status(self, msg: DiagnosticArray) -> None:
-        for st in msg.status:
-            if st.name != "refmrac/recorder":
-                continue
-            values = {kv.key: kv.value for kv in st.values}
-            if values.get("run_id", "") != self.run_id:
-                continue           # another run's recorder
-            try:
-                self.recorded = int(json.loads(values.get("counts", "{}")).get(self.topics["follower"], 0))
-            except (ValueError, TypeError, AttributeError):
-                continue
-            if self.waiting and self.k - self.recorded < self.record_window and not self.done:
-                self.waiting = False
-                self._advance_sim()
+        recorder = run_statuses(msg, self.run_id)[0].get("recorder")
+        if recorder is None:
+            return
+        try:
+            self.recorded = int(json.loads(recorder.get("counts", "{}")).get(self.topics["follower"], 0))
+        except (ValueError, TypeError, AttributeError):
+            return
+        if self.waiting and self.k - self.recorded < self.record_window and not self.done:
+            self.waiting = False
+            self._advance_sim()
 
     def _advance_sim(self) -> None:
         """Apply the held ``u`` over sample ``k``, then publish sample ``k + 1`` (and ``/clock``)."""

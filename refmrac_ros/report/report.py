@@ -110,13 +110,10 @@ def report(path, out: Path | None = None, leader_ns="/leader", follower_ns="/fol
     """Metrics (and plots into ``out``) of the run log at ``path``."""
     log = require_run_log(open_log(path))
     t = sample_topics(leader_ns, follower_ns, controller_ns)
-    msgs = log.read([t[k] for k in ("diagnostics", "leader", "follower", "u", "truth", "leader_truth")])  # one pass
-    diag = read_series(log, t["diagnostics"], messages=msgs[t["diagnostics"]])
-    lead = read_series(log, t["leader"], messages=msgs[t["leader"]])
-    foll = read_series(log, t["follower"], messages=msgs[t["follower"]])
-    u = read_series(log, t["u"], messages=msgs[t["u"]])
-    foll_truth = read_series(log, t["truth"], required=False, messages=msgs[t["truth"]])
-    lead_truth = read_series(log, t["leader_truth"], required=False, messages=msgs[t["leader_truth"]])
+    keys = ("diagnostics", "leader", "follower", "u", "truth", "leader_truth")
+    msgs = log.read([t[k] for k in keys])                       # one pass over the file for all six
+    diag, lead, foll, u, foll_truth, lead_truth = (
+        read_series(log, t[k], required="truth" not in k, messages=msgs[t[k]]) for k in keys)
     meta = log.metadata.get(RUN_METADATA, {})
     steps = diag.stamps.size
     if "rate_hz" in meta:

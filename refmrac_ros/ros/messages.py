@@ -1,4 +1,4 @@
-"""Stamps: nanoseconds to and from ``builtin_interfaces/Time``."""
+"""Stamps (nanoseconds to and from ``builtin_interfaces/Time``) and the nodes' ``/diagnostics`` statuses."""
 
 from __future__ import annotations
 
@@ -17,3 +17,21 @@ def set_stamp(stamp: Time, ns: int) -> None:
 
 def stamp_ns(stamp: Time) -> int:
     return stamp.sec * NS_PER_S + stamp.nanosec
+
+
+def run_statuses(msg, run_id: str) -> tuple[dict[str, dict[str, str]], int]:
+    """The ``refmrac/<node>`` statuses of run ``run_id`` in a ``DiagnosticArray``, and how many were another run's.
+
+    Returns ``{node: {key: value, ..., "_message": message}}``; statuses of another run
+    (a replayed log, a second run in the domain) are only counted, never taken.
+    """
+    ours: dict[str, dict[str, str]] = {}
+    foreign = 0
+    for st in msg.status:
+        if st.name.startswith("refmrac/"):
+            values = {kv.key: kv.value for kv in st.values}
+            if values.get("run_id", "") != run_id:
+                foreign += 1
+                continue
+            ours[st.name.split("/", 1)[1]] = values | {"_message": st.message}
+    return ours, foreign

@@ -10,6 +10,7 @@ from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Header
 
 from refmrac_ros.orchestration.domains import RunError
+from refmrac_ros.ros.messages import run_statuses, set_stamp
 from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, LATCHED_QOS, START_TOPIC
 
 
@@ -32,13 +33,9 @@ class Monitor:
         self.Header = Header
 
     def _on_diag(self, msg) -> None:
-        for st in msg.status:
-            if st.name.startswith("refmrac/"):
-                values = {kv.key: kv.value for kv in st.values}
-                if values.get("run_id", "") != self.run_id:
-                    self.foreign_status += 1
-                    continue
-                self.status[st.name.split("/", 1)[1]] = values | {"_message": st.message}
+        ours, foreign = run_statuses(msg, self.run_id)
+        self.status.update(ours)
+        self.foreign_status += foreign
 
     def spin(self, timeout: float) -> None:
         self.executor.spin_once(timeout_sec=timeout)
@@ -75,7 +72,7 @@ class Monitor:
 
     def start(self, at_ns: int) -> None:
         msg = self.Header()
-        msg.stamp.sec, msg.stamp.nanosec = divmod(at_ns, 1_000_000_000)
+        set_stamp(msg.stamp, at_ns)
         msg.frame_id = self.run_id or "refmrac_run"
         self.start_pub.publish(msg)
 
