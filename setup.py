@@ -37,6 +37,7 @@ setup(
             "refmrac-follower = refmrac_ros.nodes.follower:entry",
             "refmrac-controller = refmrac_ros.nodes.controller:entry",
             "refmrac-recorder = refmrac_ros.nodes.recorder:entry",
+            "refmrac-container = refmrac_ros.nodes.container:entry",
         ],
     },
 )

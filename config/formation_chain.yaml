@@ -3,7 +3,7 @@
 # for follower i the unknown reference system is follower i-1's plant, driven by
 # i-1's own input. The followers differ: the aircraft, the aircraft with 0.8 and
 # 1.2 times the elevator effectiveness (b), and a third-order model.
-# Offline: refmrac-sim config/formation_chain.yaml (the nodes come later, issue #14).
+# Through the nodes: refmrac-run config/formation_chain.yaml [--compose]; offline: refmrac-sim config/formation_chain.yaml.
 name: formation_chain
 description: "Chain of 4 unlike followers behind the paper's leader, v_m = 300 sin 0.3t"
 scheme: of_ym

@@ -2,7 +2,7 @@
 # Each tracks the leader itself, knowing only its y_m and u_m. The followers differ
 # from the leader and from each other: the aircraft with 0.8 and 1.2 times the
 # elevator effectiveness (b), and a third-order model.
-# Offline: refmrac-sim config/formation_star.yaml (the nodes come later, issue #14).
+# Through the nodes: refmrac-run config/formation_star.yaml [--compose]; offline: refmrac-sim config/formation_star.yaml.
 name: formation_star
 description: "Star of 3 unlike followers around the paper's leader, v_m = 300 sin 0.3t"
 scheme: of_ym

@@ -59,6 +59,8 @@ from refmrac_ros.yamltext import MAX_TEXT_PARAM, load_yaml, read_yaml_file  # no
 
 #: Limits that keep a run sane on one machine.
 NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
+#: A formation follower's name: its nodes' ROS namespace ``/<name>``.
+FOLLOWER_NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,31}")
 MODELS = {"aircraft": _aircraft.aircraft}
 
 _TOP = {"name": True, "description": False, "scheme": True, "rate": True, "duration": True,
@@ -527,8 +529,8 @@ def load_scenario(path) -> Scenario:
     """Read and validate a scenario YAML file (one follower)."""
     raw = _read_config(path)
     if is_formation(raw):
-        raise ConfigError("followers", "this is a formation: refmrac-sim simulates it; the nodes do not run "
-                                       "formations yet")
+        raise ConfigError("followers", "this is a formation (refmrac-run, refmrac-sim and refmrac-params take "
+                                       "it); this needs a one-follower scenario")
     return scenario_from_dict(raw)
 
 
@@ -611,9 +613,10 @@ def formation_from_dict(raw) -> Formation:
     for i, f in enumerate(fl):
         f = check_keys(f, f"followers[{i}]", _FOLLOWER)
         name = f["name"]
-        if not isinstance(name, str) or not NAME_RE.fullmatch(name) or name == LEADER:
-            raise ConfigError(f"followers[{i}].name", f"must be 1-64 letters, digits, '_', '.', '-' and not "
-                                                      f"'leader', got {_show(name)}")
+        if not isinstance(name, str) or not FOLLOWER_NAME_RE.fullmatch(name) or name == LEADER:
+            raise ConfigError(f"followers[{i}].name", f"must be 1-32 letters, digits and '_', starting with a letter, "
+                                                      f"and not 'leader' (it is the follower's ROS namespace), "
+                                                      f"got {_show(name)}")
         if name in entries:
             raise ConfigError(f"followers[{i}].name", f"duplicate name {name!r} (also followers[{entries[name][0]}])")
         if not isinstance(f["tracks"], str):

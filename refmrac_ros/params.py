@@ -323,17 +323,27 @@ class ControllerNodeSettings:
     u_safe: float | None        # None: hold the last good u
     stale_periods: float
     metrics_window: float
+    leader_kind: str = "leader"   # leader | follower (a chain: leader_ns is the tracked follower's)
+    phase: float = 0.5            # wall mode: fraction of the period at which it ticks
+
+
+#: What a controller node tracks: the leader's signals, or a follower's signals and u.
+LEADER_KINDS = ("leader", "follower")
 
 
 def controller_node_settings(p: dict, rate: float = 100.0) -> ControllerNodeSettings:
-    """``safe_mode``, ``u_safe``, ``stale_periods``, ``metrics_window`` of the controller node at ``rate`` (Hz)."""
+    """``safe_mode``, ``u_safe``, ``stale_periods``, ``metrics_window``, ``leader_kind`` and ``phase``
+    of the controller node at ``rate`` (Hz).
+    """
     mode = p.get("safe_mode", "hold")
     if mode not in ("hold", "value"):
         raise ConfigError("safe_mode", f"must be hold or value, got {mode!r:.40}")
     u_safe = number(p.get("u_safe", 0.0), "u_safe") if mode == "value" else None
+    phase = number(p.get("phase", 0.5), "phase", lo=0.0, hi=0.999)
     return ControllerNodeSettings(u_safe, number(p.get("stale_periods", 5.0), "stale_periods", positive=True),
                                   number(p.get("metrics_window", 10.0), "metrics_window", positive=True,
-                                         hi=min(1e5, MAX_WINDOW_SAMPLES / rate)))
+                                         hi=min(1e5, MAX_WINDOW_SAMPLES / rate)),
+                                  choice(p.get("leader_kind", "leader"), "leader_kind", LEADER_KINDS), phase)
 
 
 def follower_clock_every(p: dict) -> int:
@@ -355,6 +365,29 @@ def namespace_of(p: dict, key: str) -> str:
     if not isinstance(v, str) or not NAMESPACE_RE.fullmatch(v):
         raise ConfigError(key, f"must be a namespace like /leader (ROS name rules), got {show(v)}")
     return v
+
+
+TOPIC_RE = re.compile(r"(/[A-Za-z_][A-Za-z0-9_]{0,63}){1,9}")
+
+
+def topic_of(p: dict, key: str) -> str:
+    """A topic name parameter (``clock_topic``): absolute, ROS name rules."""
+    v = p.get(key)
+    if not isinstance(v, str) or not TOPIC_RE.fullmatch(v):
+        raise ConfigError(key, f"must be an absolute topic name like /f1/clock (ROS name rules), got {show(v)}")
+    return v
+
+
+def topics_of(p: dict, key: str) -> list[str]:
+    """A list of topic names (``pace_topics``): 1 to 64, each as :func:`topic_of`, none twice."""
+    v = p.get(key)
+    if not isinstance(v, list) or not 1 <= len(v) <= 64:
+        raise ConfigError(key, f"must be a list of 1 to 64 topic names, got {show(v)}")
+    for i, t in enumerate(v):
+        topic_of({f"{key}[{i}]": t}, f"{key}[{i}]")
+    if len(set(v)) != len(v):
+        raise ConfigError(key, "names a topic twice")
+    return list(v)
 
 
 def leader_window(p: dict, max_window: int) -> int:

@@ -43,15 +43,18 @@ def refmrac_run(args: list[str], domain: int | None = None, *, timeout: float = 
     return p
 
 
-def node_of_run(out: Path, name: str, timeout: float = 60.0) -> int:
+def node_of_run(out: Path, name: str, timeout: float = 60.0, started: tuple[str, ...] = ("leader", "follower",
+                                                                                       "controller")) -> int:
     """The pid of node ``name`` of the ``refmrac-run`` writing into ``out``, once the sample nodes have started the run.
 
     (Not merely matched their peers: on a loaded machine the start can come seconds later, and a
-    fault injected before it hits the set-up, not the run.)
+    fault injected before it hits the set-up, not the run.) ``name`` is the node's key, ``f2/follower``
+    for a formation's; ``started`` the keys of the nodes whose logs must say the run started.
     """
     import time
 
-    marker = f"{out}/params.yaml -r __node:={name}"
+    ns, _, node = name.rpartition("/")
+    marker = f"{out}/params.yaml -r __node:={node}" + (f" -r __ns:=/{ns}" if ns else "")
     deadline = time.time() + timeout
     pid = None
     while time.time() < deadline and pid is None:
@@ -59,7 +62,7 @@ def node_of_run(out: Path, name: str, timeout: float = 60.0) -> int:
         pid = int(found[0]) if found else None
         time.sleep(0.05)
     assert pid, f"no process of node {name} for {out}"
-    logs = [out / "logs" / f"{n}.log" for n in ("leader", "follower", "controller")]
+    logs = [out / "logs" / f"{n.replace('/', '.')}.log" for n in started]
     while time.time() < deadline and not all(f.exists() and " started" in f.read_text(errors="replace")
                                              for f in logs):
         time.sleep(0.05)

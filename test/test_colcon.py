@@ -8,7 +8,7 @@ import pytest
 pytestmark = pytest.mark.ros  # needs rclpy (and most start ROS processes)
 
 EXECUTABLES = ["refmrac-leader", "refmrac-follower", "refmrac-controller", "refmrac-run", "refmrac-sim",
-               "refmrac-params"]
+               "refmrac-params", "refmrac-container"]
 
 
 def test_colcon_build_installs_executables_and_ament_marker(background_job):

@@ -241,7 +241,7 @@ def test_shipped_formations_track(which):
         assert [m.tracks for m in fm.members] == ["leader", "f1", "f2", "f3"]
 
 
-def test_refmrac_sim_runs_a_formation_and_other_commands_say_it_is_one(tmp_path, capsys):
+def test_refmrac_sim_and_params_take_a_formation(tmp_path, capsys):
     import json
 
     from refmrac_ros.cli import run_cli
@@ -260,10 +260,16 @@ def test_refmrac_sim_runs_a_formation_and_other_commands_say_it_is_one(tmp_path,
     assert "l2_ratio_to_tracked" not in s["followers"]["f1"] and s["followers"]["f2"]["l2_ratio_to_tracked"] > 0
     assert (tmp_path / "s" / "formation.png").read_bytes()[:4] == b"\x89PNG"
     assert {"y_f1", "u_f4", "e_f2", "theta_f3", "y_m"} <= set(np.load(tmp_path / "s" / "trajectories.npz").files)
-    assert run_cli("refmrac-params", params_main, [str(cfg)]) == 2
-    err = capsys.readouterr().err
-    assert err == "refmrac-params: error: followers: this is a formation: refmrac-sim simulates it; the nodes do " \
-                  "not run formations yet\n", err
+    # refmrac-params writes every node's parameters, keyed by its fully qualified name.
+    assert run_cli("refmrac-params", params_main, [str(cfg), "-o", str(tmp_path / "p.yaml")]) == 0
+    params = yaml.safe_load((tmp_path / "p.yaml").read_text())
+    assert list(params)[:3] == ["leader", "/f1/follower", "/f1/controller"]
+    c3 = params["/f3/controller"]["ros__parameters"]
+    assert (c3["leader_kind"], c3["leader_ns"], c3["controller_ns"], c3["wait_for_start"]) == ("follower", "/f2",
+                                                                                              "/f3", False)
+    # A command that takes one follower says what it got.
+    with pytest.raises(ConfigError, match="followers: this is a formation"):
+        load_scenario(cfg)
 
 
 def test_a_formation_of_one_means_the_one_follower_scenario():

@@ -118,6 +118,14 @@ PARAM_CASES = [
     ("refmrac-leader", ["-p", "noise_std:=.inf"], "noise_std", "finite"),
     ("refmrac-recorder", ["-p", "compression:=rar"], "compression", "must be one of"),
     ("refmrac-recorder", ["-p", "metadata:=[1, 2]"], "metadata", "JSON object"),
+    # Formations (issue #14): whom a controller tracks, its wall phase, the clocks the leader paces on.
+    ("refmrac-controller", ["-p", "leader_kind:=predecessor"], "leader_kind", "must be one of leader, follower"),
+    ("refmrac-controller", ["-p", "phase:=1.5"], "phase", "at most 0.999"),
+    ("refmrac-leader", ["-p", "clock:=sim", "-p", "pace_topics:=['/f1/clock', 'f2 clock']"], "pace_topics[1]",
+     "absolute topic name"),
+    ("refmrac-leader", ["-p", "clock:=sim", "-p", "pace_topics:=['/f1/clock', '/f1/clock']"], "pace_topics",
+     "names a topic twice"),
+    ("refmrac-follower", ["-p", "clock:=sim", "-p", "clock_topic:=clock"], "clock_topic", "absolute topic name"),
 ]
 
 

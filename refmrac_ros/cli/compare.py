@@ -10,12 +10,13 @@ from refmrac_ros.cli import run_cli
 from refmrac_ros.errors import ConfigError
 from refmrac_ros.files import output_folder
 from refmrac_ros.report import compare as _lib
-from refmrac_ros.report.compare import compare, load_run
+from refmrac_ros.report.compare import compare, load_runs
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="refmrac-compare", description=_lib.__doc__.splitlines()[0])
-    ap.add_argument("runs", nargs="+", help="run.mcap, a refmrac-run folder or a refmrac-sim folder (2 or more)")
+    ap.add_argument("runs", nargs="+", help="run.mcap, a refmrac-run folder or a refmrac-sim folder (2 or more; a formation's "
+                         "followers are one row each, <label>:<name>)")
     ap.add_argument("--label", action="append", default=[], help="label of a run (in order; repeat)")
     ap.add_argument("--out", type=Path, default=Path("runs/compare"), help="output folder (default runs/compare)")
     ap.add_argument("--after", type=float, default=None,
@@ -30,7 +31,7 @@ def main(argv: list[str] | None = None) -> int:
         raise ConfigError("--window", "must be positive")
     output_folder(args.out, create=False)        # before loading the runs
     labels = args.label + [None] * (len(args.runs) - len(args.label))
-    runs = [load_run(p, lab) for p, lab in zip(args.runs, labels, strict=False)]
+    runs = [tr for p, lab in zip(args.runs, labels, strict=False) for tr in load_runs(p, lab)]
     _, text = compare(runs, args.out, args.after, args.window, args.title, not args.no_plots)
     print(text)
     print(f"wrote {args.out}/compare.txt, compare.json" + ("" if args.no_plots else ", compare_e.png, compare_theta.png"))

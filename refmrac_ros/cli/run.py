@@ -20,9 +20,10 @@ import time
 from pathlib import Path
 
 from refmrac_ros.cli import run_cli
-from refmrac_ros.config import Scenario, load_scenario
+from refmrac_ros.config import Formation, Scenario, load_config
 from refmrac_ros.errors import ConfigError
 from refmrac_ros.files import write_output
+from refmrac_ros.layout import RunLayout, layout_of
 from refmrac_ros.orchestration.budget import check_log_fits
 from refmrac_ros.orchestration.children import Child, start_child, stop_children
 from refmrac_ros.orchestration.domains import (
@@ -35,21 +36,23 @@ from refmrac_ros.orchestration.domains import (
 )
 from refmrac_ros.orchestration.runfolder import RunFolder, auto_folder
 from refmrac_ros.orchestration.summary import RunSummary, git_revision
-from refmrac_ros.params import check_wall_rate, dump_params, params_for
+from refmrac_ros.params import check_wall_rate, dump_params
 from refmrac_ros.ros.monitor import Monitor
-from refmrac_ros.ros.topics import CLOCK_TOPIC, SAMPLE_DEPTH, sample_topics
+from refmrac_ros.ros.topics import SAMPLE_DEPTH
 
 
 class Orchestrator:
-    """One run of a scenario through the nodes (see module docstring)."""
+    """One run of a scenario or a formation through the nodes (see module docstring)."""
 
-    def __init__(self, sc: Scenario, clock: str, out: Path, domain_id: int | None = None,
+    def __init__(self, cfg: Scenario | Formation, clock: str, out: Path, domain_id: int | None = None,
                  discovery_range: str = "LOCALHOST", record: bool = False, progress: bool = True,
                  discovery_timeout: float = 30.0, stall_timeout: float = 30.0, params_extra: dict | None = None,
-                 expect_subscribers: int = 0, overwrite: bool = False, record_timeout: float = 20.0) -> None:
+                 expect_subscribers: int = 0, overwrite: bool = False, record_timeout: float = 20.0,
+                 compose: bool = False, keep_going: bool = False) -> None:
         if discovery_range not in DISCOVERY_RANGES:
             raise ConfigError("--discovery-range", f"must be one of {', '.join(DISCOVERY_RANGES)}")
-        self.sc = sc
+        self.cfg = cfg
+        self.formation = isinstance(cfg, Formation)
         self.clock = clock
         self.out = Path(out)
         self.overwrite = overwrite
@@ -62,28 +65,29 @@ class Orchestrator:
         self.stall_timeout = stall_timeout
         self.params_extra = params_extra or {}
         self.expect_subscribers = expect_subscribers
+        self.compose = compose
+        self.keep_going = keep_going
+        self.layout: RunLayout = layout_of(cfg, clock, record)
         self.children: list[Child] = []
         self.run_id = secrets.token_hex(6)     # in every sample, status and the start message
         self.interrupted: int | None = None
+        #: --keep-going: member -> what happened to it (its follower or controller died).
+        self.lost: dict[str, str] = {}
+
+    @property
+    def sc(self) -> Scenario:
+        """The scenario (a formation's first pair: its rate, duration and leader)."""
+        return self.cfg.members[0].pair if isinstance(self.cfg, Formation) else self.cfg
 
     def _on_signal(self, signum, frame) -> None:
         self.interrupted = signum
 
     def node_names(self) -> list[str]:
-        return ["leader", "follower", "controller"] + (["recorder"] if self.record else [])
+        """The nodes' keys (``leader``, ``follower`` ... or ``f2/follower`` ... in a formation)."""
+        return self.layout.keys()
 
     def expected_graph(self) -> dict[str, tuple[int, int]]:
-        t = sample_topics()
-        extra = (1 if self.record else 0) + self.expect_subscribers
-        g = {t["leader"]: (1, 1 + extra), t["follower"]: (1, 1 + extra), t["u"]: (1, 1 + extra),
-             t["diagnostics"]: (1, extra)}
-        if self.clock == "sim":
-            g[CLOCK_TOPIC] = (1, 2)
-        if self.sc.noise.active or self.sc.disturbance_desc is not None:
-            g[t["truth"]] = (1, extra)   # the follower's ground truth, for the recorder
-        if self.sc.leader_noise.active:
-            g[t["leader_truth"]] = (1, extra)
-        return g
+        return self.layout.expected_graph(self.clock, (1 if self.record else 0) + self.expect_subscribers)
 
     def run(self, folder: RunFolder | None = None) -> RunSummary:
         """Run the scenario into ``self.out``, held by ``folder`` (opened here for the run if None)."""
@@ -95,26 +99,42 @@ class Orchestrator:
             if own:
                 folder.close()
 
+    def _params(self) -> dict:
+        lay = self.layout
+        for n in lay.nodes:
+            lay.params[n.key]["ros__parameters"]["run_id"] = self.run_id
+        if self.record:
+            lay.add_params("recorder", self.recorder_params())
+            if self.clock == "sim":       # pause for a recorder that falls behind rather than lose samples
+                lay.add_params("follower", {"record_window": SAMPLE_DEPTH // 2})
+        for who, values in self.params_extra.items():
+            lay.add_params(who, dict(values))
+        return lay.params_file()
+
+    def _start_children(self, params_file: Path, logs: Path, env: dict) -> None:
+        nodes = self.layout.nodes
+        if self.compose:
+            inside = [n for n in nodes if n.role != "recorder"]
+            args = [a for n in inside for a in ("--node", f"{n.role}:{n.namespace}")]
+            self.children.append(start_child("container", params_file, logs, env, args, role="container",
+                                             nice=self.niceness("container")))
+            nodes = [n for n in nodes if n.role == "recorder"]
+        for n in nodes:
+            self.children.append(start_child(n.key, params_file, logs, env, role=n.role, namespace=n.namespace,
+                                             nice=self.niceness(n.role)))
+
     def _run(self) -> RunSummary:
         sc = self.sc
         logs = self.out / "logs"
         logs.mkdir()
-        extra = {name: {"run_id": self.run_id} | dict(self.params_extra.get(name, {}))
-                 for name in self.node_names()}
-        if self.record:
-            extra["recorder"] = dict(extra.get("recorder", {}), **self.recorder_params())
-            if self.clock == "sim":       # pause for a recorder that falls behind rather than lose samples
-                extra["follower"].setdefault("record_window", SAMPLE_DEPTH // 2)
-        params = params_for(sc, self.clock, nodes=self.node_names(), extra=extra)
-        for name in params:
-            params[name]["ros__parameters"]["wait_for_start"] = True
         params_file = self.out / "params.yaml"
-        write_output(params_file, dump_params(params))
+        write_output(params_file, dump_params(self._params()))
         forced = self.requested_domain is not None
         lease = lease_domain(self.requested_domain if forced else domain_from_env(), forced)
         if lease.note and self.progress:
             print(f"refmrac-run: {lease.note}", file=sys.stderr)
-        summary = RunSummary(sc.name, sc.scheme, self.clock, sc.rate, sc.steps, domain_id=lease.domain_id,
+        scheme = "formation" if self.formation else sc.scheme
+        summary = RunSummary(self.cfg.name, scheme, self.clock, sc.rate, sc.steps, domain_id=lease.domain_id,
                              run_id=self.run_id)
         env = child_env(lease.domain_id, self.discovery_range)
         # The monitor's rclpy context reads the discovery range and the DDS profile from the
@@ -129,11 +149,10 @@ class Orchestrator:
         monitor = None
         try:
             monitor = Monitor(lease.domain_id, self.expected_graph(), self.run_id)
-            for name in self.node_names():
-                self.children.append(start_child(name, params_file, logs, env,
-                                                 nice=self.niceness(name)))
+            self._start_children(params_file, logs, env)
             self._await(monitor, summary)
         finally:
+            summary.resources = {c.name: c.usage() for c in self.children if c.alive()}
             stop_children(self.children)
             for c in self.children:
                 summary.exit_codes[c.name] = c.proc.returncode
@@ -150,7 +169,7 @@ class Orchestrator:
         write_output(self.out / "summary.json", json.dumps(summary.__dict__, indent=2, default=str) + "\n")
         return summary
 
-    def niceness(self, name: str) -> int:
+    def niceness(self, role: str) -> int:
         """Scheduling priority offsets so that the recorder always keeps up (no loss).
 
         In sim mode the loop runs as fast as the CPU allows, so the sample
@@ -160,31 +179,56 @@ class Orchestrator:
         if not self.record:
             return 0
         if self.clock == "sim":
-            return 0 if name == "recorder" else 5
-        return -5 if name == "recorder" else 0
+            return 0 if role == "recorder" else 5
+        return -5 if role == "recorder" else 0
 
     @property
     def log_path(self) -> Path:
         return self.out / "run.mcap"
 
     def recorder_params(self) -> dict:
+        sc = self.sc
         meta = {
-            "scenario": self.sc.name, "scheme": self.sc.scheme, "clock": self.clock, "rate_hz": self.sc.rate,
-            "run_id": self.run_id,
-            "duration_s": self.sc.duration, "steps": self.sc.steps, "start_time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-            "git_revision": git_revision(), "scenario_config": self.sc.raw,
-            "theta_star": self.sc.design.theta.tolist(), "rho_star": self.sc.design.rho,
+            "scenario": self.cfg.name, "scheme": "formation" if self.formation else sc.scheme, "clock": self.clock,
+            "rate_hz": sc.rate, "run_id": self.run_id,
+            "duration_s": sc.duration, "steps": sc.steps, "start_time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "git_revision": git_revision(), "scenario_config": self.cfg.raw,
         }
+        if isinstance(self.cfg, Formation):
+            meta["followers"] = {m.name: {"tracks": m.tracks, "scheme": m.pair.scheme,
+                                          "theta_star": m.pair.design.theta.tolist(), "rho_star": m.pair.design.rho}
+                                 for m in self.cfg.members}
+        else:
+            meta.update(theta_star=sc.design.theta.tolist(), rho_star=sc.design.rho)
         return {"output": str(self.log_path), "metadata": json.dumps(meta, default=str)}
 
-    def _check_children(self) -> None:
+    def _member_of(self, key: str) -> str | None:
+        """The formation member whose node (or the container holding it) is ``key``."""
+        return next((m.name for m in self.layout.members if key in (m.follower, m.controller)), None)
+
+    def _check_children(self, mon: Monitor | None = None) -> None:
         for c in self.children:
             code = c.proc.poll()
-            if code is not None and not c.stopping:
-                how = f"was killed by signal {-code}" if code < 0 else f"exited with status {code}"
-                detail = c.tail()
-                raise RunError(f"node '{c.name}' {how} before the run ended"
-                               + (f": {detail}" if detail else "") + f" (log: {c.log})")
+            if code is None or c.stopping:
+                continue
+            how = f"was killed by signal {-code}" if code < 0 else f"exited with status {code}"
+            member = self._member_of(c.name) if self.formation else None
+            if self.keep_going and member is not None:
+                c.stopping = True                     # noted once; the others go on
+                at = int(mon.status.get(c.name, {}).get("samples", 0)) if mon is not None else 0
+                self.lost.setdefault(member, f"{c.name} {how} at sample {at}")
+                if self.progress:
+                    print(f"refmrac-run: node '{c.name}' {how} at sample {at}; going on without follower "
+                          f"{member} (--keep-going)", file=sys.stderr)
+                if mon is not None:
+                    mon.announce_lost(sorted(f"/{m}" for m in self.lost))
+                continue
+            detail = c.tail()
+            raise RunError(f"node '{c.name}' {how} before the run ended"
+                           + (f": {detail}" if detail else "") + f" (log: {c.log})")
+
+    def _running_members(self):
+        return [m for m in self.layout.members if m.name not in self.lost]
 
     def _await(self, mon: Monitor, summary: RunSummary) -> None:
         t0 = time.monotonic()
@@ -200,36 +244,60 @@ class Orchestrator:
         last_samples, last_change = -1, time.monotonic()
         while True:
             self._poll(mon)
-            ctrl = mon.status.get("controller", {})
-            foll = mon.status.get("follower", {})
-            samples = int(ctrl.get("samples", 0))
+            members = self._running_members()
+            if not members:
+                raise RunError("every follower was lost: " + "; ".join(self.lost.values()))
+            samples = min(int(mon.status.get(m.controller, {}).get("samples", 0)) for m in members)
             if samples != last_samples:
                 last_samples, last_change = samples, time.monotonic()
             elif time.monotonic() - last_change > self.stall_timeout:
-                if foll.get("waiting_for_recorder") == "True":
+                if any(mon.status.get(m.follower, {}).get("waiting_for_recorder") == "True" for m in members):
                     raise RunError(f"run paused at sample {samples} for {self.stall_timeout:g} s waiting for the "
                                    f"recorder, which logged nothing meanwhile (see {self.out / 'logs' / 'recorder.log'})")
                 raise RunError(f"run stalled at sample {samples} for {self.stall_timeout:g} s")
-            if ctrl.get("done") == "True" and foll.get("done") == "True":
+            if all(mon.status.get(k, {}).get("done") == "True" for m in members for k in (m.controller, m.follower)):
                 break
             if self.progress and time.monotonic() - last_print > 1.0:
                 last_print = time.monotonic()
-                self._print_progress(ctrl, time.monotonic() - t_start)
+                self._print_progress(mon, samples, time.monotonic() - t_start)
         self.after_done(mon)
+        self._summarize(mon, summary)
+
+    def _summarize(self, mon: Monitor, summary: RunSummary) -> None:
         summary.published = self.published(mon)
         if self.record:
             summary.recorded = json.loads(mon.status.get("recorder", {}).get("counts", "{}"))
+            lost_topics = {t for m in self.layout.members if m.name in self.lost for t in m.own_topics()}
             summary.missing = {t: n - summary.recorded.get(t, 0) for t, n in summary.published.items()
-                               if summary.recorded.get(t, 0) < n}
-        ctrl = mon.status["controller"]
-        summary.samples = int(ctrl["samples"])
-        summary.wall_s = float(ctrl.get("wall_s", "nan"))
-        summary.real_time_factor = (summary.samples / self.sc.rate) / summary.wall_s if summary.wall_s > 0 else float("nan")
-        summary.max_abs_e = float(ctrl.get("max_abs_e", "nan"))
-        summary.max_abs_e_last_window = float(ctrl.get("max_abs_e_window", "nan"))
-        summary.window_s = float(ctrl.get("window_s", "nan"))
-        summary.counters = {k: int(ctrl[k]) for k in ("missed", "lost", "stale", "rejected", "frozen", "foreign")
-                            if k in ctrl}
+                               if summary.recorded.get(t, 0) < n and t not in lost_topics}
+        ctrls = {m.name: mon.status.get(m.controller, {}) for m in self.layout.members}
+        running = [ctrls[m.name] for m in self._running_members()]
+        walls = [float(c.get("wall_s", "nan")) for c in running]
+        summary.samples = min(int(c.get("samples", 0)) for c in running)
+        summary.wall_s = max(walls)
+        summary.real_time_factor = ((summary.samples / self.sc.rate) / summary.wall_s if summary.wall_s > 0
+                                    else float("nan"))
+        summary.max_abs_e = max(float(c.get("max_abs_e", "nan")) for c in running)
+        summary.max_abs_e_last_window = max(float(c.get("max_abs_e_window", "nan")) for c in running)
+        summary.window_s = float(running[0].get("window_s", "nan"))
+        keys = ("missed", "lost", "stale", "rejected", "frozen", "foreign")
+        summary.counters = {k: sum(int(c[k]) for c in running if k in c) for k in keys if k in running[0]}
+        if not self.formation:
+            return
+        for m in self.layout.members:
+            c = ctrls[m.name]
+            entry = {"tracks": m.tracks, "scheme": m.scheme, "samples": int(c.get("samples", 0)),
+                     "max_abs_e": float(c.get("max_abs_e", "nan")),
+                     "max_abs_e_last_window": float(c.get("max_abs_e_window", "nan")),
+                     "counters": {k: int(c[k]) for k in keys if k in c},
+                     "status": "lost: " + self.lost[m.name] if m.name in self.lost else "completed"}
+            ahead = m.tracks
+            while ahead != "leader" and ahead not in self.lost:
+                ahead = self.layout.member(ahead).tracks
+            if m.name not in self.lost and ahead in self.lost:
+                entry["status"] = (f"completed, holding its output with adaptation frozen while {ahead} was lost "
+                                   f"({entry['counters'].get('frozen', 0)} samples frozen)")
+            summary.followers[m.name] = entry
 
     def after_done(self, mon: Monitor) -> None:
         """Let the recorder take every sample published before the nodes stop."""
@@ -237,10 +305,11 @@ class Orchestrator:
             return
 
         want = self.published(mon)
+        lost_topics = {t for m in self.layout.members if m.name in self.lost for t in m.own_topics()}
         deadline = time.monotonic() + self.record_timeout
         while time.monotonic() < deadline:
             counts = json.loads(mon.status.get("recorder", {}).get("counts", "{}"))
-            if all(counts.get(k, 0) >= v for k, v in want.items()):
+            if all(counts.get(k, 0) >= v for k, v in want.items() if k not in lost_topics):
                 break
             self._poll(mon)
         t_end = time.monotonic() + 0.3  # the last /diagnostics and /clock messages
@@ -249,36 +318,25 @@ class Orchestrator:
 
     def published(self, mon: Monitor) -> dict[str, int]:
         """Samples each node says it published, per topic."""
-        t = sample_topics()
-        st = mon.status
-        ctrl = int(st.get("controller", {}).get("published", 0))
-        out = {t["leader"]: int(st.get("leader", {}).get("samples", 0)),
-               t["follower"]: int(st.get("follower", {}).get("published", st.get("follower", {}).get("samples", 0))),
-               t["u"]: ctrl, t["diagnostics"]: ctrl}
-        for node, key in (("follower", "truth"), ("leader", "leader_truth")):
-            n = int(st.get(node, {}).get("truth_published", 0))
-            if n:
-                out[t[key]] = n
-        clock = int(st.get("follower", {}).get("clock_published", 0))
-        if clock:
-            out[CLOCK_TOPIC] = clock
-        return out
+        return self.layout.published(mon.status)
 
     def _poll(self, mon: Monitor) -> None:
         if self.interrupted is not None:
             raise KeyboardInterrupt
-        self._check_children()
+        self._check_children(mon)
         mon.spin(0.05)
         failure = mon.status.get("recorder", {}).get("failure", "")
         if failure:
             raise RunError(f"recorder stopped writing the log in {self.out}: {failure}")
 
-    def _print_progress(self, ctrl: dict, elapsed: float) -> None:
-        k = int(ctrl.get("samples", 0))
-        t = k / self.sc.rate
-        e = ctrl.get("max_abs_e_window", "nan")
-        line = (f"[{self.clock}] t = {t:7.2f} s of {self.sc.duration:g} s   "
-                f"max|e| last {float(ctrl.get('window_s', 0)):g} s {float(e):.2e}   {t / max(elapsed, 1e-9):5.1f}x real time")
+    def _print_progress(self, mon: Monitor, samples: int, elapsed: float) -> None:
+        running = [mon.status.get(m.controller, {}) for m in self._running_members()]
+        t = samples / self.sc.rate
+        e = max(float(c.get("max_abs_e_window", "nan")) for c in running)
+        window = float(running[0].get("window_s", 0))
+        who = f"{len(running)} followers, " if self.formation else ""
+        line = (f"[{self.clock}] t = {t:7.2f} s of {self.sc.duration:g} s   {who}"
+                f"max|e| last {window:g} s {e:.2e}   {t / max(elapsed, 1e-9):5.1f}x real time")
         print(line, file=sys.stderr, flush=True)
 
 
@@ -302,27 +360,38 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-record", action="store_true", help="do not start the recorder (no run.mcap, no report)")
     ap.add_argument("--no-plots", action="store_true", help="report without its figures (tracking.png, estimates.png)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
+    ap.add_argument("--compose", action="store_true",
+                    help="run the leader, followers and controllers as nodes of one process with one executor "
+                         "(same topics, same numbers; a process per node costs about 190 MB)")
+    ap.add_argument("--keep-going", action="store_true",
+                    help="formations: when a follower or controller dies, go on with the others (those behind it "
+                         "hold their output, adaptation frozen); the run still exits 1, naming it")
     ap.add_argument("--record-timeout", type=float, default=20.0, metavar="S",
                     help="seconds to wait at the end for the recorder to take every published sample (default 20); "
                          "a log still missing samples then fails the run")
     args = ap.parse_args(argv)
-    sc = load_scenario(args.config)
+    cfg = load_config(args.config)
     if args.duration is not None or args.rate is not None:
-        sc = sc.with_overrides(rate=args.rate, duration=args.duration)
-    out = auto_folder(sc.name) if args.out == "auto" else Path(args.out)
+        cfg = cfg.with_overrides(rate=args.rate, duration=args.duration)
+    sc = cfg.members[0].pair if isinstance(cfg, Formation) else cfg
+    followers = len(cfg.members) if isinstance(cfg, Formation) else 1
+    out = auto_folder(cfg.name) if args.out == "auto" else Path(args.out)
     if args.expect_subscribers < 0:
         raise ConfigError("--expect-subscribers", "must be 0 or more")
     if not 0 <= args.rt_priority <= 99:
         raise ConfigError("--rt-priority", "must be from 0 to 99")
     check_wall_rate(args.clock, sc.rate, "--rate" if args.rate is not None else "rate")
     if not args.no_record:
-        check_log_fits(sc.steps, out)
+        check_log_fits(sc.steps, out, followers)
     if not 0 < args.record_timeout <= 3600:
         raise ConfigError("--record-timeout", f"must be above 0 and at most 3600 s, got {args.record_timeout:g}")
     rt = {n: {"rt_priority": args.rt_priority} for n in ("leader", "follower", "controller")} if args.rt_priority else {}
-    orch = Orchestrator(sc, args.clock, out, args.domain_id, args.discovery_range, record=not args.no_record,
+    if args.keep_going and not isinstance(cfg, Formation):
+        raise ConfigError("--keep-going", "applies to formations (a followers: list); a one-follower run has "
+                                          "nobody to keep going")
+    orch = Orchestrator(cfg, args.clock, out, args.domain_id, args.discovery_range, record=not args.no_record,
                         progress=not args.quiet, expect_subscribers=args.expect_subscribers, params_extra=rt,
-                        record_timeout=args.record_timeout)
+                        record_timeout=args.record_timeout, compose=args.compose, keep_going=args.keep_going)
     with RunFolder(out, args.overwrite) as folder:      # held through the report too
         return _run_and_report(orch, folder, plots=not args.no_plots)
 
@@ -349,11 +418,16 @@ def _run_and_report(orch: Orchestrator, folder: RunFolder, plots: bool = True) -
 
         rep = report(orch.log_path, out, plots=plots)
         print(rep.text())
-        figures = ", tracking.png, estimates.png" if plots else ""
+        figures = (", formation.png" if orch.formation else ", tracking.png, estimates.png") if plots else ""
         print(f"wrote {orch.log_path}, the report (report.txt, report.json{figures}), "
               f"summary.json, params.yaml, logs/ in {out}")
     else:
         print(f"wrote {out}/summary.json, params.yaml, logs/")
+    if orch.lost:       # --keep-going: the others finished, but the run lost someone (as make -k exits)
+        for name, what in orch.lost.items():
+            print(f"refmrac-run: error: follower {name} was lost ({what}); the others finished (--keep-going)",
+                  file=sys.stderr)
+        return 1
     return 0
 
 

@@ -22,7 +22,7 @@ from refmrac_ros.core.simulate import SimResult, simulate
 from refmrac_ros.errors import ConfigError
 from refmrac_ros.files import open_output, output_folder, write_output
 from refmrac_ros.orchestration.budget import check_sim_fits
-from refmrac_ros.report.metrics import tracking_metrics
+from refmrac_ros.report.metrics import formation_metrics, tracking_metrics
 from refmrac_ros.report.plots import plot_estimates, plot_formation, plot_tracking
 
 
@@ -105,20 +105,9 @@ def write_outputs(out: Path, sc, r: SimResult) -> dict:
 
 def summarize_formation(fm: Formation, r: FormationResult) -> dict:
     """Summary of an offline formation run: per-follower metrics, and the chain's error amplification."""
-    followers = {}
+    followers = formation_metrics(r.t, r.e, {m.name: m.tracks for m in fm.members})
     for m in fm.members:
-        met = tracking_metrics(r.t, r.e[m.name])
-        followers[m.name] = {"tracks": m.tracks, "scheme": m.pair.scheme, "max_abs_e": met["max_abs_e"],
-                             "max_abs_e_first_window": met["max_abs_e_first_window"],
-                             "max_abs_e_last_window": met["max_abs_e_last_window"], "rms_e": met["rms_e"],
-                             "settling_time_1e-4": met["settling_time_1e-4"], "window_s": met["window_s"],
-                             "theta_final": r.theta[m.name][-1].tolist()}
-    for name, f in followers.items():
-        ahead = f["tracks"]
-        if ahead != "leader":       # string amplification: this error against the one it tracks
-            e, e_ahead = r.e[name], r.e[ahead]
-            f["l2_ratio_to_tracked"] = float(np.linalg.norm(e) / max(np.linalg.norm(e_ahead), 1e-300))
-            f["peak_ratio_to_tracked"] = float(np.max(np.abs(e)) / max(np.max(np.abs(e_ahead)), 1e-300))
+        followers[m.name] |= {"scheme": m.pair.scheme, "theta_final": r.theta[m.name][-1].tolist()}
     return {"scenario": fm.name, "rate_hz": fm.rate, "duration_s": fm.duration, "steps": fm.steps,
             "order": r.order, "followers": followers}
 
@@ -147,7 +136,8 @@ def _run_formation(fm: Formation, out_arg: Path | None) -> int:
     write_output(out / "summary.txt", formation_text(s) + "\n", replace=True)
     arrays = {"t": r.t, "y_m": r.y_m, "u_m": r.u_m}
     for n in r.order:
-        arrays.update({f"y_{n}": r.y[n], f"u_{n}": r.u[n], f"e_{n}": r.e[n], f"theta_{n}": r.theta[n]})
+        arrays.update({f"y_{n}": r.y[n], f"u_{n}": r.u[n], f"e_{n}": r.e[n], f"theta_{n}": r.theta[n],
+                       f"rho_{n}": r.rho[n]})
     with open_output(out / "trajectories.npz", "wb", replace=True) as fh:
         np.savez_compressed(fh, **arrays)
     plot_formation(out / "formation.png", r.t, r.y_m, r.y, r.e, r.theta, f"{fm.name}: {len(fm.members)} followers")

@@ -22,7 +22,7 @@ numbers bit for bit.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -51,7 +51,8 @@ class FormationResult:
     """Sampled trajectories of every follower (``N`` samples), by name.
 
     ``y``, ``u``, ``e`` (true ``y_i - y_ref``, ``y_ref`` the true output of whom
-    it tracks) are ``{name: (N,)}``, ``theta`` is ``{name: (N, n_theta)}``;
+    it tracks) and ``rho`` are ``{name: (N,)}``, ``theta`` is ``{name: (N, n_theta)}``
+    (the estimates before sample k's update, as :func:`simulate` keeps them);
     ``y_m``, ``u_m`` are the leader's.
     """
 
@@ -64,6 +65,7 @@ class FormationResult:
     theta: dict[str, np.ndarray]
     tracks: dict[str, str]
     order: list[str]
+    rho: dict[str, np.ndarray] = field(default_factory=dict)
 
     def max_abs_e(self, name: str, t_from: float = 0.0, t_to: float | None = None) -> float:
         """``max |e_i|`` over ``t_from <= t < t_to`` (rad)."""
@@ -140,6 +142,7 @@ def simulate_formation(leader: Leader, followers: list[Follower], steps: int) ->
     u = {n: np.zeros(steps) for n in names}
     e = {n: np.zeros(steps) for n in names}
     theta = {n: np.zeros((steps, by_name[n].controller.n_theta)) for n in names}
+    rho = {n: np.zeros(steps) for n in names}
     for k in range(steps):
         y_true_m = leader.output()
         y_m, u_m, x_m = leader.step()                    # samples, then holds u_m over the period
@@ -149,10 +152,11 @@ def simulate_formation(leader: Leader, followers: list[Follower], steps: int) ->
             y_i, x_i = f.plant.measured_output(), f.plant.x.copy()
             y_ref, u_ref, x_ref, y_ref_true = seen[f.tracks]
             theta[n][k] = f.controller.theta
+            rho[n][k] = f.controller.rho[0]
             u_i = f.controller.step(y_i, y_ref, u_ref, x=x_i, x_m=x_ref)
             seen[n] = (y_i, u_i, x_i, f.plant.output())
             y[n][k], u[n][k], e[n][k] = f.plant.output(), u_i, f.plant.output() - y_ref_true
         for n in order:
             by_name[n].plant.advance(seen[n][1])
         y_m_out[k], u_m_out[k] = y_true_m, u_m
-    return FormationResult(t, y_m_out, u_m_out, y, u, e, theta, {f.name: f.tracks for f in followers}, order)
+    return FormationResult(t, y_m_out, u_m_out, y, u, e, theta, {f.name: f.tracks for f in followers}, order, rho)

@@ -26,11 +26,11 @@ from sensor_msgs.msg import JointState
 
 from refmrac_ros.core import kernels
 from refmrac_ros.core.supervisor import SupervisedController
-from refmrac_ros.params import build_controller, controller_node_settings
+from refmrac_ros.params import build_controller, controller_node_settings, namespace_of
 from refmrac_ros.ros.admission import StampGate
 from refmrac_ros.ros.base import SampleNode, run_node
 from refmrac_ros.ros.cdr import CdrError, ForeignSampleError, JointStateCodec
-from refmrac_ros.ros.topics import SAMPLE_DEPTH, SAMPLE_QOS, follower_channels, leader_channels
+from refmrac_ros.ros.topics import SAMPLE_DEPTH, SAMPLE_QOS, follower_channels, join, leader_channels
 
 #: Wall mode: follower samples kept for use; beyond this the oldest is dropped (missed).
 BACKLOG = 3
@@ -42,6 +42,10 @@ class ControllerNode(SampleNode):
     """The unified adaptive controller ``u = theta^T omega`` (Section 5) as a node."""
 
     PARAMS = {
+        "leader_kind": ("leader", "leader: the leader's signals on <leader_ns>/signals; follower: leader_ns is the "
+                                  "tracked follower's namespace, y_m and x_m from <leader_ns>/signals, u_m from "
+                                  "<leader_ns>/u (a chain, issue #14)"),
+        "phase": (0.5, "wall mode: fraction of the period at which the controller ticks (0 <= phase < 1)"),
         "scheme": ("of_ym", "sf_xm | sf_ym | of_xm | of_ym (Sections 3.1, 3.2, 4.1, 4.2) | of_mrac (baseline)"),
         "n": (int, "plant order n"),
         "n_m": (int, "leader order n_m"),
@@ -79,25 +83,40 @@ class ControllerNode(SampleNode):
     }
     PHASE = 0.5
 
-    def __init__(self) -> None:
-        super().__init__("controller")
+    def __init__(self, namespace: str | None = None) -> None:
+        super().__init__("controller", namespace)
         ctrl = build_controller(self.p)
         settings = controller_node_settings(self.p, self.rate)
         self.stale_periods = settings.stale_periods
+        self.PHASE = settings.phase
+        self.behind_follower = settings.leader_kind == "follower"
         win = settings.metrics_window
         self.sup = SupervisedController(ctrl, settings.u_safe)
         self.ctrl = ctrl
         ctrl.warm_up()
         t = self.topics
-        # Two inputs: the leader's signals and the follower's signals.
+        # Two inputs, the leader's signals and the follower's; behind a follower, three: its signals and its u.
         rid = self.run_id
         self.codecs = {"leader": JointStateCodec(leader_channels(ctrl.n_m), rid),
                        "follower": JointStateCodec(follower_channels(ctrl.n, ctrl.needs_x), rid,
                                                    also=[follower_channels(ctrl.n, True)])}
-        self.gates = {k: StampGate(self.h_ns, self.clock_mode == "sim", window=SAMPLE_DEPTH)
-                      for k in ("leader", "follower")}
+        self.needed: tuple[str, ...] = ("leader", "follower")
+        if self.behind_follower:
+            t = dict(t, leader_u=join(namespace_of(self.p, "leader_ns"), "u"))
+            self.topics = t
+            self.codecs["leader"] = JointStateCodec(follower_channels(ctrl.n_m, ctrl.needs_x_m), rid,
+                                                    also=[follower_channels(ctrl.n_m, True)])
+            self.codecs["leader_u"] = JointStateCodec(["u"], rid)
+            self.needed = ("leader", "leader_u", "follower")
+        self.gates = {k: StampGate(self.h_ns, self.clock_mode == "sim", window=SAMPLE_DEPTH) for k in self.needed}
+        # --keep-going: the tracked member may be lost; then the output is held (sim mode; wall mode has staleness).
+        self.leader_lost = False
+        self.resume_at: int | None = None   # the first sample the lost member sent again
+        self.leader_name = namespace_of(self.p, "leader_ns").strip("/") or "leader"
+        self.last_lead: tuple = (0.0,) * (2 + ctrl.n_m)
+        if self.behind_follower and self.clock_mode == "sim":
+            self.watch_lost_members()
         self.foreign = 0          # samples of another run, never used
-        self.needed = ("leader", "follower")
         self.latest = {k: None for k in self.needed}      # wall: (values, stamp_ns)
         self.buffer = {k: {} for k in self.needed}        # sim: index -> values
         self.first_stamp = {k: None for k in self.needed}
@@ -153,7 +172,13 @@ class ControllerNode(SampleNode):
         if lost > self.lost:
             self.lost = lost
         if self.clock_mode == "sim":
-            self.buffer[key][round(ts / self.h_ns)] = values
+            index = round(ts / self.h_ns)
+            self.buffer[key][index] = values
+            if (self.leader_lost and key != "follower" and index >= self.k
+                    and all(index in self.buffer[k] for k in self.needed[:-1])
+                    and (self.resume_at is None or index < self.resume_at)):
+                self.resume_at = index      # it is back (restarted, or its log replayed): lock-step again from here
+                self.get_logger().info(f"{self.leader_name} back at sample {index}; adapting again from there")
             if self.started:
                 self._drain()
         else:
@@ -162,6 +187,13 @@ class ControllerNode(SampleNode):
                 self._on_follower((values, ts))
 
     # -- stepping -------------------------------------------------------------------
+    def _leader_sample(self, values: dict) -> tuple:
+        """``(y_m, u_m, x_m...)`` from this sample's leader inputs (behind a follower: its ``y, x`` and its ``u``)."""
+        if not self.behind_follower:
+            return values["leader"]
+        sig = values["leader"]
+        return (sig[0], values["leader_u"][0], *sig[1:])
+
     def _step(self, lead, foll, t_ns: int, stale: str = "") -> None:
         c = self.ctrl
         x = foll[1:1 + c.n] if c.needs_x else None
@@ -196,8 +228,37 @@ class ControllerNode(SampleNode):
             self.get_logger().warn(f"sample {self.k}: {reason}; output held, adaptation frozen")
 
     def _drain(self) -> None:
-        while not self.done and all(self.k in self.buffer[key] for key in self.needed):
-            self._step(self.buffer["leader"].pop(self.k), self.buffer["follower"].pop(self.k), self.k * self.h_ns)
+        """Sim mode: step every sample whose inputs have all arrived.
+
+        Behind a follower the orchestrator says is lost (``--keep-going``), a sample
+        whose follower input is there is stepped without the leader inputs, on the
+        last ones held, output held and adaptation frozen; it resumes lock-step at
+        the first sample not stepped yet whose leader inputs have all come again
+        (the member restarted, or its log replayed).
+        """
+        while not self.done:
+            k = self.k
+            if all(k in self.buffer[key] for key in self.needed):
+                values = {key: self.buffer[key].pop(k) for key in self.needed}
+                if self.resume_at is not None and k >= self.resume_at:
+                    self.leader_lost, self.resume_at = False, None
+                self.last_lead = self._leader_sample(values)
+                self._step(self.last_lead, values["follower"], k * self.h_ns)
+            elif k == self.resume_at:
+                self.leader_lost, self.resume_at = False, None
+            elif self.leader_lost and k in self.buffer["follower"]:
+                for key in self.needed[:-1]:
+                    self.buffer[key].pop(k, None)
+                self._step(self.last_lead, self.buffer["follower"].pop(k), k * self.h_ns,
+                           stale=f"{self.leader_name} lost")
+            else:
+                return
+
+    def on_lost(self) -> None:
+        was = self.leader_lost
+        self.leader_lost = namespace_of(self.p, "leader_ns") in self.lost_members
+        if self.leader_lost and not was and self.started:
+            self._drain()
 
     def start_sim(self) -> None:
         self._drain()
@@ -235,10 +296,11 @@ class ControllerNode(SampleNode):
             self._step_wall(self.get_clock().now().nanoseconds, self.unused.popleft())
 
     def _step_wall(self, now_ns: int, sample, late: str = "") -> None:
-        if self.latest["leader"] is None or self.latest["follower"] is None:
+        if any(self.latest[key] is None for key in self.needed):
             self.k += 1   # still waiting for the first samples: the period counts
             return
-        lead, lead_ts = self.latest["leader"]
+        lead = self._leader_sample({key: self.latest[key][0] for key in self.needed})
+        lead_ts = min(self.latest[key][1] for key in self.needed if key != "follower")
         foll, foll_ts = sample if sample is not None else self.latest["follower"]
         stale = late
         if not stale and now_ns - lead_ts > self.stale_periods * self.h_ns:

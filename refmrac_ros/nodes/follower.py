@@ -26,13 +26,12 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from refmrac_ros.params import build_plant, follower_clock_every, follower_record_window
+from refmrac_ros.params import build_plant, follower_clock_every, follower_record_window, topic_of
 from refmrac_ros.ros.base import MODEL_PARAMS, SampleNode, run_node
 from refmrac_ros.ros.cdr import CdrError, ForeignSampleError, JointStateCodec
 from refmrac_ros.ros.messages import run_statuses, set_stamp
 from refmrac_ros.ros.topics import (
     CLOCK_QOS,
-    CLOCK_TOPIC,
     DIAGNOSTICS_TOPIC,
     SAMPLE_DEPTH,
     SAMPLE_QOS,
@@ -47,7 +46,8 @@ class FollowerNode(SampleNode):
     PARAMS = {
         **MODEL_PARAMS,  # A, b, c, x(0)
         "publish_state": (False, "also publish the state x (state-feedback schemes)"),
-        "clock_every": (1, "sim mode: publish /clock every this many samples"),
+        "clock_every": (1, "sim mode: publish the clock every this many samples"),
+        "clock_topic": ("/clock", "sim mode: topic of this follower's sim time (a formation's followers: <ns>/clock)"),
         "noise_std": (0.0, "standard deviation of white noise on the published y (rad); 0 = none"),
         "noise_seed": (0, "seed of the measurement noise"),
         "input_disturbance": ("", "d(t) added to u: YAML/JSON description (constant, sine, step, noise, sum); '' = none"),
@@ -56,8 +56,8 @@ class FollowerNode(SampleNode):
     }
     PHASE = 0.0
 
-    def __init__(self) -> None:
-        super().__init__("follower")
+    def __init__(self, namespace: str | None = None) -> None:
+        super().__init__("follower", namespace)
         self.plant = build_plant(self.p)
         self.plant.warm_up()
         t = self.topics
@@ -84,7 +84,7 @@ class FollowerNode(SampleNode):
         self.waiting = False           # a step held back until the recorder catches up
         self.recorder_waits = 0
         if self.clock_mode == "sim":
-            self.pub_clock = self.sample_publisher(ClockMsg, CLOCK_TOPIC, CLOCK_QOS)
+            self.pub_clock = self.sample_publisher(ClockMsg, topic_of(self.p, "clock_topic"), CLOCK_QOS)
             self.clock_msg = ClockMsg()
         if self.record_window:
             self.sample_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self.on_status, 10, raw=False)

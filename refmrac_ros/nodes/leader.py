@@ -3,7 +3,8 @@
 Publishes ``y_m``, ``u_m = k_1m^T x_m + v_m`` and ``x_m`` once per sample,
 as the channels of one ``JointState`` on ``<leader_ns>/signals``.
 In ``sim`` mode it depends on nobody, so it runs ahead of the follower by
-up to ``window`` samples (paced by ``/clock``), which keeps it off the
+up to ``window`` samples (paced by ``/clock``, or in a formation by the
+slowest follower's clock, ``pace_topics``), which keeps it off the
 per-sample critical path follower -> controller -> follower.
 
 With ``noise_std`` > 0 the published ``y_m`` carries seeded white noise (a
@@ -18,11 +19,11 @@ import sys
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from refmrac_ros.params import build_leader, leader_window
+from refmrac_ros.params import build_leader, leader_window, topics_of
 from refmrac_ros.ros.base import MODEL_PARAMS, SampleNode, run_node
 from refmrac_ros.ros.cdr import JointStateCodec
 from refmrac_ros.ros.messages import stamp_ns
-from refmrac_ros.ros.topics import CLOCK_PACE_QOS, CLOCK_TOPIC, SAMPLE_DEPTH, SAMPLE_QOS, leader_channels
+from refmrac_ros.ros.topics import CLOCK_PACE_QOS, SAMPLE_DEPTH, SAMPLE_QOS, leader_channels
 
 
 class LeaderNode(SampleNode):
@@ -32,14 +33,15 @@ class LeaderNode(SampleNode):
         **MODEL_PARAMS,  # A_m, b_m, c_m, x_m(0)
         "k_1m": (list, "leader feedback gain k_1m, n_m doubles (u_m = k_1m^T x_m + v_m)"),
         "reference": (str, "reference input v_m(t) as YAML/JSON: constant, sine, step, sum or preset"),
-        "window": (50, "sim mode: how many samples the leader may run ahead of /clock"),
+        "window": (50, "sim mode: how many samples the leader may run ahead of its slowest pace topic"),
+        "pace_topics": (["/clock"], "sim mode: the followers' clock topics; the leader runs ahead of the slowest"),
         "noise_std": (0.0, "standard deviation of white noise on the published y_m (rad); 0 = none"),
         "noise_seed": (0, "seed of the measurement noise"),
     }
     PHASE = 0.0
 
-    def __init__(self) -> None:
-        super().__init__("leader")
+    def __init__(self, namespace: str | None = None) -> None:
+        super().__init__("leader", namespace)
         self.leader = build_leader(self.p)
         self.leader.warm_up()
         self.window = leader_window(self.p, SAMPLE_DEPTH // 2)
@@ -52,8 +54,13 @@ class LeaderNode(SampleNode):
             self.truth_codec = JointStateCodec(["y_m"], self.run_id)
         self.truth_published = 0
         self.k_clock = -1
-        if self.clock_mode == "sim":
-            self.sample_subscription(ClockMsg, CLOCK_TOPIC, self.on_clock, CLOCK_PACE_QOS, raw=False)
+        self.pace_topics = topics_of(self.p, "pace_topics") if self.clock_mode == "sim" else []
+        self.paced = {t: 0 for t in self.pace_topics}      # newest sample index of each follower's clock
+        for topic in self.pace_topics:
+            self.sample_subscription(ClockMsg, topic, lambda msg, t=topic: self.on_clock(t, msg), CLOCK_PACE_QOS,
+                                     raw=False)
+        if len(self.pace_topics) > 1:
+            self.watch_lost_members()   # --keep-going: never wait for a follower that died
 
     def peer_topics(self):
         return [self.topics["leader"]], []
@@ -77,10 +84,25 @@ class LeaderNode(SampleNode):
         self.k_clock = 0
         self._run_ahead()
 
-    def on_clock(self, msg: ClockMsg) -> None:
+    def on_clock(self, topic: str, msg: ClockMsg) -> None:
         k = round(stamp_ns(msg.clock) / self.h_ns)
-        if k > self.k_clock:
-            self.k_clock = k
+        if k <= self.paced.get(topic, k):
+            return                    # not newer, or a lost follower's
+        self.paced[topic] = k
+        # One clock: only the slowest follower's, so that none falls further behind than the window.
+        slowest = min(self.paced.values())
+        if slowest > self.k_clock:
+            self.k_clock = slowest
+            if self.started:
+                self._run_ahead()
+
+    def on_lost(self) -> None:
+        for topic in list(self.paced):
+            if topic.rsplit("/", 1)[0] in self.lost_members and len(self.paced) > 1:
+                del self.paced[topic]
+        slowest = min(self.paced.values())
+        if slowest > self.k_clock:
+            self.k_clock = slowest
             if self.started:
                 self._run_ahead()
 

@@ -34,9 +34,11 @@ def _mib(n: float) -> str:
     return f"{n / 2**20:,.0f} MiB"
 
 
-def check_log_fits(steps: int, out: Path) -> int:
-    """The estimated log size (bytes); a ConfigError when the disk under ``out`` has less free space."""
-    need = steps * LOG_BYTES_PER_SAMPLE
+def check_log_fits(steps: int, out: Path, followers: int = 1) -> int:
+    """The estimated log size (bytes) of a run of ``followers``; a ConfigError when the disk under ``out``
+    has less free space.
+    """
+    need = steps * LOG_BYTES_PER_SAMPLE * followers
     probe = Path(out)
     while not probe.exists() and probe != probe.parent:
         probe = probe.parent

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -18,7 +19,16 @@ NODE_MODULES = {
     "follower": "refmrac_ros.nodes.follower",
     "controller": "refmrac_ros.nodes.controller",
     "recorder": "refmrac_ros.nodes.recorder",
+    "container": "refmrac_ros.nodes.container",
 }
+
+
+_KB_LINE = re.compile(r"^(\w+):\s+(\d+) kB$", re.MULTILINE)
+
+
+def _kb_fields(text: str) -> dict[str, int]:
+    """``Name:   123 kB`` lines of a ``/proc`` file as ``{name: kB}``."""
+    return {m[1]: int(m[2]) for m in _KB_LINE.finditer(text)}
 
 
 def _die_with_parent() -> None:
@@ -43,6 +53,23 @@ class Child:
         """True while the process runs."""
         return self.proc.poll() is None
 
+    def usage(self) -> dict[str, float]:
+        """CPU seconds so far, peak resident memory and proportional memory (shared pages split) in MB.
+
+        From ``/proc``; empty once the process is gone (or where there is no ``/proc``).
+        """
+        pid = self.proc.pid
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text()
+            fields = stat[stat.rindex(")") + 2:].split()
+            cpu = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")    # utime + stime
+            status = _kb_fields(Path(f"/proc/{pid}/status").read_text())
+            rollup = _kb_fields(Path(f"/proc/{pid}/smaps_rollup").read_text())
+        except (OSError, ValueError, IndexError):
+            return {}
+        return {"cpu_s": round(cpu, 2), "rss_peak_mb": round(status.get("VmHWM", 0) / 1024, 1),
+                "pss_mb": round(rollup.get("Pss", 0) / 1024, 1)}
+
     def tail(self, lines: int = 3) -> str:
         """The last ``lines`` non-empty lines of the log, joined by `` | ``."""
         try:
@@ -54,12 +81,22 @@ class Child:
 
 
 def start_child(name: str, params_file: Path, logs: Path, env: dict, extra_args: list[str] | None = None,
-                nice: int = 0) -> Child:
-    """Start node ``name`` (module of :data:`NODE_MODULES`) with ``params_file``, logging to ``logs/<name>.log``."""
-    log = logs / f"{name}.log"
+                nice: int = 0, role: str | None = None, namespace: str = "") -> Child:
+    """Start a node process with ``params_file``, logging to ``logs/<name>.log`` (``/`` in ``name`` as ``.``).
+
+    ``name`` is the node's key (``leader``, ``f2/follower``); ``role`` the module of
+    :data:`NODE_MODULES` that runs it (default: ``name``); the node is named after
+    the last part of ``name``, in ``namespace``.  A ``container`` runs several
+    nodes, named by ``extra_args``, and gets no remaps.
+    """
+    role = role or name
+    log = logs / f"{name.replace('/', '.')}.log"
     fh = open_output(log, "wb")
-    cmd = [sys.executable, "-m", NODE_MODULES[name], *(extra_args or []),
-           "--ros-args", "--params-file", str(params_file), "-r", f"__node:={name}"]
+    remaps = [] if role == "container" else ["-r", f"__node:={name.rsplit('/', 1)[-1]}"]
+    if namespace:
+        remaps += ["-r", f"__ns:={namespace}"]
+    cmd = [sys.executable, "-m", NODE_MODULES[role], *(extra_args or []),
+           "--ros-args", "--params-file", str(params_file), *remaps]
 
     def setup() -> None:
         _die_with_parent()

@@ -29,10 +29,24 @@ class RunSummary:
     missing: dict = field(default_factory=dict)      # topic -> samples published but not in the log
     recorded: dict = field(default_factory=dict)
     exit_codes: dict = field(default_factory=dict)
+    #: A formation's followers: name -> tracks, scheme, samples, max |e| (overall, last window), counters, status.
+    followers: dict = field(default_factory=dict)
+    #: Node process -> CPU seconds, peak RSS and PSS (MB) at the end of the run.
+    resources: dict = field(default_factory=dict)
 
     def text(self) -> str:
         """The summary as the lines ``refmrac-run`` prints."""
-        return "\n".join([
+        lines = self._lines()
+        if self.followers:
+            lines.append(f"  {'follower':10s} {'tracks':10s} {'max |e|':>10s} {'last ' + format(self.window_s, 'g') + ' s':>10s}"
+                         f"  status")
+            for name, f in self.followers.items():
+                lines.append(f"  {name:10s} {f['tracks']:10s} {f['max_abs_e']:10.3e} {f['max_abs_e_last_window']:10.3e}"
+                             f"  {f['status']}")
+        return "\n".join(lines)
+
+    def _lines(self) -> list[str]:
+        return [
             f"run {self.scenario} ({self.scheme}), clock {self.clock}, domain {self.domain_id}",
             f"  steps               {self.samples} of {self.steps} at {self.rate_hz:g} Hz",
             f"  final max |e|       {self.max_abs_e_last_window:.3e} rad over the last {self.window_s:g} s",
@@ -40,7 +54,7 @@ class RunSummary:
             f"  wall time           {self.wall_s:.3f} s",
             f"  real-time factor    {self.real_time_factor:.1f}x",
             "  events              " + ", ".join(f"{k} {v}" for k, v in self.counters.items()),
-        ])
+        ]
 
 
 def git_revision() -> str:

@@ -51,7 +51,18 @@ class Trajectory:
 
 
 def load_run(path, label: str | None = None) -> Trajectory:
-    """A :class:`Trajectory` from a log, a run folder or a ``refmrac-sim`` folder."""
+    """A :class:`Trajectory` from a log, a run folder or a ``refmrac-sim`` folder of one follower."""
+    runs = load_runs(path, label)
+    if len(runs) != 1:
+        raise ConfigError(str(path), f"is a formation of {len(runs)} followers; load it with load_runs")
+    return runs[0]
+
+
+def load_runs(path, label: str | None = None) -> list[Trajectory]:
+    """The :class:`Trajectory` of each follower of a log, a run folder or a ``refmrac-sim`` folder.
+
+    One for a one-follower run; one per follower, labelled ``<label>:<name>``, for a formation.
+    """
     p = Path(path)
     if p.is_dir():
         if (p / "run.mcap").exists():
@@ -70,8 +81,12 @@ def load_run(path, label: str | None = None) -> Trajectory:
         rep = report(p, None, plots=False)
         s = rep.series
         m = rep.metrics
-        return Trajectory(label or m.get("scenario") or p.parent.name, m.get("scheme") or "?", s["t"], s["e"],
-                          s["theta"], m["theta_names"], s["rho"], str(p))
+        base = label or m.get("scenario") or p.parent.name
+        if "followers" in m:
+            return [Trajectory(f"{base}:{name}", f["scheme"], s[name]["t"], s[name]["e"], s[name]["theta"],
+                               f["theta_names"], s[name]["rho"], str(p)) for name, f in m["followers"].items()]
+        return [Trajectory(base, m.get("scheme") or "?", s["t"], s["e"], s["theta"], m["theta_names"], s["rho"],
+                           str(p))]
     raise ConfigError(str(path), "must be a .mcap log, a trajectories.npz or a folder holding one")
 
 
@@ -79,7 +94,7 @@ def load_run(path, label: str | None = None) -> Trajectory:
 MAX_NPZ_BYTES = 2 << 30
 
 
-def _load_npz(p: Path, label: str | None) -> Trajectory:
+def _load_npz(p: Path, label: str | None) -> list[Trajectory]:
     try:
         with zipfile.ZipFile(p) as zf:
             unpacked = sum(i.file_size for i in zf.infolist())
@@ -88,14 +103,6 @@ def _load_npz(p: Path, label: str | None) -> Trajectory:
     if unpacked > MAX_NPZ_BYTES:
         raise ConfigError(str(p), f"unpacks to {unpacked / 2**20:,.0f} MiB, more than the "
                                   f"{MAX_NPZ_BYTES / 2**20:,.0f} MiB a trajectories file may hold")
-    try:
-        with np.load(p, allow_pickle=False) as z:  # plain arrays only
-            t, e, theta, rho = (np.asarray(z[k], float) for k in ("t", "e", "theta", "rho"))
-            names = [str(v) for v in z["theta_names"]] if "theta_names" in z else []
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
-        raise ConfigError(str(p), f"is not a refmrac-sim trajectories file ({exc.__class__.__name__})") from None
-    if not (t.ndim == e.ndim == rho.ndim == 1 and theta.ndim == 2 and len(t) == len(e) == len(rho) == len(theta)):
-        raise ConfigError(str(p), "is not a refmrac-sim trajectories file (arrays of inconsistent shapes)")
     meta = {}
     summary = p.parent / "summary.json"
     if summary.exists():
@@ -103,9 +110,29 @@ def _load_npz(p: Path, label: str | None) -> Trajectory:
             meta = json.loads(summary.read_text())
         except (OSError, ValueError):
             meta = {}
-    names = names or meta.get("theta_names") or [f"theta.{i}" for i in range(theta.shape[1])]
-    return Trajectory(label or meta.get("label") or meta.get("scenario") or p.parent.name,
-                      meta.get("scheme", "?"), t, e, theta, list(names), rho, str(p))
+    base = label or meta.get("label") or meta.get("scenario") or p.parent.name
+    try:
+        with np.load(p, allow_pickle=False) as z:  # plain arrays only
+            keys = set(z.files)
+            if "e" not in keys and any(k.startswith("e_") for k in keys):      # a formation's
+                names = [k[2:] for k in z.files if k.startswith("e_")]
+                arrays = [(n, *(np.asarray(z[f"{k}_{n}"], float) for k in ("e", "theta", "rho"))) for n in names]
+                t = np.asarray(z["t"], float)
+                schemes = {n: f.get("scheme", "?") for n, f in meta.get("followers", {}).items()}
+                runs = [(f"{base}:{n}", schemes.get(n, "?"), t, e, th, rho, []) for n, e, th, rho in arrays]
+            else:
+                t, e, theta, rho = (np.asarray(z[k], float) for k in ("t", "e", "theta", "rho"))
+                names = [str(v) for v in z["theta_names"]] if "theta_names" in z else []
+                runs = [(base, meta.get("scheme", "?"), t, e, theta, rho, names or meta.get("theta_names") or [])]
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+        raise ConfigError(str(p), f"is not a refmrac-sim trajectories file ({exc.__class__.__name__})") from None
+    out = []
+    for lab, scheme, t, e, theta, rho, names in runs:
+        if not (t.ndim == e.ndim == rho.ndim == 1 and theta.ndim == 2 and len(t) == len(e) == len(rho) == len(theta)):
+            raise ConfigError(str(p), "is not a refmrac-sim trajectories file (arrays of inconsistent shapes)")
+        names = list(names) or [f"theta.{i}" for i in range(theta.shape[1])]
+        out.append(Trajectory(lab, scheme, t, e, theta, names, rho, str(p)))
+    return out
 
 
 def row(tr: Trajectory, t_after: float, window: float = 10.0) -> dict:

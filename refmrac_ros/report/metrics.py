@@ -41,3 +41,38 @@ def tracking_metrics(t: np.ndarray, e: np.ndarray, window: float = 10.0) -> dict
         "settling_time_1e-3": settling_time(t, e, 1e-3),
         "settling_time_1e-4": settling_time(t, e, 1e-4),
     }
+
+
+def formation_metrics(t: np.ndarray, e: dict[str, np.ndarray], tracks: dict[str, str], window: float = 10.0) -> dict:
+    """Per-follower metrics of a formation and the string amplification along its chains.
+
+    Parameters
+    ----------
+    t : (N,) s
+        Sample times, shared by every follower.
+    e : dict
+        ``{name: (N,) rad}``, each follower's ``y_i - y_ref`` (``y_ref`` the output of whom it tracks).
+    tracks : dict
+        ``{name: "leader" or a follower's name}``, in the order to report.
+
+    Returns
+    -------
+    dict
+        ``{name: {"tracks", max |e| overall, first and last windows, RMS, settling times}}``; a
+        follower behind another also has ``l2_ratio_to_tracked = ||e_i||_2 / ||e_j||_2`` and
+        ``peak_ratio_to_tracked`` (max |e_i| over max |e_j|), ``j`` whom it tracks.
+    """
+    out = {}
+    for name, whom in tracks.items():
+        ei = np.asarray(e[name], float)
+        ok = np.isfinite(ei)        # NaN where the follower (or whom it tracks) has no sample
+        met = tracking_metrics(t[ok], ei[ok], window)
+        out[name] = {"tracks": whom, "samples_compared": int(np.count_nonzero(ok)),
+                     **{k: v for k, v in met.items() if k != "max_abs_e_windows"}}
+        both = ok & np.isfinite(np.asarray(e[whom], float)) if whom != "leader" else ok
+        if whom != "leader" and np.any(both):
+            ej = np.asarray(e[whom], float)
+            ei, ej = ei[both], ej[both]
+            out[name]["l2_ratio_to_tracked"] = float(np.linalg.norm(ei) / max(float(np.linalg.norm(ej)), 1e-300))
+            out[name]["peak_ratio_to_tracked"] = float(np.max(np.abs(ei)) / max(float(np.max(np.abs(ej))), 1e-300))
+    return out

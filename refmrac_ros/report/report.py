@@ -20,11 +20,12 @@ from pathlib import Path
 import numpy as np
 
 from refmrac_ros.files import output_folder, write_output
+from refmrac_ros.names import sample_topics
 from refmrac_ros.record.mcapio import RUN_METADATA, LogError, open_log, require_run_log
+from refmrac_ros.report.formation import formation_of, formation_report
 from refmrac_ros.report.metrics import tracking_metrics
 from refmrac_ros.report.plots import plot_estimates, plot_tracking
 from refmrac_ros.ros.cdr import CdrError, decode_joint_state
-from refmrac_ros.ros.topics import sample_topics
 
 
 @dataclass
@@ -105,10 +106,37 @@ class Report:
         return "\n".join(lines)
 
 
+class FormationReport(Report):
+    """A formation's report: ``metrics["followers"]`` by name; ``series[name]``: t (s), e, y (rad), theta, rho."""
+
+    def text(self) -> str:
+        m = self.metrics
+        lines = [f"report of {m['log']} ({m.get('scenario', '?')}, formation of {len(m['followers'])}, "
+                 f"clock {m.get('clock', '?')})",
+                 f"  samples             {m['samples']} at {m['rate_hz']:g} Hz ({m['duration_s']:.2f} s)",
+                 f"  error               {m['error_source']}",
+                 f"  {'follower':10s} {'tracks':10s} {'max |e|':>10s} {'first 10 s':>10s} {'last 10 s':>10s} "
+                 f"{'RMS e':>10s} {'L2 ratio':>9s} {'peak ratio':>10s}"]
+        for name, f in m["followers"].items():
+            l2 = f"{f['l2_ratio_to_tracked']:.3f}" if "l2_ratio_to_tracked" in f else "-"
+            pk = f"{f['peak_ratio_to_tracked']:.3f}" if "peak_ratio_to_tracked" in f else "-"
+            lines.append(f"  {name:10s} {f['tracks']:10s} {f['max_abs_e']:10.3e} {f['max_abs_e_first_window']:10.3e} "
+                         f"{f['max_abs_e_last_window']:10.3e} {f['rms_e']:10.3e} {l2:>9s} {pk:>10s}")
+        lines.append(f"  real-time factor    {m['real_time_factor']:.1f}x")
+        return "\n".join(lines)
+
+
 def report(path, out: Path | None = None, leader_ns="/leader", follower_ns="/follower",
            controller_ns="/controller", plots: bool = True) -> Report:
-    """Metrics (and plots into ``out``) of the run log at ``path``."""
+    """Metrics (and plots into ``out``) of the run log at ``path``.
+
+    A formation's log gets :func:`refmrac_ros.report.formation.formation_report` (a
+    :class:`~refmrac_ros.report.formation.FormationReport`, with a ``followers`` map).
+    """
     log = require_run_log(open_log(path))
+    followers = formation_of(log.metadata.get(RUN_METADATA, {}))
+    if followers is not None:
+        return formation_report(log, log.metadata.get(RUN_METADATA, {}), followers, out, plots)
     t = sample_topics(leader_ns, follower_ns, controller_ns)
     keys = ("diagnostics", "leader", "follower", "u", "truth", "leader_truth")
     msgs = log.read([t[k] for k in keys])                       # one pass over the file for all six

@@ -18,7 +18,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
-from std_msgs.msg import Header
+from std_msgs.msg import Header, String
 
 from refmrac_ros.params import (
     COMMON_DEFAULTS,
@@ -29,9 +29,9 @@ from refmrac_ros.params import (
     run_id_of,
     steps_of,
 )
-from refmrac_ros.ros.messages import period_ns, stamp_ns
+from refmrac_ros.ros.messages import lost_of, period_ns, stamp_ns
 from refmrac_ros.ros.node import declare_params, run_node  # noqa: F401  (run_node re-exported)
-from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, LATCHED_QOS, START_TOPIC, sample_topics
+from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, LATCHED_QOS, LOST_TOPIC, START_TOPIC, sample_topics
 
 COMMON_DOCS = {
     "rate": "sample rate in Hz (> 0)",
@@ -66,8 +66,12 @@ class SampleNode(Node):
     PARAMS: dict = {}
     PHASE = 0.0
 
-    def __init__(self, name: str) -> None:
-        super().__init__(name)
+    def __init__(self, name: str, namespace: str | None = None) -> None:
+        # ``namespace``: set by a container (several nodes in one process), where a ``__ns`` remap would
+        # apply to every node; a node process of its own takes it from its command line.
+        super().__init__(name, **({"namespace": namespace} if namespace else {}))
+        #: The node's name in statuses: ``leader``, or ``f2/follower`` for a formation's member.
+        self.status_key = self.get_fully_qualified_name().lstrip("/")
         self.p = self._declare({k: (v, COMMON_DOCS[k]) for k, v in COMMON_DEFAULTS.items()} | self.PARAMS)
         self.rate = rate_of(self.p)
         self.clock_mode = clock_of(self.p)
@@ -91,6 +95,22 @@ class SampleNode(Node):
         if self.p["wait_for_start"]:
             self._start_sub = self.create_subscription(Header, START_TOPIC, self._on_start, LATCHED_QOS)
         self._gate_timer = self.create_timer(0.02, self._check_peers, clock=self._steady)
+        #: Namespaces of the formation members the orchestrator says are lost (--keep-going).
+        self.lost_members: set[str] = set()
+
+    def watch_lost_members(self) -> None:
+        """Hear the orchestrator's ``/refmrac/lost`` notices (a node that depends on other members, sim mode)."""
+        self.create_subscription(String, LOST_TOPIC, self._on_lost, LATCHED_QOS)
+
+    def _on_lost(self, msg: String) -> None:
+        lost = lost_of(msg.data, self.run_id)
+        if lost is not None and lost != self.lost_members:
+            self.lost_members = lost
+            self.get_logger().warn(f"lost: {', '.join(sorted(lost))}")
+            self.on_lost()
+
+    def on_lost(self) -> None:
+        """Called when :attr:`lost_members` changes."""
 
     # -- entities on the per-sample path ----------------------------------------------
     def sample_publisher(self, msg_type, topic: str, qos):
@@ -193,7 +213,7 @@ class SampleNode(Node):
     def publish_status(self) -> None:
         self._last_status = time.monotonic()
         st = DiagnosticStatus()
-        st.name = f"refmrac/{self.get_name()}"
+        st.name = f"refmrac/{self.status_key}"
         st.hardware_id = self.get_fully_qualified_name()
         values = {"run_id": self.run_id, "samples": self.k, "steps": self.steps, "ready": self.ready,
                   "started": self.started,

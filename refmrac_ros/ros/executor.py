@@ -1,4 +1,4 @@
-"""A lean single-node executor for the per-sample path.
+"""A lean executor for the per-sample path (one node, or a container's several).
 
 rclpy's ``SingleThreadedExecutor`` rebuilds its wait set in Python, with a
 context manager per entity and a task object per callback, at every wake-up;
@@ -22,26 +22,27 @@ POLL_NS = 100_000_000
 
 
 class SampleExecutor:
-    """Spin one node until its context shuts down.
+    """Spin one node, or several in one process, until their context shuts down.
 
     Parameters
     ----------
-    node : rclpy.node.Node
+    nodes : rclpy.node.Node or list of them
+        Several nodes share the one wait set (a container, ``refmrac-run --compose``).
     """
 
-    def __init__(self, node: Node) -> None:
-        self.node = node
-        self.context = node.context
+    def __init__(self, nodes: Node | list[Node]) -> None:
+        self.nodes = nodes if isinstance(nodes, list) else [nodes]
+        self.context = self.nodes[0].context
         #: Optional callable; the loop ends when it returns True.
         self.stop_when = None
 
     def spin(self) -> None:
-        node = self.node
+        nodes = self.nodes
         ctx = self.context
         while ctx.ok() and not (self.stop_when and self.stop_when()):
-            subs = list(node.subscriptions)
-            timers = [t for t in node.timers if not t.is_canceled()]
-            services = list(node.services)
+            subs = [s for node in nodes for s in node.subscriptions]
+            timers = [t for node in nodes for t in node.timers if not t.is_canceled()]
+            services = [s for node in nodes for s in node.services]
             ws = _rclpy.WaitSet(len(subs), 0, len(timers), 0, len(services), 0, ctx.handle)
             ws.clear_entities()
             for s in subs:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 from builtin_interfaces.msg import Time
 
 NS_PER_S = 1_000_000_000
@@ -35,3 +37,19 @@ def run_statuses(msg, run_id: str) -> tuple[dict[str, dict[str, str]], int]:
                 continue
             ours[st.name.split("/", 1)[1]] = values | {"_message": st.message}
     return ours, foreign
+
+
+def lost_notice(run_id: str, namespaces: list[str]) -> str:
+    """The orchestrator's ``/refmrac/lost`` text: the formation members (namespaces) whose nodes died."""
+    return json.dumps({"run_id": run_id, "lost": sorted(namespaces)})
+
+
+def lost_of(text: str, run_id: str) -> set[str] | None:
+    """The namespaces a ``/refmrac/lost`` text names for run ``run_id`` (None: another run's, or not one)."""
+    try:
+        d = json.loads(text)
+        if d.get("run_id") != run_id or not all(isinstance(n, str) for n in d["lost"]):
+            return None
+        return set(d["lost"])
+    except (ValueError, TypeError, KeyError, AttributeError):
+        return None

@@ -7,11 +7,11 @@ import rclpy.executors
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
 from rclpy.signals import SignalHandlerOptions
-from std_msgs.msg import Header
+from std_msgs.msg import Header, String
 
 from refmrac_ros.orchestration.domains import RunError
-from refmrac_ros.ros.messages import run_statuses, set_stamp
-from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, LATCHED_QOS, START_TOPIC
+from refmrac_ros.ros.messages import lost_notice, run_statuses, set_stamp
+from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, LATCHED_QOS, LOST_TOPIC, START_TOPIC
 
 
 class Monitor:
@@ -27,6 +27,7 @@ class Monitor:
         self.status: dict[str, dict] = {}
         self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diag, 50)
         self.start_pub = self.node.create_publisher(Header, START_TOPIC, LATCHED_QOS)
+        self.lost_pub = None      # made at the first loss: a run without one has no such topic in its log
         self.expect = expect
         self.run_id = run_id
         self.foreign_status = 0      # statuses of another run (e.g. a replayed log): never taken
@@ -75,6 +76,14 @@ class Monitor:
         set_stamp(msg.stamp, at_ns)
         msg.frame_id = self.run_id or "refmrac_run"
         self.start_pub.publish(msg)
+
+    def announce_lost(self, namespaces: list[str]) -> None:
+        """Tell the nodes which formation members are lost (--keep-going): the leader stops pacing on them,
+        the controllers behind them hold their output.
+        """
+        if self.lost_pub is None:
+            self.lost_pub = self.node.create_publisher(String, LOST_TOPIC, LATCHED_QOS)
+        self.lost_pub.publish(String(data=lost_notice(self.run_id, namespaces)))
 
     def close(self) -> None:
         self.executor.shutdown()

@@ -42,7 +42,9 @@ def declare_params(node: Node, spec: dict) -> dict:
 def run_node(prog: str, make, args=None) -> int:
     """``rclpy.init``, build the node, spin, and shut down cleanly.
 
-    A bad parameter ends the process with one line on stderr and status 2.
+    ``make`` builds one node; a list of them builds several (a container),
+    spun by one executor.  A bad parameter ends the process with one line on stderr and
+    status 2.
     """
     try:
         rclpy.init(args=args)
@@ -50,18 +52,19 @@ def run_node(prog: str, make, args=None) -> int:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else exc.__class__.__name__
         print(f"{prog}: error: invalid ROS arguments ({first})", file=sys.stderr)
         return 2
-    node = None
+    nodes: list[Node] = []
     code = 0
     try:
-        node = make()
-        SampleExecutor(node).spin()
+        for maker in make if isinstance(make, list) else [make]:
+            nodes.append(maker())
+        SampleExecutor(nodes).spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RefmracError as exc:      # a parameter the core rejects: its one-line message names it
         print(f"{prog}: error: parameter {exc}", file=sys.stderr)
         code = 2
     finally:
-        if node is not None:
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
     return code

@@ -1,0 +1,45 @@
+"""Names of the run's topics and of their channels (ROS-free: the layout and the params use them without rclpy).
+
+Every sample is a ``sensor_msgs/msg/JointState`` whose ``header.stamp`` is
+the sample's time, ``name`` holds the channel names and ``position`` their
+values (SI units, radians); see docs/interface.md.
+"""
+
+from __future__ import annotations
+
+START_TOPIC = "/refmrac/start"
+#: --keep-going: the orchestrator names the formation members whose nodes died (std_msgs/String, latched).
+LOST_TOPIC = "/refmrac/lost"
+CLOCK_TOPIC = "/clock"
+DIAGNOSTICS_TOPIC = "/diagnostics"
+
+
+def join(ns: str, name: str) -> str:
+    """``/leader`` + ``y_m`` -> ``/leader/y_m``."""
+    return f"{ns.rstrip('/')}/{name}" if ns not in ("", "/") else f"/{name}"
+
+
+def sample_topics(leader_ns="/leader", follower_ns="/follower", controller_ns="/controller") -> dict[str, str]:
+    """Topic name of every signal."""
+    return {
+        "leader": join(leader_ns, "signals"),        # [y_m, u_m, x_m.0 .. x_m.(n_m-1)]
+        "follower": join(follower_ns, "signals"),    # [y] or [y, x.0 .. x.(n-1)]
+        "truth": join(follower_ns, "truth"),         # [y, d]: true output and input disturbance (only with either)
+        "leader_truth": join(leader_ns, "truth"),    # [y_m]: true leader output (only with noise on y_m)
+        "u": join(controller_ns, "u"),               # [u]
+        "diagnostics": join(controller_ns, "diagnostics"),
+    }
+
+
+def leader_channels(n_m: int) -> list[str]:
+    """Channels of ``<leader_ns>/signals``: ``y_m, u_m, x_m.0 .. x_m.(n_m-1)``."""
+    return ["y_m", "u_m"] + [f"x_m.{i}" for i in range(n_m)]
+
+
+#: Channels of the follower's ground-truth topic (published only with noise or a disturbance).
+TRUTH_CHANNELS = ["y", "d"]
+
+
+def follower_channels(n: int, with_state: bool) -> list[str]:
+    """Channels of ``<follower_ns>/signals``: ``y``, and ``x.0 .. x.(n-1)`` when it publishes its state."""
+    return ["y"] + ([f"x.{i}" for i in range(n)] if with_state else [])
