@@ -62,8 +62,17 @@ def simulator_speed(repeat: int = 5) -> list[str]:
     out = ["## Offline simulator speed", "",
            f"Figure 1, 10,000 steps, one core, median of {repeat} runs (closed loop only; `./scripts/bench sim`).", "",
            "| design | law | parameters | filter states | steps/s |", "|---|---|---|---|---|"]
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    cores = os.sched_getaffinity(0) if hasattr(os, "sched_setaffinity") else None
+    if cores is not None:
+        os.sched_setaffinity(0, {sorted(cores)[0]})
+    try:
+        return _simulator_rows(out, repeat)
+    finally:
+        if cores is not None:
+            os.sched_setaffinity(0, cores)   # the node runs after this use every core (children inherit it)
+
+
+def _simulator_rows(out: list[str], repeat: int) -> list[str]:
     base = load_scenario("config/fig1.yaml")
     ls = scenario_from_dict(dict(base.raw, controller=dict(base.raw["controller"], law="least_squares"))).law
     for design, law in itertools.product(("continuous", "sampled"), (base.law, ls)):
@@ -94,6 +103,18 @@ def node_speed(repeat: int = 3) -> list[str]:
     return out
 
 
+def formation_speed() -> list[str]:
+    from refmrac_ros.bench.formations import sim_table, wall_table
+
+    return (["## Formations through the nodes", "",
+             "Stars and chains of N unlike followers (`./scripts/bench formations`), as processes (two per "
+             "follower and the leader) and with `--compose` (one container process). Targets on these 2 cores: "
+             "a star of 8 at least 5x real time, a chain of 8 at least 3x, 16 followers at least 1x in one of "
+             "the modes, 16 followers in at most 3 GB with `--compose`; a star of 4 in wall mode misses no "
+             "sample.", ""]
+            + sim_table([1, 2, 4, 8, 16], 20.0, record=False) + [""] + wall_table())
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="bench-results", description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("docs/results.md"))
@@ -109,6 +130,7 @@ def main(argv=None) -> int:
              paper_study(), discretisation(), simulator_speed()]
     if not args.no_nodes:
         parts.append(node_speed())
+        parts.append(formation_speed())
     text = "\n\n".join("\n".join(p) for p in parts) + "\n"
     tmp = args.out.with_suffix(".md.tmp")
     tmp.write_text(text)

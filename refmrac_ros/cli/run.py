@@ -40,6 +40,11 @@ from refmrac_ros.params import check_wall_rate, dump_params
 from refmrac_ros.ros.monitor import Monitor
 from refmrac_ros.ros.topics import SAMPLE_DEPTH
 
+#: DDS participants that discovery with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST finds on one domain:
+#: rmw_fastrtps sends its announcements to the first 32 participant ports of 127.0.0.1 only
+#: (measured: a star of 15 as processes, 32 participants, runs; one more never matches).
+MAX_PARTICIPANTS = 32
+
 
 class Orchestrator:
     """One run of a scenario or a formation through the nodes (see module docstring)."""
@@ -68,11 +73,29 @@ class Orchestrator:
         self.compose = compose
         self.keep_going = keep_going
         self.layout: RunLayout = layout_of(cfg, clock, record)
+        self._check_participants()
         self.children: list[Child] = []
         self.run_id = secrets.token_hex(6)     # in every sample, status and the start message
         self.interrupted: int | None = None
         #: --keep-going: member -> what happened to it (its follower or controller died).
         self.lost: dict[str, str] = {}
+
+    def participants(self) -> int:
+        """DDS participants of the run: a node process each (one container with ``--compose``), this
+        orchestrator's monitor, and the expected outside subscribers.
+        """
+        nodes = self.layout.nodes
+        procs = (1 + sum(n.role == "recorder" for n in nodes)) if self.compose else len(nodes)
+        return procs + 1 + self.expect_subscribers
+
+    def _check_participants(self) -> None:
+        n = self.participants()
+        if n > MAX_PARTICIPANTS:
+            raise ConfigError("--compose" if not self.compose else "--expect-subscribers",
+                              f"this run needs {n} DDS participants ({len(self.layout.nodes)} nodes"
+                              f"{'' if self.compose else ', a process each'}, the orchestrator, the probes), more "
+                              f"than the {MAX_PARTICIPANTS} that localhost discovery finds on one domain"
+                              + ("; give --compose to run the nodes in one process" if not self.compose else ""))
 
     @property
     def sc(self) -> Scenario:

@@ -225,3 +225,17 @@ def test_keep_going_holds_the_followers_behind_and_finishes_the_others(tmp_path)
     assert np.array_equal(theta[first], theta[-1])   # and no adaptation
     assert (d / "report.json").exists()
     assert not _orphans(d)
+
+
+def test_more_processes_than_discovery_finds_asks_for_compose(tmp_path, capsys):
+    from refmrac_ros.bench.formations import formation
+    from refmrac_ros.cli import run_cli
+    from refmrac_ros.cli.run import main
+
+    cfg = tmp_path / "star16.yaml"
+    cfg.write_text(yaml.safe_dump(formation("star", 16, 5.0).raw))
+    assert run_cli("refmrac-run", main, [str(cfg), "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("refmrac-run: error: --compose: this run needs 35 DDS participants (34 nodes, a process "
+                          "each, the orchestrator, the probes), more than the 32") and err.count("\n") == 1, err
+    assert not (tmp_path / "run").exists()
