@@ -27,6 +27,7 @@ setup(
     entry_points={
         "console_scripts": [
             "refmrac-sim = refmrac_ros.cli.sim:entry",
+            "refmrac-sweep = refmrac_ros.cli.sweep:entry",
             "refmrac-run = refmrac_ros.cli.run:entry",
             "refmrac-params = refmrac_ros.cli.params:entry",
             "refmrac-report = refmrac_ros.cli.report:entry",

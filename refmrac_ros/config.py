@@ -72,6 +72,8 @@ _CTRL = {"P_m": True, "Lambda": False, "Lambda_e": False, "Gamma": True, "gamma"
          "sign_kp": True, "theta0": True, "rho0": True, "hold": False, "diff_tau": False, "adaptive": False,
          "robust": False, "design": False, "law": False}
 _ROBUST = {"projection": False, "sigma": False, "dead_zone": False}
+#: The keys of each section of a scenario (True: required), for tools that edit scenarios (sweeps).
+SECTION_KEYS = {"": _TOP, "plant": _PLANT, "leader": _LEADER, "controller": _CTRL}
 
 
 # ---------------------------------------------------------------------------
@@ -270,7 +272,7 @@ def _k_1m(value, leader: StateSpace, check_loop: bool = True) -> np.ndarray:
 
 def _initial(value, path: str, nominal, what: str, assumed=None):
     """``theta0``/``rho0``: numbers, ``{nominal_scale: s}`` (``s`` times the true leader's
-    nominal design) or ``{nominal_of: follower}`` (the nominal design for a leader
+    nominal design; for ``theta0`` ``s`` may be a list, one scale per entry) or ``{nominal_of: follower}`` (the nominal design for a leader
     assumed to fly like the follower's own model: the realistic start when the
     leader is unknown).
     """
@@ -282,7 +284,14 @@ def _initial(value, path: str, nominal, what: str, assumed=None):
             own = assumed(f"{path}.nominal_of")     # the design for a leader like the follower
             return own.theta.copy() if what == "vector" else own.rho
         check_keys(value, path, {"nominal_scale": True})
-        s = number(value["nominal_scale"], f"{path}.nominal_scale")
+        scale = value["nominal_scale"]
+        if what == "vector" and isinstance(scale, list):     # a scale per entry (e.g. a sweep's random errors)
+            v = array(scale, f"{path}.nominal_scale", 1)
+            if v.size != nominal.size:
+                raise ConfigError(f"{path}.nominal_scale", f"must be one number or n_theta = {nominal.size} "
+                                                           f"numbers, got {v.size}")
+            return v * nominal
+        s = number(scale, f"{path}.nominal_scale")
         return s * nominal
     if what == "vector":
         v = array(value, path, 1)

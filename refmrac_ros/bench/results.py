@@ -115,6 +115,16 @@ def formation_speed() -> list[str]:
             + sim_table([1, 2, 4, 8, 16], 20.0, record=False) + [""] + wall_table())
 
 
+def sweep_results() -> list[str]:
+    from refmrac_ros.bench.sweeps import memory, speed, studies
+
+    return (["## Sweeps", "",
+             "`refmrac-sweep` over the offline simulator (`./scripts/bench sweeps`, [sweeps.md](sweeps.md)). "
+             "Targets on these 2 cores: at least 1,000,000 scenario-steps/s end to end, a parallel efficiency "
+             "from 1 to 2 workers of at least 85 %, at most 1 GB for 100,000 runs.", ""]
+            + speed() + [""] + memory() + [""] + studies())
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="bench-results", description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("docs/results.md"))
@@ -131,6 +141,7 @@ def main(argv=None) -> int:
     if not args.no_nodes:
         parts.append(node_speed())
         parts.append(formation_speed())
+    parts.append(sweep_results())
     text = "\n\n".join("\n".join(p) for p in parts) + "\n"
     tmp = args.out.with_suffix(".md.tmp")
     tmp.write_text(text)

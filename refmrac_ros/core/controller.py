@@ -16,7 +16,16 @@ import numpy as np
 from refmrac_ros.core import kernels
 from refmrac_ros.core.assumptions import check_stable_poly, sign_of_kp
 from refmrac_ros.core.laws import GRADIENT, AdaptiveLaw
-from refmrac_ros.core.lti import StateSpace, a_vector_poly, companion, foh, output_row, poly_from_roots, zoh
+from refmrac_ros.core.lti import (
+    StateSpace,
+    a_vector_poly,
+    companion,
+    foh,
+    memo_by_value,
+    output_row,
+    poly_from_roots,
+    zoh,
+)
 from refmrac_ros.core.robust import PAPER, RobustLaw
 from refmrac_ros.core.sampled import sampled_matrices
 from refmrac_ros.core.schemes import (
@@ -139,6 +148,7 @@ def regressor_layout(scheme: str, n: int, n_m: int) -> list[tuple[str, str, int,
     return plant + lead
 
 
+@memo_by_value()
 def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None, Lambda_e=None,
                       hold: str = "zoh", diff_tau: float | None = None, design: str = "continuous") -> FilterBank:
     """Filter bank of ``scheme`` for sample period ``h`` (s).

@@ -23,6 +23,7 @@ from refmrac_ros.core.lti import (
     adjugate_coeffs,
     as_poly,
     is_hurwitz_poly,
+    memo_by_value,
     poly_add,
     poly_of_matrix,
 )
@@ -296,6 +297,7 @@ class NominalDesign:
     k_2: float | None = None
 
 
+@memo_by_value()
 def nominal_design(scheme: str, plant: StateSpace, leader: StateSpace, P_m, Lambda=None, Lambda_e=None) -> NominalDesign:
     """Nominal parameters ``theta*`` of eqs. (3.9), (3.28), (4.3), (4.15).
 

@@ -7,6 +7,7 @@ single-output: ``dx/dt = A x + b u``, ``y = c x`` (paper eqs. (1.1), (1.2)).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -259,13 +260,68 @@ def output_row(num: np.ndarray, d: int) -> np.ndarray:
     return row
 
 
+def _value_key(v):
+    """A hashable key of an argument by value: arrays and models by their bytes."""
+    if isinstance(v, np.ndarray):
+        return ("a", v.dtype.str, v.shape, v.tobytes())
+    if isinstance(v, StateSpace):
+        return ("ss", _value_key(v.A), _value_key(v.b), _value_key(v.c))
+    if isinstance(v, (list, tuple)):
+        return ("l", tuple(_value_key(x) for x in v))
+    return v
+
+
+def memo_by_value(maxsize: int = 64):
+    """Remember a pure function's results by the values of its arguments (arrays by their bytes).
+
+    For the design computations that a sweep repeats with the same models
+    thousands of times; the result is shared, so it must never be changed
+    in place by a caller. Errors are not remembered.
+    """
+    def wrap(fn):
+        cache: dict = {}
+
+        @functools.wraps(fn)
+        def inner(*args, **kw):
+            key = (tuple(_value_key(a) for a in args), tuple(sorted((k, _value_key(v)) for k, v in kw.items())))
+            try:
+                return cache[key]
+            except KeyError:
+                pass
+            out = fn(*args, **kw)
+            if len(cache) >= maxsize:
+                cache.pop(next(iter(cache)))
+            cache[key] = out
+            return out
+        inner.cache = cache  # type: ignore[attr-defined]
+        return inner
+    return wrap
+
+
+@functools.lru_cache(maxsize=512)
+def _expm_of(data: bytes, size: int) -> np.ndarray:
+    E = scipy.linalg.expm(np.frombuffer(data, dtype=float).reshape(size, size))
+    E.flags.writeable = False
+    return E
+
+
+def expm(M: np.ndarray) -> np.ndarray:
+    """``scipy.linalg.expm(M)``, remembered for the last 512 matrices.
+
+    A sweep builds thousands of controllers whose filters (and often plants)
+    are the same: their exponentials are then computed once per process.
+    """
+    M = np.ascontiguousarray(M, dtype=float)
+    return _expm_of(M.tobytes(), M.shape[0]).copy()
+
+
 def zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact discretisation under a zero-order hold of the input over ``h``."""
     n, m = B.shape
     M = np.zeros((n + m, n + m))
     M[:n, :n] = A
     M[:n, n:] = B
-    E = scipy.linalg.expm(M * h)
+    E = expm(M * h)
     return E[:n, :n], E[:n, n:]
 
 
@@ -281,6 +337,6 @@ def foh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray,
     M[:n, :n] = A * h
     M[:n, n:n + m] = B * h
     M[n:n + m, n + m:] = np.eye(m)
-    E = scipy.linalg.expm(M)
+    E = expm(M)
     Phi, Ga, Gb = E[:n, :n], E[:n, n:n + m], E[:n, n + m:]
     return Phi, Ga - Gb, Gb

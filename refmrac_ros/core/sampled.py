@@ -45,8 +45,8 @@ on Figure 1, ``./scripts/bench sim``).
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
+from refmrac_ros.core.lti import expm
 from refmrac_ros.errors import AssumptionError
 
 #: Sample period times the fastest filter pole above which the parabolic
@@ -70,7 +70,7 @@ def polynomial_input_response(A: np.ndarray, B: np.ndarray, tau: float) -> tuple
     M[:N, N:N + m] = B
     M[N:N + m, N + m:N + 2 * m] = np.eye(m)
     M[N + m:N + 2 * m, N + 2 * m:] = np.eye(m)
-    E = scipy.linalg.expm(M * tau)
+    E = expm(M * tau)
     return E[:N, :N], E[:N, N:N + m], E[:N, N + m:N + 2 * m], E[:N, N + 2 * m:]
 
 

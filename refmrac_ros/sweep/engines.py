@@ -1,0 +1,136 @@
+"""Where a sweep's runs go: this process, a local process pool, or a Dask distributed cluster.
+
+Runs travel in chunks (a task is a list of run indices), so that the
+per-task overhead is paid once per chunk; a worker keeps the sweep it was
+sent (parsed once) and the compiled kernels warm between chunks. A worker
+gets the sweep as plain data (the base scenario inlined), so it needs no
+file of the caller's. Rows depend only on the run index, so every engine
+and any number of workers give the same rows.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import multiprocessing
+import os
+import signal
+from collections.abc import Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+
+from refmrac_ros.errors import ConfigError
+from refmrac_ros.sweep.runner import run_case
+from refmrac_ros.sweep.spec import SweepSpec, sweep_from_dict
+
+#: Most runs per chunk.
+MAX_CHUNK = 100
+#: Chunks per worker, at least (so that a slow chunk does not leave the others idle at the end).
+CHUNKS_PER_WORKER = 8
+
+_SPECS: dict[str, SweepSpec] = {}      # in a worker: the sweeps it has been sent, by digest
+
+
+def chunks(runs: list[int], workers: int) -> list[list[int]]:
+    """``runs`` cut into chunks of at most :data:`MAX_CHUNK`, at least :data:`CHUNKS_PER_WORKER` per worker."""
+    if not runs:
+        return []
+    size = max(1, min(MAX_CHUNK, math.ceil(len(runs) / (workers * CHUNKS_PER_WORKER))))
+    return [runs[i:i + size] for i in range(0, len(runs), size)]
+
+
+def _spec_of(portable: dict) -> SweepSpec:
+    key = hashlib.sha256(json.dumps(portable, sort_keys=True, default=str).encode()).hexdigest()
+    spec = _SPECS.get(key)
+    if spec is None:
+        spec = _SPECS[key] = sweep_from_dict(portable)
+    return spec
+
+
+def run_chunk(portable: dict, runs: list[int]) -> list[dict]:
+    """The rows of ``runs`` of the sweep ``portable`` (:meth:`SweepSpec.portable`); what a worker runs."""
+    spec = _spec_of(portable)
+    return [run_case(spec, i)[0] for i in runs]
+
+
+def _warm(spec: SweepSpec) -> None:
+    """Compile (or load) the simulator's kernels in this process, before the pool forks."""
+    from refmrac_ros.core.simulate import simulate
+
+    sc = spec.base
+    simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), 2)
+
+
+def _ignore_sigint() -> None:
+    # Ctrl-C goes to the whole process group: the parent stops the workers itself (with SIGTERM).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+class LocalEngine:
+    """``workers`` processes of this machine (1: this process, no pool)."""
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+        self.pool: ProcessPoolExecutor | None = None
+        self.name = f"local, {workers} worker{'s' if workers > 1 else ''}"
+
+    def run(self, spec: SweepSpec, todo: list[list[int]]) -> Iterator[list[dict]]:
+        """Rows of each chunk of ``todo``, as each finishes."""
+        portable = spec.portable()
+        if self.workers == 1:
+            for c in todo:
+                yield run_chunk(portable, c)
+            return
+        # fork: the workers start at once with this process's imports and compiled kernels.
+        _warm(spec)
+        ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
+        self.pool = ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_ignore_sigint)
+        pending: set[Future] = {self.pool.submit(run_chunk, portable, c) for c in todo}
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for f in done:
+                yield f.result()
+
+    def close(self) -> None:
+        """Stop the pool (chunks still running are dropped)."""
+        if self.pool is not None:
+            for p in list(getattr(self.pool, "_processes", {}).values()):
+                p.terminate()           # an interrupted sweep: chunks in flight are dropped
+            self.pool.shutdown(wait=True, cancel_futures=True)
+            self.pool = None
+
+
+class DaskEngine:
+    """A Dask distributed scheduler at ``address`` (``tcp://host:port``) and its workers."""
+
+    def __init__(self, address: str, timeout: float = 20.0) -> None:
+        try:
+            from distributed import Client
+        except ImportError:
+            raise ConfigError("--scheduler", "needs the dask and distributed packages") from None
+        try:
+            self.client = Client(address, timeout=timeout)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ConfigError("--scheduler", f"cannot reach the Dask scheduler at {address} "
+                                             f"({exc.__class__.__name__})") from None
+        workers = self.client.scheduler_info().get("workers", {})
+        self.workers = max(1, sum(int(w.get("nthreads", 1)) for w in workers.values()))
+        self.name = f"dask at {address}, {len(workers)} workers"
+
+    def run(self, spec: SweepSpec, todo: list[list[int]]) -> Iterator[list[dict]]:
+        """Rows of each chunk of ``todo``, as each finishes on the cluster."""
+        from distributed import as_completed
+
+        portable = self.client.scatter(spec.portable(), broadcast=True)
+        futures = [self.client.submit(run_chunk, portable, c, pure=False) for c in todo]
+        self._futures = futures
+        for f in as_completed(futures):
+            yield f.result()
+
+    def close(self) -> None:
+        """Cancel what is still queued and disconnect (the cluster keeps running)."""
+        futures = getattr(self, "_futures", [])
+        if futures:
+            self.client.cancel(futures)
+        self.client.close()
