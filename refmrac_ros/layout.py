@@ -102,8 +102,11 @@ class RunLayout:
         """The params as a ``--params-file`` keys them: a node's name, or its fully qualified name in a namespace."""
         return {(n.fqn if n.namespace else n.name): self.params[n.key] for n in self.nodes}
 
-    def expected_graph(self, clock: str, extra: int) -> dict[str, tuple[int, int]]:
-        """``{topic: (publishers, subscribers)}`` to wait for; ``extra`` more subscribers on every sample topic."""
+    def expected_graph(self, clock: str, extra: int, recorders: int = 0) -> dict[str, tuple[int, int]]:
+        """``{topic: (publishers, subscribers)}`` to wait for; ``extra`` more subscribers on every sample topic
+        (the recorder and outside probes), ``recorders`` of them also on the clocks (which are volatile: a
+        recorder that subscribed late would miss the first ticks).
+        """
         lead = sample_topics()["leader"]
         direct = sum(1 for m in self.members if m.tracks == "leader")
         g = {lead: (1, direct + extra)}
@@ -117,7 +120,7 @@ class RunLayout:
                 g[t["truth"]] = (1, extra)
             if clock == "sim":
                 # The leader paces on it; in a one-follower run the controller (use_sim_time) too.
-                g[m.clock_topic] = (1, 1 if self.formation else 2)
+                g[m.clock_topic] = (1, (1 if self.formation else 2) + recorders)
         if self.leader_truth:
             g[sample_topics()["leader_truth"]] = (1, extra)
         return g

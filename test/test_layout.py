@@ -18,6 +18,8 @@ def test_a_scenario_runs_as_the_three_nodes_with_the_scenarios_params():
     g = lay.expected_graph("sim", extra=1)
     assert g == {"/leader/signals": (1, 2), "/follower/signals": (1, 2), "/controller/u": (1, 2),
                  "/controller/diagnostics": (1, 1), "/clock": (1, 2)}
+    # Recorded: the recorder on /clock too (volatile: it would miss ticks sent before it subscribed).
+    assert lay.expected_graph("sim", extra=1, recorders=1)["/clock"] == (1, 3)
 
 
 def test_a_chain_runs_each_follower_in_its_namespace_behind_whom_it_tracks():
@@ -48,6 +50,7 @@ def test_a_chain_runs_each_follower_in_its_namespace_behind_whom_it_tracks():
     assert g["/f1/signals"] == (1, 3) and g["/f1/u"] == (1, 3)   # its own node, f2's controller, the recorder
     assert g["/f4/signals"] == (1, 2) and g["/f4/u"] == (1, 2)   # nobody behind f4
     assert g["/f2/clock"] == (1, 1) and "/clock" not in g
+    assert lay.expected_graph("sim", extra=1, recorders=1)["/f2/clock"] == (1, 2)
 
 
 def test_a_star_has_every_controller_on_the_leader():

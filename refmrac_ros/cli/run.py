@@ -110,7 +110,8 @@ class Orchestrator:
         return self.layout.keys()
 
     def expected_graph(self) -> dict[str, tuple[int, int]]:
-        return self.layout.expected_graph(self.clock, (1 if self.record else 0) + self.expect_subscribers)
+        recorders = 1 if self.record else 0
+        return self.layout.expected_graph(self.clock, recorders + self.expect_subscribers, recorders)
 
     def run(self, folder: RunFolder | None = None) -> RunSummary:
         """Run the scenario into ``self.out``, held by ``folder`` (opened here for the run if None)."""
