@@ -582,8 +582,13 @@ class Formation(_Timed):
         """The same formation with a different rate, duration or top-level scheme (re-validated)."""
         return formation_from_dict(_overridden(self.raw, rate, duration, scheme))
 
+    @property
+    def leader_pair(self) -> Scenario:
+        """The pair of a follower that tracks the leader itself: its leader is the formation's."""
+        return next(m.pair for m in self.members if m.tracks == "leader")
+
     def make_leader(self) -> Leader:
-        return next(m.pair for m in self.members if m.tracks == "leader").make_leader()
+        return self.leader_pair.make_leader()
 
     def make_followers(self):
         """Fresh :class:`refmrac_ros.core.formation.Follower` objects, in the order of the links."""
@@ -666,6 +671,11 @@ def formation_from_dict(raw) -> Formation:
             raise exc.at(f"{where}.{what}" if what else where) from None
         members.append(FormationMember(name, whom, publish, pair))
     return Formation(raw["name"], raw.get("description", ""), members[0].pair.rate, members[0].pair.duration, members, raw)
+
+
+def scenario_of(cfg: Scenario | Formation) -> Scenario:
+    """The scenario that stands for ``cfg``: itself, or a formation's leader pair (rate, duration, leader)."""
+    return cfg.leader_pair if isinstance(cfg, Formation) else cfg
 
 
 def load_config(path) -> Scenario | Formation:

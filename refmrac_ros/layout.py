@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from refmrac_ros.config import Formation, Scenario
+from refmrac_ros.config import Formation, Scenario, scenario_of
 from refmrac_ros.names import CLOCK_TOPIC, join, sample_topics
 from refmrac_ros.params import common_params, controller_params, follower_params, leader_params, params_for
 
@@ -152,15 +152,11 @@ def layout_of(cfg: Scenario | Formation, clock: str, record: bool = False, orche
     lay = _formation_layout(cfg, clock) if isinstance(cfg, Formation) else _scenario_layout(cfg, clock)
     if record:
         lay.nodes.append(NodeSpec("recorder", "recorder", "recorder"))
-        lay.params["recorder"] = {"ros__parameters": dict(common_params(_first(cfg), clock))}
+        lay.params["recorder"] = {"ros__parameters": dict(common_params(scenario_of(cfg), clock))}
     if orchestrated:
         for p in lay.params.values():
             p["ros__parameters"]["wait_for_start"] = True
     return lay
-
-
-def _first(cfg: Scenario | Formation) -> Scenario:
-    return cfg.members[0].pair if isinstance(cfg, Formation) else cfg
 
 
 def _scenario_layout(sc: Scenario, clock: str) -> RunLayout:
@@ -180,7 +176,7 @@ def _depths(fm: Formation) -> dict[str, int]:
 
 
 def _formation_layout(fm: Formation, clock: str) -> RunLayout:
-    lead_pair = next(m.pair for m in fm.members if m.tracks == "leader")
+    lead_pair = fm.leader_pair
     nodes = [NodeSpec("leader", "leader", "leader")]
     members: list[MemberLayout] = []
     successors: dict[str, list[str]] = {}

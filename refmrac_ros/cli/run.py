@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from refmrac_ros.cli import run_cli
-from refmrac_ros.config import Formation, Scenario, load_config
+from refmrac_ros.config import Formation, Scenario, load_config, scenario_of
 from refmrac_ros.errors import ConfigError
 from refmrac_ros.files import write_output
 from refmrac_ros.layout import RunLayout, layout_of
@@ -99,8 +99,8 @@ class Orchestrator:
 
     @property
     def sc(self) -> Scenario:
-        """The scenario (a formation's first pair: its rate, duration and leader)."""
-        return self.cfg.members[0].pair if isinstance(self.cfg, Formation) else self.cfg
+        """The scenario (a formation's leader pair: its rate, duration and leader)."""
+        return scenario_of(self.cfg)
 
     def _on_signal(self, signum, frame) -> None:
         self.interrupted = signum
@@ -254,6 +254,10 @@ class Orchestrator:
     def _running_members(self):
         return [m for m in self.layout.members if m.name not in self.lost]
 
+    def _lost_topics(self) -> set[str]:
+        """The topics of the lost members' nodes (--keep-going): no longer expected complete in the log."""
+        return {t for m in self.layout.members if m.name in self.lost for t in m.own_topics()}
+
     def _await(self, mon: Monitor, summary: RunSummary) -> None:
         t0 = time.monotonic()
         while not mon.discovered(self.node_names()):
@@ -291,7 +295,7 @@ class Orchestrator:
         summary.published = self.published(mon)
         if self.record:
             summary.recorded = json.loads(mon.status.get("recorder", {}).get("counts", "{}"))
-            lost_topics = {t for m in self.layout.members if m.name in self.lost for t in m.own_topics()}
+            lost_topics = self._lost_topics()
             summary.missing = {t: n - summary.recorded.get(t, 0) for t, n in summary.published.items()
                                if summary.recorded.get(t, 0) < n and t not in lost_topics}
         ctrls = {m.name: mon.status.get(m.controller, {}) for m in self.layout.members}
@@ -329,7 +333,7 @@ class Orchestrator:
             return
 
         want = self.published(mon)
-        lost_topics = {t for m in self.layout.members if m.name in self.lost for t in m.own_topics()}
+        lost_topics = self._lost_topics()
         deadline = time.monotonic() + self.record_timeout
         while time.monotonic() < deadline:
             counts = json.loads(mon.status.get("recorder", {}).get("counts", "{}"))
@@ -397,7 +401,7 @@ def main(argv: list[str] | None = None) -> int:
     cfg = load_config(args.config)
     if args.duration is not None or args.rate is not None:
         cfg = cfg.with_overrides(rate=args.rate, duration=args.duration)
-    sc = cfg.members[0].pair if isinstance(cfg, Formation) else cfg
+    sc = scenario_of(cfg)
     followers = len(cfg.members) if isinstance(cfg, Formation) else 1
     out = auto_folder(cfg.name) if args.out == "auto" else Path(args.out)
     if args.expect_subscribers < 0:

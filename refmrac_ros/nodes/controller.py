@@ -95,6 +95,7 @@ class ControllerNode(SampleNode):
         self.ctrl = ctrl
         ctrl.warm_up()
         t = self.topics
+        self.leader_ns = namespace_of(self.p, "leader_ns")   # the leader's, or behind a follower that follower's
         # Two inputs, the leader's signals and the follower's; behind a follower, three: its signals and its u.
         rid = self.run_id
         self.codecs = {"leader": JointStateCodec(leader_channels(ctrl.n_m), rid),
@@ -102,7 +103,7 @@ class ControllerNode(SampleNode):
                                                    also=[follower_channels(ctrl.n, True)])}
         self.needed: tuple[str, ...] = ("leader", "follower")
         if self.behind_follower:
-            t = dict(t, leader_u=join(namespace_of(self.p, "leader_ns"), "u"))
+            t = dict(t, leader_u=join(self.leader_ns, "u"))
             self.topics = t
             self.codecs["leader"] = JointStateCodec(follower_channels(ctrl.n_m, ctrl.needs_x_m), rid,
                                                     also=[follower_channels(ctrl.n_m, True)])
@@ -112,7 +113,7 @@ class ControllerNode(SampleNode):
         # --keep-going: the tracked member may be lost; then the output is held (sim mode; wall mode has staleness).
         self.leader_lost = False
         self.resume_at: int | None = None   # the first sample the lost member sent again
-        self.leader_name = namespace_of(self.p, "leader_ns").strip("/") or "leader"
+        self.leader_name = self.leader_ns.strip("/") or "leader"
         self.last_lead: tuple = (0.0,) * (2 + ctrl.n_m)
         if self.behind_follower and self.clock_mode == "sim":
             self.watch_lost_members()
@@ -238,14 +239,12 @@ class ControllerNode(SampleNode):
         """
         while not self.done:
             k = self.k
+            if self.resume_at is not None and k >= self.resume_at:
+                self.leader_lost, self.resume_at = False, None
             if all(k in self.buffer[key] for key in self.needed):
                 values = {key: self.buffer[key].pop(k) for key in self.needed}
-                if self.resume_at is not None and k >= self.resume_at:
-                    self.leader_lost, self.resume_at = False, None
                 self.last_lead = self._leader_sample(values)
                 self._step(self.last_lead, values["follower"], k * self.h_ns)
-            elif k == self.resume_at:
-                self.leader_lost, self.resume_at = False, None
             elif self.leader_lost and k in self.buffer["follower"]:
                 for key in self.needed[:-1]:
                     self.buffer[key].pop(k, None)
@@ -256,7 +255,7 @@ class ControllerNode(SampleNode):
 
     def on_lost(self) -> None:
         was = self.leader_lost
-        self.leader_lost = namespace_of(self.p, "leader_ns") in self.lost_members
+        self.leader_lost = self.leader_ns in self.lost_members
         if self.leader_lost and not was and self.started:
             self._drain()
 

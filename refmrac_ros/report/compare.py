@@ -50,14 +50,6 @@ class Trajectory:
     source: str = ""
 
 
-def load_run(path, label: str | None = None) -> Trajectory:
-    """A :class:`Trajectory` from a log, a run folder or a ``refmrac-sim`` folder of one follower."""
-    runs = load_runs(path, label)
-    if len(runs) != 1:
-        raise ConfigError(str(path), f"is a formation of {len(runs)} followers; load it with load_runs")
-    return runs[0]
-
-
 def load_runs(path, label: str | None = None) -> list[Trajectory]:
     """The :class:`Trajectory` of each follower of a log, a run folder or a ``refmrac-sim`` folder.
 

@@ -24,11 +24,14 @@ def _two_panels(plt, title: str):
     return fig, a1, a2
 
 
-def _finish(plt, fig, axes, path: Path) -> Path:
+def save_figure(plt, fig, axes, path: Path, xlabel: str | None = "t (s)") -> Path:
+    """Grid, the x label (None: keep the axes' own), legends, and the figure written to ``path``."""
     for ax in axes:
         ax.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("t (s)")
-    axes[-1].legend(loc="best")
+    if xlabel is not None:
+        axes[-1].set_xlabel(xlabel)
+    if axes[-1].get_legend_handles_labels()[0]:     # (a scatter of one cloud has nothing to name)
+        axes[-1].legend(loc="best")
     fig.tight_layout()
     with open_output(path, "wb", replace=True) as fh:   # never through a symlink
         fig.savefig(fh, format="png", dpi=110)
@@ -49,7 +52,7 @@ def plot_tracking(path: Path, t, e, y, y_m, title: str, t_y=None) -> Path:
     a2.plot(ty, y_m, "--", lw=1.5, label="y_m(t) (leader)")
     a2.plot(ty, y, lw=1.0, label="y(t) (follower)")
     a2.set_ylabel("pitch angle (rad)")
-    return _finish(plt, fig, (a1, a2), path)
+    return save_figure(plt, fig, (a1, a2), path)
 
 
 def plot_estimates(path: Path, t, theta, theta_names, u, u_m, title: str, t_u=None) -> Path:
@@ -67,7 +70,7 @@ def plot_estimates(path: Path, t, theta, theta_names, u, u_m, title: str, t_u=No
     a2.plot(tu, u_m, "--", lw=1.2, label="u_m(t) (leader)")
     a2.plot(tu, u, lw=0.8, label="u(t) (follower)")
     a2.set_ylabel("elevator input (model units)")
-    return _finish(plt, fig, (a1, a2), path)
+    return save_figure(plt, fig, (a1, a2), path)
 
 
 def plot_formation(path: Path, t, y_m, y: dict, e: dict, theta: dict, title: str) -> Path:
@@ -88,4 +91,4 @@ def plot_formation(path: Path, t, y_m, y: dict, e: dict, theta: dict, title: str
     a1.set_ylabel("|e_i(t)| (rad)")
     a2.set_ylabel("y_i(t), y_m(t) (rad)")
     a3.set_ylabel("||theta_i - theta_i(0)|| / ||theta_i(0)||")
-    return _finish(plt, fig, (a1, a2, a3), path)
+    return save_figure(plt, fig, (a1, a2, a3), path)

@@ -22,7 +22,7 @@ from refmrac_ros.core.random_models import random_stable_roots
 from refmrac_ros.core.simulate import SimResult, simulate
 from refmrac_ros.errors import RefmracError
 from refmrac_ros.report.metrics import tracking_metrics
-from refmrac_ros.sweep.spec import SweepSpec, Variation, _get, set_path
+from refmrac_ros.sweep.spec import METRICS, SweepSpec, Variation, _get, set_path
 
 #: A run whose |e| exceeds this many times max |y_m| has diverged.
 DIVERGED_FACTOR = 1e6
@@ -184,9 +184,7 @@ def run_case(spec: SweepSpec, run: int, trajectories: bool = False) -> tuple[dic
     c = case(spec, run)
     row: dict = {"run": run, "seed": c.seed, "status": "ok", "reason": "", "success": False}
     row.update(c.values)
-    nan = {m: float("nan") for m in ("max_abs_e", "max_abs_e_first_window", "max_abs_e_last_window", "rms_e",
-                                     "settling_time_1e-3", "settling_time_1e-4", "y_m_peak", "e_last_relative",
-                                     "theta_final_norm", "rho_final")}
+    nan = dict.fromkeys(METRICS, float("nan"))
     if c.refused:
         return row | nan | {"status": "refused", "reason": c.refused}, None
     try:

@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from refmrac_ros.files import open_output
 from refmrac_ros.sweep.runner import STATUSES
 from refmrac_ros.sweep.spec import SweepSpec
 
@@ -87,21 +86,9 @@ def summary_text(s: dict) -> str:
 
 def plot_sweep(out: Path, spec: SweepSpec, table: pa.Table, worst_e: list[tuple[int, np.ndarray, np.ndarray]]) -> list[Path]:
     """``ecdf.png`` of the main metric, ``vs_<param>.png`` of it against each varied number, ``worst_e.png``."""
-    from refmrac_ros.report.plots import _pyplot
+    from refmrac_ros.report.plots import _pyplot, save_figure
 
     plt = _pyplot()
-
-    def _finish(plt, fig, axes, path: Path) -> Path:
-        for a in axes:
-            a.grid(True, alpha=0.3)
-            if a.get_legend_handles_labels()[0]:
-                a.legend(loc="best", fontsize=8)
-        fig.tight_layout()
-        with open_output(path, "wb", replace=True) as fh:   # never through a symlink
-            fig.savefig(fh, format="png", dpi=110)
-        plt.close(fig)
-        return Path(path)
-
     cols = table.to_pydict()
     metric = spec.success.metric
     ok = np.array([s == "ok" for s in cols["status"]], dtype=bool)
@@ -117,7 +104,7 @@ def plot_sweep(out: Path, spec: SweepSpec, table: pa.Table, worst_e: list[tuple[
     ax.set_xlabel(metric)
     ax.set_ylabel("fraction of ok runs")
     ax.set_title(f"{spec.name}: ECDF of {metric} ({int(ok.sum())} ok runs)")
-    paths.append(_finish(plt, fig, (ax,), out / "ecdf.png"))
+    paths.append(save_figure(plt, fig, (ax,), out / "ecdf.png", xlabel=None))     # each has its own x label
     for c in [c for c in table.column_names if c.startswith("v.")]:
         try:
             p = np.array(cols[c], dtype=float)
@@ -131,7 +118,7 @@ def plot_sweep(out: Path, spec: SweepSpec, table: pa.Table, worst_e: list[tuple[
         ax.axhline(spec.success.bound, color="k", ls="--", lw=0.8)
         ax.set_xlabel(c[2:])
         ax.set_ylabel(metric)
-        paths.append(_finish(plt, fig, (ax,), out / f"vs_{c[2:].replace('.', '_')}.png"))
+        paths.append(save_figure(plt, fig, (ax,), out / f"vs_{c[2:].replace('.', '_')}.png", xlabel=None))
     if worst_e:
         fig, ax = plt.subplots(figsize=(6.5, 4.0))
         for run, t, e in worst_e:
@@ -139,5 +126,5 @@ def plot_sweep(out: Path, spec: SweepSpec, table: pa.Table, worst_e: list[tuple[
         ax.set_xlabel("t (s)")
         ax.set_ylabel("|e(t)| (rad)")
         ax.set_title(f"{spec.name}: the {len(worst_e)} worst runs")
-        paths.append(_finish(plt, fig, (ax,), out / "worst_e.png"))
+        paths.append(save_figure(plt, fig, (ax,), out / "worst_e.png", xlabel=None))
     return paths
