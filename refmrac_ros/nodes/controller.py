@@ -32,6 +32,8 @@ from refmrac_ros.ros.base import SampleNode, run_node
 from refmrac_ros.ros.cdr import CdrError, ForeignSampleError, JointStateCodec
 from refmrac_ros.ros.topics import SAMPLE_DEPTH, SAMPLE_QOS, follower_channels, join, leader_channels
 
+#: Sim mode, --keep-going: a member still declared lost that falls silent again this long is held again (s).
+LOST_SILENCE_S = 1.0
 #: Wall mode: follower samples kept for use; beyond this the oldest is dropped (missed).
 BACKLOG = 3
 DIAG_HEAD = ["e", "epsilon", "xi", "m2", "rho", "u", "theta_omega", "samples", "missed", "lost", "stale",
@@ -113,6 +115,8 @@ class ControllerNode(SampleNode):
         # --keep-going: the tracked member may be lost; then the output is held (sim mode; wall mode has staleness).
         self.leader_lost = False
         self.resume_at: int | None = None   # the first sample the lost member sent again
+        self.silent_since: float | None = None   # waiting, after a resume, on a member still declared lost
+        self._silence_timer = None
         self.leader_name = self.leader_ns.strip("/") or "leader"
         self.last_lead: tuple = (0.0,) * (2 + ctrl.n_m)
         if self.behind_follower and self.clock_mode == "sim":
@@ -251,12 +255,26 @@ class ControllerNode(SampleNode):
                 self._step(self.last_lead, self.buffer["follower"].pop(k), k * self.h_ns,
                            stale=f"{self.leader_name} lost")
             else:
+                if self.silent_since is None and self.leader_ns in self.lost_members and k in self.buffer["follower"]:
+                    self.silent_since = time.monotonic()   # resumed, and now waiting on a lost member again
                 return
+            self.silent_since = None
 
     def on_lost(self) -> None:
         was = self.leader_lost
         self.leader_lost = self.leader_ns in self.lost_members
+        if self.leader_lost and self._silence_timer is None:
+            # A lost member that "came back" may only have had its last samples late on the way: if it
+            # goes silent again while still declared lost, hold again rather than wait for ever.
+            self._silence_timer = self.create_timer(0.2, self._check_silence, clock=self._steady)
         if self.leader_lost and not was and self.started:
+            self._drain()
+
+    def _check_silence(self) -> None:
+        if (self.silent_since is not None and not self.leader_lost and self.leader_ns in self.lost_members
+                and time.monotonic() - self.silent_since > LOST_SILENCE_S):
+            self.leader_lost, self.resume_at, self.silent_since = True, None, None
+            self.get_logger().warn(f"{self.leader_name} silent again for {LOST_SILENCE_S:g} s; holding")
             self._drain()
 
     def start_sim(self) -> None:

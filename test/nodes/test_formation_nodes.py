@@ -114,6 +114,14 @@ def test_chain_controller_waits_holds_behind_a_lost_follower_and_resumes(domain,
         time.sleep(0.3)
         u = np.array([s[3][0] for s in probe.samples["/f3/u"]])
         diag = probe.samples["/f3/diagnostics"]
+        # A last sample of f2's that was only late on the way, then silence (f2 is still declared lost):
+        # the controller steps on it, then holds again instead of waiting for ever.
+        world.publish("/f2/signals", 200, r.y["f2"][200])
+        world.publish("/f2/u", 200, r.u["f2"][200])
+        time.sleep(0.3)
+        feed(range(200, 220), f2=False)
+        assert _wait(lambda: n_u() == 220, timeout=20), n_u()
+        late = probe.samples["/f3/diagnostics"]
     finally:
         ctrl.terminate()
         out, _ = ctrl.communicate(timeout=20)
@@ -129,4 +137,7 @@ def test_chain_controller_waits_holds_behind_a_lost_follower_and_resumes(domain,
     assert frozen[99] == 0 and frozen[149] == 50
     # Back: stepping on f2's samples again, adapting, nothing more frozen.
     assert frozen[-1] == 50 and not np.all(u[150:] == u[99]) and not np.array_equal(theta[-1], theta[149])
+    frozen_late = np.array([d[3][names.index("frozen")] for d in late])
+    assert frozen_late[200] == 50 and frozen_late[219] == 69        # 200 stepped on f2's sample, 201-219 held
+    assert "f2 silent again for 1 s; holding" in out
     assert "f2 lost; output held, adaptation frozen" in out and "lost: /f2" in out and "f2 back at sample 150; adapting again" in out
