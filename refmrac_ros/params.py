@@ -153,8 +153,20 @@ def dump_params(params: dict) -> str:
     def _list(d, data):
         return d.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=True)
 
+    def _str(d, data):
+        # PyYAML quotes what YAML 1.1 reads as a number; rcl's parser also reads 1.2 forms such as 12e3
+        # (a run id of hex digits can look so): quote those too, or the node gets a double.
+        style = "'" if _YAML12_NOT_TEXT.fullmatch(data) else None
+        return d.represent_scalar("tag:yaml.org,2002:str", data, style=style)
+
     _Dumper.add_representer(list, _list)
+    _Dumper.add_representer(str, _str)
     return yaml.dump(params, Dumper=_Dumper, sort_keys=False, width=120)
+
+
+#: Plain scalars that a YAML 1.2 reader (rcl's) takes for a number, a bool or null rather than text.
+_YAML12_NOT_TEXT = re.compile(r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?|0o[0-7]+|0x[0-9a-fA-F]+"
+                              r"|[-+]?\.(inf|Inf|INF)|\.(nan|NaN|NAN)|true|True|TRUE|false|False|FALSE|null|Null|NULL|~|")
 
 
 # ---------------------------------------------------------------------------

@@ -45,3 +45,16 @@ def test_bad_node_settings_are_one_line_errors(call, field, reason):
     with pytest.raises(ConfigError) as exc:
         call()
     assert str(exc.value).startswith(f"{field}: ") and reason in str(exc.value) and "\n" not in str(exc.value)
+
+
+@pytest.mark.parametrize("text", ["8359019771e1", "835901977140", "1e5", "0x1f", "0o17", ".5", "true", "null", ""])
+def test_params_files_keep_number_like_text_as_text(text):
+    # rcl reads params files as YAML 1.2: a run id of hex digits such as 8359019771e1 written plain
+    # reached a node as a double (seen once in CI); every string is written so that it reads back as one.
+    import yaml
+
+    from refmrac_ros.params import dump_params
+
+    out = dump_params({"leader": {"ros__parameters": {"run_id": text, "scheme": "of_ym"}}})
+    assert f"run_id: '{text}'" in out and "scheme: of_ym" in out
+    assert yaml.safe_load(out)["leader"]["ros__parameters"]["run_id"] == text
