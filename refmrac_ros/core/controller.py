@@ -395,6 +395,7 @@ class AdaptiveController:
         self.zeta = np.zeros(nt)
         self.diag = np.zeros(kernels.N_DIAG)
         self.meas = np.zeros(3 + self.n + self.n_m)
+        self.work = np.empty(kernels.work_size(N, nt))
         self.k = 0
 
     @property
@@ -412,7 +413,7 @@ class AdaptiveController:
                                 self.theta.copy(), self.rho.copy(), self.bank.Phi, self.bank.G0, self.bank.G1,
                                 self.bank.Cw, self.bank.Dw, self.bank.Cz, self.bank.cv, self.bank.nz, self.Gam,
                                 self.P.copy(), self.P0, float(self.gamma), float(self.sign_kp), self.h, 1, self.mods, self.omega.copy(),
-                                self.zeta.copy(), self.diag.copy(), 0, 0.0)
+                                self.zeta.copy(), self.diag.copy(), 0, 0.0, self.work)
 
     @property
     def theta_names(self) -> list[str]:
@@ -493,7 +494,8 @@ class AdaptiveController:
                                     float(self.gamma),
                                     float(self.sign_kp), self.h, 1 if adapt and self.adaptive else 0, self.mods,
                                     self.omega, self.zeta, self.diag,
-                                    0 if override is None else 1, 0.0 if override is None else float(override))
+                                    0 if override is None else 1, 0.0 if override is None else float(override),
+                                    self.work)
         self.k += 1
         return u
 

@@ -31,7 +31,11 @@ M_THETA_MAX, M_RHO_MIN, M_RHO_MAX, M_SIGMA, M_SIGMA_M0, M_SIGMA_M0_RHO, M_DEADZO
 #: ``trace P < M_PMAX``.
 #: ``M_KAPPA_MIN`` floors ``|rho|`` in the least-squares regressor ``[rho zeta; xi]``.
 M_LAW, M_KBAR, M_RHO_IMPLICIT, M_RESET, M_FORGET, M_PMAX, M_KAPPA_MIN = range(7, 14)
-N_MODS = 14
+#: ``M_GAMMA_DIAGONAL`` 1 declares ``Gamma`` diagonal (the usual ``gamma I`` or a per-parameter scaling):
+#: the gradient step then skips the n_theta^2 - n_theta zero products, with the same result. 0, the
+#: default, always takes the full product.
+M_GAMMA_DIAGONAL = 14
+N_MODS = 15
 
 
 @njit(cache=True)
@@ -44,16 +48,19 @@ def lti_output(x, c):
 
 
 @njit(cache=True)
-def lti_advance(x, Phi, Gam, u):
-    """Exact ZOH step ``x <- Phi x + Gamma u`` (in place)."""
+def lti_advance(x, Phi, Gam, u, tmp):
+    """Exact ZOH step ``x <- Phi x + Gamma u`` (in place; ``tmp``, shape (n,) or longer, is scratch).
+
+    Callers own the scratch array: an allocation per step would cost more than a small model's step.
+    """
     n = x.shape[0]
-    tmp = np.empty(n)
     for i in range(n):
         acc = Gam[i] * u
         for j in range(n):
             acc += Phi[i, j] * x[j]
         tmp[i] = acc
-    x[:] = tmp
+    for i in range(n):
+        x[i] = tmp[i]
 
 
 @njit(cache=True)
@@ -62,9 +69,14 @@ def leader_input(x_m, k_1m, v_m):
     return lti_output(x_m, k_1m) + v_m
 
 
+def work_size(N: int, n_theta: int) -> int:
+    """Length of :func:`controller_step`'s scratch array for ``N`` filter states and ``n_theta`` parameters."""
+    return max(N, 3 * (n_theta + 1))
+
+
 @njit(cache=True)
 def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz, cv, nz,
-                    Gam, P, P0, gam, sgn, h, adapt, mods, omega, zeta, diag, override, u_safe):
+                    Gam, P, P0, gam, sgn, h, adapt, mods, omega, zeta, diag, override, u_safe, work):
     """One sample of the unified adaptive controller (Section 5).
 
     Parameters
@@ -106,6 +118,8 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
         1 to apply ``u_safe`` instead of ``theta^T omega`` (the filters of
         ``u`` then see the applied value, ``W_m[theta^T omega]`` the computed one).
     u_safe : float
+    work : ndarray, shape (work_size(N, n_theta),)
+        Scratch, overwritten (owned by the caller, so a step allocates nothing).
 
     Returns
     -------
@@ -118,7 +132,7 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
     s_now[1] = 0.0
     N = z.shape[0]
     o_phi, o_g, o_c, o_d = nz[0], nz[1], nz[2], nz[3]
-    tmp = np.empty(N)
+    tmp = work
     for i in range(N):
         acc = 0.0
         for q in range(nz[o_phi + i], nz[o_phi + i + 1]):
@@ -128,7 +142,8 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
             j = nz[o_g + N + 1 + q]
             acc += G0[i, j] * s_prev[j] + G1[i, j] * s_now[j]
         tmp[i] = acc
-    z[:] = tmp
+    for i in range(N):
+        z[i] = tmp[i]
     nt = theta.shape[0]
     u = 0.0
     tz = 0.0
@@ -165,7 +180,7 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
     diag[D_V] = u
     diag[D_WV] = wv
     if adapt and finite:
-        _adapt(theta, rho, zeta, eps, xi, m2, Gam, P, P0, gam, sgn, h, mods)
+        _adapt(theta, rho, zeta, eps, xi, m2, Gam, P, P0, gam, sgn, h, mods, work)
     s_now[0] = applied
     s_now[1] = u if finite else applied  # never feed a non-finite value to the filters
     s_prev[:] = s_now
@@ -183,7 +198,7 @@ def _switching_sigma(norm, sigma0, M0):
 
 
 @njit(cache=True)
-def _adapt(theta, rho, zeta, eps, xi, m2, Gam, P, P0, gam, sgn, h, mods):
+def _adapt(theta, rho, zeta, eps, xi, m2, Gam, P, P0, gam, sgn, h, mods, work):
     """Adaptive laws (4.19)-(4.20) by forward Euler, with the optional robust modifications.
 
     With ``mods`` all zero every branch below is skipped and the arithmetic
@@ -192,7 +207,7 @@ def _adapt(theta, rho, zeta, eps, xi, m2, Gam, P, P0, gam, sgn, h, mods):
     :mod:`refmrac_ros.core.laws`.
     """
     if mods[M_LAW] == 1.0:
-        _adapt_ls(theta, rho, zeta, eps, xi, m2, P, P0, sgn, h, mods)
+        _adapt_ls(theta, rho, zeta, eps, xi, m2, P, P0, sgn, h, mods, work)
         return
     nt = theta.shape[0]
     kbar = mods[M_KBAR]
@@ -204,12 +219,16 @@ def _adapt(theta, rho, zeta, eps, xi, m2, Gam, P, P0, gam, sgn, h, mods):
         den = m2 + h * kbar * _quad(Gam, zeta)
     f = e_eff / den
     sig, sig_rho = _sigmas(theta, rho, mods)
-    dth = np.empty(nt)
-    for i in range(nt):
-        acc = 0.0
-        for j in range(nt):
-            acc += Gam[i, j] * (sgn * zeta[j] * f + sig * theta[j])
-        dth[i] = -h * acc
+    dth = work[:nt]
+    if mods[M_GAMMA_DIAGONAL] == 1.0:
+        for i in range(nt):
+            dth[i] = -h * (Gam[i, i] * (sgn * zeta[i] * f + sig * theta[i]))
+    else:
+        for i in range(nt):
+            acc = 0.0
+            for j in range(nt):
+                acc += Gam[i, j] * (sgn * zeta[j] * f + sig * theta[j])
+            dth[i] = -h * acc
     _step_theta(theta, dth, Gam, mods)
     f_rho = e_eff / m2 if mods[M_RHO_IMPLICIT] == 0.0 else e_eff / (m2 + h * gam * xi * xi)
     drho = -h * gam * (xi * f_rho + sig_rho * rho[0])
@@ -283,7 +302,7 @@ def _step_rho(rho, drho, sgn, mods):
 
 
 @njit(cache=True)
-def _adapt_ls(theta, rho, zeta, eps, xi, m2, P, P0, sgn, h, mods):
+def _adapt_ls(theta, rho, zeta, eps, xi, m2, P, P0, sgn, h, mods, work):
     """Normalised least squares on ``vartheta = [theta; rho]`` (see :mod:`refmrac_ros.core.laws`).
 
     ``epsilon = rho* (theta - theta*)^T zeta + (rho - rho*) xi`` is linear in
@@ -301,11 +320,11 @@ def _adapt_ls(theta, rho, zeta, eps, xi, m2, P, P0, sgn, h, mods):
         return
     rbar = sgn * max(abs(rho[0]), mods[M_KAPPA_MIN])
     n1 = nt + 1
-    psi = np.empty(n1)
+    psi = work[:n1]
     for i in range(nt):
         psi[i] = rbar * zeta[i]
     psi[nt] = xi
-    pp = np.empty(n1)                 # P psi
+    pp = work[n1:2 * n1]              # P psi
     for i in range(n1):
         acc = 0.0
         for j in range(n1):
@@ -315,7 +334,7 @@ def _adapt_ls(theta, rho, zeta, eps, xi, m2, P, P0, sgn, h, mods):
     den = m2 + h * q
     f = e_eff / den
     sig, sig_rho = _sigmas(theta, rho, mods)
-    dth = np.empty(nt)
+    dth = work[2 * n1:2 * n1 + nt]
     for i in range(nt):
         acc = 0.0
         if sig > 0.0:

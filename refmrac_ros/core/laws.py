@@ -132,6 +132,7 @@ class AdaptiveLaw:
         k_bar = self.k_bar or 2.0 * abs(rho0)
         mods[kernels.M_KBAR] = k_bar if (not ls and h * k_bar * float(np.max(np.linalg.eigvalsh(Gam))) > 1.0) else 0.0
         mods[kernels.M_RHO_IMPLICIT] = 1.0 if h * gamma > 1.0 else 0.0
+        mods[kernels.M_GAMMA_DIAGONAL] = 1.0 if np.count_nonzero(Gam - np.diag(np.diag(Gam))) == 0 else 0.0
         if ls:
             mods[kernels.M_RESET] = self.reset
             mods[kernels.M_FORGET] = self.forgetting

@@ -123,7 +123,7 @@ def _output_after(x, Phi, Gam, c, u):
 @njit(cache=True)
 def _loop(N, vm, ny, nym, du, cond, xp, Php, Gp, cp, xm, Phm, Gm, cm, k1m, n, n_m,
           meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz, cv, nz, Gam, P, P0, gam, sgn, h, adapt, mods,
-          omega, zeta, diag, out, th_out, Phb, Gpb, Phmb, Gmb):
+          omega, zeta, diag, work, out, th_out, Phb, Gpb, Phmb, Gmb):
     M = Phb.shape[0]
     for k in range(N):
         y_m = kernels.lti_output(xm, cm)
@@ -140,7 +140,7 @@ def _loop(N, vm, ny, nym, du, cond, xp, Php, Gp, cp, xm, Phm, Gm, cm, k1m, n, n_
             th_out[k, i] = theta[i]
         out[k, 7] = rho[0]
         kernels.controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz, cv, nz,
-                                Gam, P, P0, gam, sgn, h, adapt, mods, omega, zeta, diag, 0, 0.0)
+                                Gam, P, P0, gam, sgn, h, adapt, mods, omega, zeta, diag, 0, 0.0, work)
         u = diag[kernels.D_U]
         out[k, 0] = y
         out[k, 1] = y_m
@@ -159,8 +159,8 @@ def _loop(N, vm, ny, nym, du, cond, xp, Php, Gp, cp, xm, Phm, Gm, cm, k1m, n, n_
             if ej > worst:
                 worst = ej
         out[k, 11] = worst
-        kernels.lti_advance(xp, Php, Gp, ua)
-        kernels.lti_advance(xm, Phm, Gm, u_m)
+        kernels.lti_advance(xp, Php, Gp, ua, work)
+        kernels.lti_advance(xm, Phm, Gm, u_m, work)
 
 
 def _between_maps(model, h: float, M: int) -> tuple[np.ndarray, np.ndarray]:
@@ -207,6 +207,7 @@ def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps
     b = controller.bank
     c = controller
     adapt = 1 if c.adaptive else 0
+    work = np.empty(max(c.work.size, plant.x.size, leader.x.size))   # scratch of the step kernels
     # One compiled run per stretch of constant plant (scheduled changes split the run).
     cuts = [k - k0 for k, *_ in plant.segments if k0 < k < k0 + steps]
     bounds = [0] + cuts + [steps]
@@ -218,7 +219,7 @@ def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps
         _loop(e - a, vm[a:e], ny[a:e], nym[a:e], du[a:e], cond, plant.x, plant.Phi, plant.Gam, plant.c, leader.x,
               leader.Phi, leader.Gam, leader.c, leader.k_1m, c.n, c.n_m, c.meas, c.z, c.s_prev, c.s_now, c.theta,
               c.rho, b.Phi, b.G0, b.G1, b.Cw, b.Dw, b.Cz, b.cv, b.nz, c.Gam, c.P, c.P0, float(c.gamma), float(c.sign_kp), h, adapt,
-              c.mods, c.omega, c.zeta, c.diag, out[a:e], th[a:e], Phb, Gpb, Phmb, Gmb)
+              c.mods, c.omega, c.zeta, c.diag, work, out[a:e], th[a:e], Phb, Gpb, Phmb, Gmb)
     wall = time.perf_counter() - start
     plant.k = k0 + steps
     plant.sync_model()

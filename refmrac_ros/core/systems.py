@@ -48,6 +48,7 @@ class Plant:
         self.model = model
         self.h = h
         self.x = _initial_state(x0, model.n, "plant.x0")
+        self._tmp = np.empty(model.n)       # the step kernel's scratch
         self.k = 0
         self.segments = [(0,) + self._discrete(model)]   # (first sample, Phi, Gamma, c, model)
         for ch in changes:
@@ -113,7 +114,7 @@ class Plant:
     def warm_up(self) -> None:
         """Compile (or load) the step kernels, and draw the first noise chunk, without changing the state."""
         kernels.lti_output(self.x, self.c)
-        kernels.lti_advance(self.x.copy(), self.Phi, self.Gam, 0.0)
+        kernels.lti_advance(self.x.copy(), self.Phi, self.Gam, 0.0, self._tmp)
         if self._noisy or self._disturbed:
             self._conditions()
 
@@ -122,7 +123,7 @@ class Plant:
         u = float(u)
         if self._disturbed:
             u = u + self._conditions()[1]
-        kernels.lti_advance(self.x, self.Phi, self.Gam, u)
+        kernels.lti_advance(self.x, self.Phi, self.Gam, u, self._tmp)
         self.k += 1
         if len(self.segments) > 1:
             self.sync_model()

@@ -32,7 +32,7 @@ def test_least_squares_step_is_the_matrix_inversion_lemma():
     m2 = 1.0 + zeta @ zeta + xi * xi
     mods = _mods(AdaptiveLaw("least_squares"), nt, h=h, rho0=rho, P0=P0)
     th, r, Pk = theta.copy(), np.array([rho]), P.copy()
-    kernels._adapt(th, r, zeta, eps, xi, m2, np.eye(nt), Pk, P0, 5.0, sgn, h, mods)
+    kernels._adapt(th, r, zeta, eps, xi, m2, np.eye(nt), Pk, P0, 5.0, sgn, h, mods, np.empty(3 * (nt + 1)))
     psi = np.append(rho * zeta, xi)
     P_ref = np.linalg.inv(np.linalg.inv(P) + h * np.outer(psi, psi) / m2)
     assert np.allclose(Pk, P_ref, rtol=1e-9, atol=1e-12)
@@ -54,7 +54,8 @@ def test_covariance_stays_positive_definite_for_any_step():
     for _ in range(10_000):
         zeta = rng.normal(size=nt) * 10.0 ** rng.uniform(-3, 3)
         m2 = 1.0 + zeta @ zeta
-        kernels._adapt(theta, rho, zeta, rng.normal(), 0.0, m2, np.eye(nt), P, P0, 5.0, -1.0, 0.01, mods)
+        kernels._adapt(theta, rho, zeta, rng.normal(), 0.0, m2, np.eye(nt), P, P0, 5.0, -1.0, 0.01, mods,
+                       np.empty(3 * (nt + 1)))
     assert np.all(np.isfinite(P)) and np.array_equal(P, P.T)
     assert np.min(np.linalg.eigvalsh(P)) > 0
     assert np.all(np.isfinite(theta)) and np.isfinite(rho[0])
@@ -67,11 +68,13 @@ def test_covariance_resetting_fires_along_the_regressor():
     mods = _mods(AdaptiveLaw("least_squares", reset=0.1), nt, P0=P0, rho0=-1.0)
     P = P0.copy()
     P[0, 0] = 1.0                   # the gain along e_1 has shrunk to 1 % of P(0)
-    kernels._adapt(np.zeros(nt), np.array([-1.0]), zeta, 0.1, 0.0, 2.0, np.eye(nt), P, P0, 5.0, -1.0, 0.01, mods)
+    kernels._adapt(np.zeros(nt), np.array([-1.0]), zeta, 0.1, 0.0, 2.0, np.eye(nt), P, P0, 5.0, -1.0, 0.01, mods,
+                       np.empty(3 * (nt + 1)))
     assert np.array_equal(P, P0)
     P = P0.copy()
     P[1, 1] = 1.0                   # shrunk along another direction: no reset
-    kernels._adapt(np.zeros(nt), np.array([-1.0]), zeta, 0.1, 0.0, 2.0, np.eye(nt), P, P0, 5.0, -1.0, 0.01, mods)
+    kernels._adapt(np.zeros(nt), np.array([-1.0]), zeta, 0.1, 0.0, 2.0, np.eye(nt), P, P0, 5.0, -1.0, 0.01, mods,
+                       np.empty(3 * (nt + 1)))
     assert P[1, 1] == 1.0 and P[0, 0] < 100.0
 
 
@@ -83,7 +86,8 @@ def test_bounded_forgetting_stops_at_the_trace_bound():
     P = P0.copy()
     zeta = np.zeros(nt)             # no excitation: forgetting alone
     for _ in range(2000):
-        kernels._adapt(np.zeros(nt), np.array([-1.0]), zeta, 0.0, 0.0, 1.0, np.eye(nt), P, P0, 5.0, -1.0, 0.01, mods)
+        kernels._adapt(np.zeros(nt), np.array([-1.0]), zeta, 0.0, 0.0, 1.0, np.eye(nt), P, P0, 5.0, -1.0, 0.01, mods,
+                       np.empty(3 * (nt + 1)))
     assert 2.0 * np.trace(P0) <= np.trace(P) <= 2.0 * np.trace(P0) * 1.011
 
 
@@ -145,7 +149,30 @@ def test_default_law_is_the_papers_gradient_law():
     sc = load_scenario("config/fig2.yaml")
     c = sc.make_controller()
     assert c.law.kind == "gradient"
-    assert np.all(c.mods == 0.0)      # every branch of the kernel is the paper's law
+    law_mods = np.delete(c.mods, kernels.M_GAMMA_DIAGONAL)
+    assert np.all(law_mods == 0.0)    # every branch of the kernel is the paper's law
+    assert c.mods[kernels.M_GAMMA_DIAGONAL] == 1.0     # Gamma = gamma I: the gradient step's short form
+
+
+def test_diagonal_gamma_short_form_gives_the_full_products_numbers():
+    """The gradient step with ``Gamma`` declared diagonal equals the full ``Gamma`` product, bit for bit."""
+    runs = []
+    for diagonal in (1.0, 0.0):
+        sc = load_scenario("config/fig2.yaml")
+        leader, plant, c = sc.make_leader(), sc.make_plant(), sc.make_controller()
+        c.mods[kernels.M_GAMMA_DIAGONAL] = diagonal
+        runs.append(simulate(leader, plant, c, 2000))
+    assert np.array_equal(runs[0].theta, runs[1].theta) and np.array_equal(runs[0].u, runs[1].u)
+    assert not np.array_equal(runs[0].theta[-1], runs[0].theta[0])        # it adapted
+
+
+def test_a_full_gamma_takes_the_full_product():
+    sc = scenario_from_dict(_fig2())
+    nt = sc.theta0.size
+    G = np.eye(nt) * 500.0
+    G[0, 1] = G[1, 0] = 10.0
+    c = scenario_from_dict(_fig2(Gamma=G.tolist())).make_controller()
+    assert c.mods[kernels.M_GAMMA_DIAGONAL] == 0.0
 
 
 # ---------------------------------------------------------------------------
