@@ -191,6 +191,8 @@ class Scenario(_Timed):
     controller_design: str = "continuous"
     #: ``controller.law``: the paper's gradient law (default) or least squares.
     law: AdaptiveLaw = GRADIENT
+    #: The controller built to validate the scenario as parsed, never stepped (see :meth:`parsed_controller`).
+    _unused_controller: AdaptiveController | None = field(default=None, init=False, repr=False, compare=False)
 
     def make_leader(self) -> Leader:
         return Leader(self.leader, self.k_1m, self.reference, self.h, self.leader_x0, self.leader_noise)
@@ -204,7 +206,17 @@ class Scenario(_Timed):
             return InputDisturbance()
         return parse_input_disturbance(self.disturbance_desc, "plant.input_disturbance")
 
+    def parsed_controller(self) -> AdaptiveController:
+        """The controller that validated this scenario, handed out once (then :meth:`make_controller`).
+
+        For a scenario used exactly as parsed, with no field assigned since (a
+        sweep's run): it saves building the same controller twice.
+        """
+        spare, self._unused_controller = self._unused_controller, None
+        return spare if spare is not None else self.make_controller()
+
     def make_controller(self) -> AdaptiveController:
+        """A fresh controller of this scenario's current fields, at its initial estimates."""
         return AdaptiveController(scheme=self.scheme, n=self.plant.n, n_m=self.leader.n, P_m=self.P_m,
                                   rate=self.rate, Gamma=self.Gamma, gamma=self.gamma, sign_kp=self.sign_kp,
                                   theta0=self.theta0, rho0=self.rho0, Lambda=self.Lambda, Lambda_e=self.Lambda_e,
@@ -518,7 +530,8 @@ def scenario_from_dict(raw, *, leader_loop: bool = True) -> Scenario:
                   description=desc, raw=raw, design=design, robust=robust, diff_tau=diff_tau, adaptive=adaptive,
                   changes=changes, noise=noise, disturbance_desc=dist_desc, leader_noise=leader_noise,
                   controller_design=ctrl_design, law=law)
-    _guard("controller", sc.make_controller)  # gains, initial estimates and robust bounds, checked by the core
+    # gains, initial estimates and robust bounds, checked by the core
+    sc._unused_controller = _guard("controller", sc.make_controller)
     return sc
 
 

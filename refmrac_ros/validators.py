@@ -77,6 +77,17 @@ def number(value, path: str, *, positive: bool = False, lo: float | None = None,
     return v
 
 
+def _plain_finite(values: list) -> np.ndarray | None:
+    """``values`` as floats when every one is an int or float (never bool) of magnitude at most MAX_ABS, else None."""
+    if not all(type(v) is float or type(v) is int for v in values):
+        return None
+    try:
+        a = np.array(values, dtype=float)
+    except OverflowError:
+        return None
+    return a if bool(np.all(np.abs(a) <= MAX_ABS)) else None     # NaN and inf fail the comparison
+
+
 def array(value, path: str, ndim: int) -> np.ndarray:
     """A finite 1-D or 2-D array of numbers from nested lists."""
     if ndim == 1:
@@ -84,6 +95,9 @@ def array(value, path: str, ndim: int) -> np.ndarray:
             raise ConfigError(path, f"must be a non-empty list of numbers, got {show(value)}")
         if len(value) > 4 * MAX_ORDER:
             raise ConfigError(path, f"has {len(value)} entries, more than {4 * MAX_ORDER}")
+        fast = _plain_finite(value)          # the usual case, without an error path per entry
+        if fast is not None:
+            return fast
         return np.array([number(v, f"{path}[{i}]") for i, v in enumerate(value)])
     if not isinstance(value, list) or not value or not all(isinstance(r, list) for r in value):
         raise ConfigError(path, f"must be a list of rows (a matrix), got {show(value)}")

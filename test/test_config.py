@@ -324,3 +324,13 @@ def test_malformed_formations_are_one_line_naming_the_follower(edit, field, reas
         formation_from_dict(_bad(edit))
     assert exc.value.field.startswith(field) and reason in exc.value.reason, str(exc.value)
     assert "\n" not in str(exc.value)
+
+
+def test_parsed_controller_is_the_validating_one_once_then_fresh_ones():
+    sc = load_scenario("config/fig1.yaml")
+    first = sc.parsed_controller()
+    fresh = sc.make_controller()
+    assert first is not fresh and sc.parsed_controller() is not first      # handed out once
+    for name in ("theta", "rho", "z", "Gam", "mods"):
+        assert np.array_equal(getattr(first, name), getattr(fresh, name)), name
+    assert first.k == 0

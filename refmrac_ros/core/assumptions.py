@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from refmrac_ros.core.lti import StateSpace, as_poly, is_hurwitz_poly
+from refmrac_ros.core.lti import StateSpace, as_poly, is_hurwitz_poly, memo_by_value
 from refmrac_ros.core.schemes import check_scheme, uses_leader_observer, uses_state_feedback
 from refmrac_ros.errors import AssumptionError, ConfigError, DimensionError
 from refmrac_ros.validators import show
@@ -31,6 +31,7 @@ def sign_of_kp(value) -> int:
     return int(value)
 
 
+@memo_by_value(maxsize=64)     # a sweep checks the same follower thousands of times
 def check_plant(plant: StateSpace, sign_kp: int | None = None, n_star: int | None = None) -> None:
     """Assumption (A1) for the follower ``(A, b, c)``."""
     if not plant.is_controllable():
@@ -49,6 +50,7 @@ def check_plant(plant: StateSpace, sign_kp: int | None = None, n_star: int | Non
         raise AssumptionError("sign_kp", f"stated sign {sign_kp:+d} differs from the plant's k_p = {tf.k_p:.6g}")
 
 
+@memo_by_value(maxsize=64)
 def check_leader(leader: StateSpace, n_star: int, need_observer: bool) -> None:
     """Assumption (A2) for the leader ``(A_m, b_m, c_m)``."""
     nm_star = leader.relative_degree

@@ -32,7 +32,15 @@ def as_poly(p, name: str = "polynomial") -> np.ndarray:
 
 def poly_from_roots(roots) -> np.ndarray:
     """Monic real polynomial with the given roots (complex ones in pairs)."""
-    return np.real(np.poly(np.asarray(roots, dtype=complex)))
+    r = np.asarray(roots, dtype=complex)
+    if r.ndim != 1 or r.size == 0:
+        return np.real(np.poly(r))
+    return _poly_of(r.tobytes()).copy()
+
+
+@functools.lru_cache(maxsize=256)       # a sweep builds the same filters' polynomials thousands of times
+def _poly_of(data: bytes) -> np.ndarray:
+    return np.real(np.poly(np.frombuffer(data, dtype=complex)))
 
 
 def is_hurwitz_poly(p) -> bool:

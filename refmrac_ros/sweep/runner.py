@@ -10,6 +10,7 @@ leave every bound a ``diverged`` row; one that raises a ``failed`` row.
 from __future__ import annotations
 
 import copy
+import functools
 import math
 from dataclasses import dataclass
 
@@ -100,17 +101,31 @@ def _random_leader(rng: np.random.Generator, args: dict, raw: dict, base_lambda_
     return values, ""
 
 
+def _plain_copy(v):
+    """A copy of parsed YAML data (dicts and lists of scalars): ``copy.deepcopy`` in a tenth of its time."""
+    if isinstance(v, dict):
+        return {k: _plain_copy(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_plain_copy(x) for x in v]
+    return v
+
+
+@functools.lru_cache(maxsize=16)
+def _slowest_root(lam: tuple) -> float:
+    return float(np.min(np.real(np.roots(lam)))) if len(lam) > 1 else -2.0
+
+
 def case(spec: SweepSpec, run: int) -> Case:
     """The scenario mapping of run ``run`` (``0 <= run < spec.total``) and its drawn values."""
     ss = run_seed(spec, run)
     rng = np.random.default_rng(ss)
-    raw = copy.deepcopy(spec.base_raw)
+    raw = _plain_copy(spec.base_raw)
     raw["name"] = f"{spec.name}-{run}"[:64]
     values: dict = {}
     refused = ""
     grid = iter(_grid_values(spec, run // spec.runs_per_point))
     lam = spec.base.Lambda_e
-    lam_root = float(np.min(np.real(np.roots(lam)))) if lam is not None and lam.size > 1 else -2.0
+    lam_root = _slowest_root(tuple(lam.tolist())) if lam is not None else -2.0
     for v in spec.variations:
         col = f"v.{v.path}"
         if v.kind == "grid":
@@ -193,7 +208,7 @@ def run_case(spec: SweepSpec, run: int, trajectories: bool = False) -> tuple[dic
         return row | nan | {"status": "refused", "reason": str(exc)[:500]}, None
     try:
         with np.errstate(all="ignore"):
-            r = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
+            r = simulate(sc.make_leader(), sc.make_plant(), sc.parsed_controller(), sc.steps)
             m = _metrics(r)
     except Exception as exc:  # a run never stops the sweep: it is a failed row
         return row | nan | {"status": "failed", "reason": f"{exc.__class__.__name__}: {exc}"[:500]}, None
