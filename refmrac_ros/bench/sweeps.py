@@ -90,9 +90,11 @@ def speed(repeat: int = 3) -> list[str]:
     for w, t in ((1, t1), (2, t2)):
         eff = f"{t1 / (2 * t2) * 100:.0f} %" if w == 2 else "-"
         out.append(f"| {w} | {t:.2f} | {3_000_000 / t:,.0f} | {eff} |")
-    out += ["", f"Inside the sweep (the table and the pool, without the start of the process): "
-                f"{s[1]['scenario_steps_per_s']:,} scenario-steps/s with 1 worker, "
-                f"{s[2]['scenario_steps_per_s']:,} with 2."]
+    r1, r2 = s[1]["scenario_steps_per_s"], s[2]["scenario_steps_per_s"]
+    out += ["", f"Inside the sweep (the pool, loading the compiled kernels, the simulations and the table, without "
+                f"the start of the process: Python and the imports, about 0.5 s on one core): "
+                f"{r1:,} scenario-steps/s with 1 worker, {r2:,} with 2, a parallel efficiency of "
+                f"{r2 / (2 * r1) * 100:.0f} %."]
     return out
 
 

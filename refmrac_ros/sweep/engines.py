@@ -23,20 +23,27 @@ from refmrac_ros.errors import ConfigError
 from refmrac_ros.sweep.runner import run_case
 from refmrac_ros.sweep.spec import SweepSpec, sweep_from_dict
 
-#: Most runs per chunk.
+#: Most and fewest runs per chunk.
 MAX_CHUNK = 100
-#: Chunks per worker, at least (so that a slow chunk does not leave the others idle at the end).
-CHUNKS_PER_WORKER = 8
+MIN_CHUNK = 4
+#: A chunk is at most this fraction of the runs left per worker: chunks shrink towards the end, so that
+#: the workers finish together (guided self-scheduling) while the first chunks stay large.
+CHUNK_SHARE = 4
 
 _SPECS: dict[str, SweepSpec] = {}      # in a worker: the sweeps it has been sent, by digest
 
 
 def chunks(runs: list[int], workers: int) -> list[list[int]]:
-    """``runs`` cut into chunks of at most :data:`MAX_CHUNK`, at least :data:`CHUNKS_PER_WORKER` per worker."""
-    if not runs:
-        return []
-    size = max(1, min(MAX_CHUNK, math.ceil(len(runs) / (workers * CHUNKS_PER_WORKER))))
-    return [runs[i:i + size] for i in range(0, len(runs), size)]
+    """``runs`` cut into chunks in order, each ``1 / (CHUNK_SHARE workers)`` of the runs left, within
+    :data:`MIN_CHUNK` .. :data:`MAX_CHUNK`.
+    """
+    out = []
+    i = 0
+    while i < len(runs):
+        size = min(MAX_CHUNK, max(MIN_CHUNK, math.ceil((len(runs) - i) / (CHUNK_SHARE * workers))))
+        out.append(runs[i:i + size])
+        i += size
+    return out
 
 
 def _spec_of(portable: dict) -> SweepSpec:

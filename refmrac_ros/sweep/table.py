@@ -1,8 +1,9 @@
 """The sweep's result table: rows streamed to Parquet part files, merged into ``results.parquet``.
 
-Each finished chunk of rows is written at once as a complete part file in
-``<out>/parts/`` (so memory stays bounded and a killed sweep loses at most
-the chunks in flight); at the end, or on Ctrl-C, the parts and any earlier
+Finished rows are written, every :data:`PART_ROWS` of them, as a complete
+part file in ``<out>/parts/`` (so memory stays bounded and a killed sweep
+loses at most those rows and the chunks in flight; Ctrl-C loses nothing);
+at the end, or on Ctrl-C, the parts and any earlier
 table are merged into ``results.parquet``, one row per run, sorted by run
 index, written to a temporary file and renamed (never half-written). The
 content depends only on the runs, not on the engine, the workers or the
@@ -23,6 +24,8 @@ from refmrac_ros.files import output_file
 
 TABLE = "results.parquet"
 PARTS = "parts"
+#: Rows per part file (a part per chunk would cost the parent a file per chunk to write and read back).
+PART_ROWS = 100
 
 
 _TYPES = {"int": pa.int64(), "float": pa.float64(), "bool": pa.bool_(), "text": pa.string(), "json": pa.string()}
@@ -51,16 +54,24 @@ class ResultTable:
         self.parts = self.out / PARTS
         self.parts.mkdir(parents=True, exist_ok=True)
         self._n = len(list(self.parts.glob("part-*.parquet")))
+        self._pending: list[dict] = []
 
     def add(self, rows: list[dict]) -> None:
-        """Write ``rows`` as one more complete part file."""
-        if not rows:
+        """Take finished ``rows``; every :data:`PART_ROWS` rows are written as one more complete part file."""
+        self._pending += rows
+        if len(self._pending) >= PART_ROWS:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the rows taken since the last part as a complete part file."""
+        if not self._pending:
             return
         self._n += 1
         final = self.parts / f"part-{os.getpid()}-{self._n:06d}.parquet"
         tmp = final.with_suffix(".tmp")
-        pq.write_table(rows_table(rows, self.columns), tmp)
+        pq.write_table(rows_table(self._pending, self.columns), tmp)
         tmp.replace(final)
+        self._pending = []
 
     def done_runs(self) -> set[int]:
         """Run indices already in the table or in parts (what ``--resume`` skips)."""
@@ -80,6 +91,7 @@ class ResultTable:
 
     def merge(self) -> pa.Table:
         """``results.parquet`` from the earlier table and the parts, one row per run, by run index."""
+        self.flush()
         tables = self._tables()
         merged = pa.concat_tables(tables) if tables else rows_table([], self.columns)
         runs = merged.column("run").to_pylist()

@@ -100,34 +100,31 @@ def test_a_local_dask_cluster_gives_the_same_table(forty, tmp_path):
             c.wait_for_workers(2, timeout=60)
         assert _sweep([f, "--scheduler", f"tcp://127.0.0.1:{port}", "--out", tmp_path / "dask", "--no-plots"]) == 0
     finally:
+        for p in [*workers, sched]:     # throw-away processes: no need to wait for Dask's graceful close
+            p.kill()
         for p in [*workers, sched]:
-            p.terminate()
-        for p in [*workers, sched]:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
+            p.wait(timeout=20)
     assert pq.read_table(tmp_path / "dask" / "results.parquet").equals(pq.read_table(one / "results.parquet"))
     s = json.loads((tmp_path / "dask" / "summary.json").read_text())
     assert s["engine"] == f"dask at tcp://127.0.0.1:{port}, 2 workers"
 
 
 def test_ctrl_c_keeps_the_finished_rows_and_resume_completes_the_table(tmp_path):
-    raw = dict(SWEEP_40, name="long", runs=150, set={"duration": 2.0})      # 300 runs of 2 s
+    raw = dict(SWEEP_40, name="long", runs=250, set={"duration": 2.0})      # 500 runs of 2 s: 5 parts
     f = _write(tmp_path, raw)
     exe = tool("which", "refmrac-sweep").stdout.strip() or "refmrac-sweep"
     p = subprocess.Popen([exe, str(f), "--workers", "2", "--out", str(tmp_path / "cut"), "--no-plots", "--quiet"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     parts = tmp_path / "cut" / "parts"
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and len(list(parts.glob("part-*.parquet"))) < 3:
+    while time.monotonic() < deadline and len(list(parts.glob("part-*.parquet"))) < 2:
         time.sleep(0.05)
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=60)
     assert p.returncode == 130, err
     assert "interrupted" in err and "--resume completes it" in err and "Traceback" not in err
     cut = pq.read_table(tmp_path / "cut" / "results.parquet")
-    assert 0 < cut.num_rows < 300
+    assert 0 < cut.num_rows < 500
     assert _sweep([f, "--workers", "2", "--out", tmp_path / "cut", "--resume", "--no-plots"]) == 0
     assert _sweep([f, "--workers", "1", "--out", tmp_path / "whole", "--no-plots"]) == 0
     whole = pq.read_table(tmp_path / "whole" / "results.parquet")
