@@ -98,7 +98,8 @@ def test_wall_mode_tracks_without_missing_samples(domain, tmp_path):
 @pytest.mark.quiet
 def test_wall_mode_on_a_quiet_machine(domain, tmp_path):
     """Opt-in (``./scripts/test -m quiet``): on a quiet machine a 20 s wall-mode run loses no period."""
-    probe = Probe(domain, [TOPICS["diagnostics"]])
+    # --expect-subscribers 1 waits for one more subscriber on every sample topic: the probe is on all of them.
+    probe = Probe(domain, [TOPICS["leader"], TOPICS["follower"], TOPICS["u"], TOPICS["diagnostics"]])
     try:
         # 12 s: long enough for the error to shrink visibly (offline: 2.1e-2 in 0-5 s, 6.0e-3 in 7-12 s).
         p = refmrac_run(["config/fig1.yaml", "--clock", "wall", "--duration", "12", "--out", str(tmp_path / "w"),
