@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from refmrac_ros.core import aircraft as _aircraft
-from refmrac_ros.core.assumptions import check_plant, sign_of_kp
+from refmrac_ros.core.assumptions import check_partial_sensors, check_plant, sign_of_kp
 from refmrac_ros.core.controller import DESIGNS, HOLDS, AdaptiveController, valid_rate
 from refmrac_ros.core.design import NominalDesign, lqr_gain, nominal_design
 from refmrac_ros.core.disturbance import (
@@ -39,7 +39,14 @@ from refmrac_ros.core.laws import (
 from refmrac_ros.core.lti import StateSpace, poly_from_roots
 from refmrac_ros.core.reference import Reference, parse_reference
 from refmrac_ros.core.robust import PAPER, RobustLaw
-from refmrac_ros.core.schemes import check_scheme, is_baseline, uses_leader_observer, uses_state_feedback
+from refmrac_ros.core.schemes import (
+    check_scheme,
+    is_baseline,
+    uses_leader_observer,
+    uses_leader_partial_state,
+    uses_partial_state,
+    uses_state_feedback,
+)
 from refmrac_ros.core.systems import Leader, Plant
 from refmrac_ros.errors import ConfigError, RefmracError
 from refmrac_ros.validators import (  # noqa: F401  (re-exported)
@@ -65,9 +72,12 @@ MODELS = {"aircraft": _aircraft.aircraft}
 
 _TOP = {"name": True, "description": False, "scheme": True, "rate": True, "duration": True,
         "plant": True, "leader": True, "controller": True}
-_MODEL = {"model": False, "A": False, "b": False, "c": False, "x0": False}
-_PLANT = dict(_MODEL, noise=False, input_disturbance=False, changes=False)
-_LEADER = dict(_MODEL, k_1m=True, reference=True, noise=False)
+_MODEL = {"model": False, "A": False, "b": False, "c": False, "x0": False, "states": False}
+_PLANT = dict(_MODEL, noise=False, input_disturbance=False, changes=False, C_0=False)
+_LEADER = dict(_MODEL, k_1m=True, reference=True, noise=False, C_m0=False)
+#: Names of the states of the built-in models, for ``C_0: [q, theta]`` (the aircraft: forward and vertical
+#: speed, pitch rate, pitch angle, eq. (6.2)).
+MODEL_STATES = {"aircraft": ["u", "w", "q", "theta"]}
 _CTRL = {"P_m": True, "Lambda": False, "Lambda_e": False, "Gamma": True, "gamma": True,
          "sign_kp": True, "theta0": True, "rho0": True, "hold": False, "diff_tau": False, "adaptive": False,
          "robust": False, "design": False, "law": False}
@@ -126,7 +136,7 @@ def _config_field(field: str, path: str) -> str:
 
 
 #: Core field names that are not config keys of their own, and the config path they come from.
-_CORE_FIELDS = {"P0": "controller.law", "law": "controller.law",
+_CORE_FIELDS = {"P0": "controller.law", "law": "controller.law", "C_0": "plant.C_0", "C_m0": "leader.C_m0",
                 "theta_max": "controller.robust.projection.theta_max",
                 "rho_min": "controller.robust.projection.rho_min",
                 "rho_max": "controller.robust.projection.rho_max", "sigma0": "controller.robust.sigma.sigma0",
@@ -191,14 +201,28 @@ class Scenario(_Timed):
     controller_design: str = "continuous"
     #: ``controller.law``: the paper's gradient law (default) or least squares.
     law: AdaptiveLaw = GRADIENT
+    #: Partial-state sensors: ``y_0 = C_0 x`` (n_0, n) of the ``ps_*`` schemes, ``y_m0 = C_m0 x_m`` (n_m0, n_m)
+    #: of ``ps_ym0``; None for the other schemes.
+    C_0: np.ndarray | None = None
+    C_m0: np.ndarray | None = None
     #: The controller built to validate the scenario as parsed, never stepped (see :meth:`parsed_controller`).
     _unused_controller: AdaptiveController | None = field(default=None, init=False, repr=False, compare=False)
 
     def make_leader(self) -> Leader:
-        return Leader(self.leader, self.k_1m, self.reference, self.h, self.leader_x0, self.leader_noise)
+        return Leader(self.leader, self.k_1m, self.reference, self.h, self.leader_x0, self.leader_noise, self.C_m0)
 
     def make_plant(self) -> Plant:
-        return Plant(self.plant, self.h, self.plant_x0, self.changes, self.noise, self.make_disturbance())
+        return Plant(self.plant, self.h, self.plant_x0, self.changes, self.noise, self.make_disturbance(), self.C_0)
+
+    @property
+    def n_0(self) -> int:
+        """Signals in ``y_0 = C_0 x`` (0 without partial-state sensors)."""
+        return 0 if self.C_0 is None else int(self.C_0.shape[0])
+
+    @property
+    def n_m0(self) -> int:
+        """Signals in ``y_m0 = C_m0 x_m`` (0 without)."""
+        return 0 if self.C_m0 is None else int(self.C_m0.shape[0])
 
     def make_disturbance(self) -> InputDisturbance:
         """A fresh input disturbance (it keeps its own noise state)."""
@@ -221,7 +245,7 @@ class Scenario(_Timed):
                                   rate=self.rate, Gamma=self.Gamma, gamma=self.gamma, sign_kp=self.sign_kp,
                                   theta0=self.theta0, rho0=self.rho0, Lambda=self.Lambda, Lambda_e=self.Lambda_e,
                                   hold=self.hold, robust=self.robust, diff_tau=self.diff_tau, adaptive=self.adaptive,
-                                  design=self.controller_design, law=self.law)
+                                  design=self.controller_design, law=self.law, n_0=self.n_0, n_m0=self.n_m0)
 
     def with_overrides(self, *, rate: float | None = None, duration: float | None = None,
                        scheme: str | None = None) -> Scenario:
@@ -251,6 +275,41 @@ def _model(d: dict, path: str) -> StateSpace:
     b = array(d["b"], f"{path}.b", 1)
     c = array(d["c"], f"{path}.c", 1)
     return _guard(path, StateSpace.from_arrays, A, b, c, path)
+
+
+def _state_names(d: dict, path: str, n: int) -> list[str] | None:
+    """``states:`` (a name per state) or the built-in model's names; None when the states have no names."""
+    if "states" in d:
+        names = d["states"]
+        if not isinstance(names, list) or len(names) != n or not all(isinstance(x, str) and NAME_RE.fullmatch(x)
+                                                                     for x in names):
+            raise ConfigError(f"{path}.states", f"must be a list of n = {n} names (letters, digits, '_', '.', '-')")
+        if len(set(names)) != n:
+            raise ConfigError(f"{path}.states", "names must differ")
+        return list(names)
+    return MODEL_STATES.get(d.get("model")) if isinstance(d.get("model"), str) else None
+
+
+def _sensors(value, path: str, n: int, names: list[str] | None) -> np.ndarray:
+    """``C_0``/``C_m0``: a matrix (rows of n entries), one row, or a list of state names (a row selecting each)."""
+    if isinstance(value, list) and value and all(isinstance(v, str) for v in value):
+        if names is None:
+            raise ConfigError(path, "names states, but the model has none: give states: [...] beside A, b, c, "
+                                    "or a matrix")
+        rows = []
+        for v in value:
+            if v not in names:
+                raise ConfigError(path, f"state {_show(v)} is not a state of the model (its states: {', '.join(names)})")
+            rows.append(np.eye(n)[names.index(v)])
+        if len(set(value)) != len(value):
+            raise ConfigError(path, "names a state twice (rank C = n_0 is assumed)")
+        return np.array(rows)
+    if isinstance(value, list) and value and not isinstance(value[0], list):
+        value = [value]
+    C = array(value, path, 2)
+    if C.shape[1] != n:
+        raise ConfigError(path, f"rows must have n = {n} entries, got {C.shape[1]}")
+    return C
 
 
 def _x0(d: dict, path: str, n: int) -> np.ndarray:
@@ -313,13 +372,16 @@ def _initial(value, path: str, nominal, what: str, assumed=None):
     return number(value, path)
 
 
-def _assumed_design(scheme, plant, leader, P_m, Lambda, Lambda_e, path: str):
-    """The nominal design for a leader equal to the follower's model; a ConfigError naming ``path`` if none."""
+def _assumed_design(scheme, plant, leader, P_m, Lambda, Lambda_e, path: str, C_0=None, C_m0=None):
+    """The nominal design for a leader equal to the follower's model; a ConfigError naming ``path`` if none.
+
+    ``ps_ym0`` assumes the leader's sensors ``C_m0`` on the follower's model.
+    """
     if plant.n != leader.n:
         raise ConfigError(path, f"follower needs a leader of the follower's order n = {plant.n} "
                           f"(the leader has n_m = {leader.n}): theta has another size")
     try:
-        return nominal_design(scheme, plant, plant, P_m, Lambda, Lambda_e)
+        return nominal_design(scheme, plant, plant, P_m, Lambda, Lambda_e, C_0, C_m0)
     except RefmracError as exc:
         raise exc.at(path) from None
 
@@ -472,10 +534,15 @@ def scenario_from_dict(raw, *, leader_loop: bool = True) -> Scenario:
             raise ConfigError(where, f"is longer than {MAX_TEXT_PARAM} characters as a node parameter")
     leader_noise = parse_noise(ld["noise"], "leader.noise") if "noise" in ld else MeasurementNoise()
 
+    C_0 = _sensors(p["C_0"], "plant.C_0", plant.n, _state_names(p, "plant", plant.n)) if "C_0" in p else None
+    C_m0 = _sensors(ld["C_m0"], "leader.C_m0", leader.n, _state_names(ld, "leader", leader.n)) \
+        if "C_m0" in ld else None
+    _guard("", check_partial_sensors, scheme, plant, leader, C_0, C_m0)
+
     c = check_keys(raw["controller"], "controller", _CTRL)
     P_m = polynomial(c["P_m"], "controller.P_m")
     sf = uses_state_feedback(scheme)
-    ym = uses_leader_observer(scheme)
+    ym = uses_leader_observer(scheme) or uses_leader_partial_state(scheme)
     Lambda = Lambda_e = None
     if not sf:
         if "Lambda" not in c:
@@ -515,9 +582,9 @@ def scenario_from_dict(raw, *, leader_loop: bool = True) -> Scenario:
         parse_input_disturbance(dist_desc, "plant.input_disturbance")
     changes = parse_changes(p.get("changes", []), plant, sign, duration)
 
-    design = _guard("controller", nominal_design, scheme, plant, leader, P_m, Lambda, Lambda_e)
+    design = _guard("controller", nominal_design, scheme, plant, leader, P_m, Lambda, Lambda_e, C_0, C_m0)
     def assumed(path: str) -> NominalDesign:
-        return _assumed_design(scheme, plant, leader, P_m, Lambda, Lambda_e, path)
+        return _assumed_design(scheme, plant, leader, P_m, Lambda, Lambda_e, path, C_0, C_m0)
 
     theta0 = _initial(c["theta0"], "controller.theta0", design.theta, "vector", assumed)
     rho0 = _initial(c["rho0"], "controller.rho0", design.rho, "scalar", assumed)
@@ -529,7 +596,7 @@ def scenario_from_dict(raw, *, leader_loop: bool = True) -> Scenario:
                   gamma=gamma, sign_kp=sign, theta0=np.asarray(theta0, float), rho0=float(rho0), hold=hold,
                   description=desc, raw=raw, design=design, robust=robust, diff_tau=diff_tau, adaptive=adaptive,
                   changes=changes, noise=noise, disturbance_desc=dist_desc, leader_noise=leader_noise,
-                  controller_design=ctrl_design, law=law)
+                  controller_design=ctrl_design, law=law, C_0=C_0, C_m0=C_m0)
     # gains, initial estimates and robust bounds, checked by the core
     sc._unused_controller = _guard("controller", sc.make_controller)
     return sc
@@ -598,7 +665,9 @@ class Formation(_Timed):
     @property
     def leader_pair(self) -> Scenario:
         """The pair of a follower that tracks the leader itself: its leader is the formation's."""
-        return next(m.pair for m in self.members if m.tracks == "leader")
+        stars = [m.pair for m in self.members if m.tracks == "leader"]
+        # the leader publishes y_m0 when any follower measures it: prefer a pair that has the leader's C_m0
+        return next((p for p in stars if p.C_m0 is not None), stars[0])
 
     def make_leader(self) -> Leader:
         return self.leader_pair.make_leader()
@@ -663,15 +732,25 @@ def formation_from_dict(raw) -> Formation:
         whom = f["tracks"]
         if whom == LEADER:
             leader_raw = raw["leader"]
+            if "C_m0" in leader_raw and not uses_leader_partial_state(schemes[name]):
+                leader_raw = {k: v for k, v in leader_raw.items() if k != "C_m0"}   # for another follower's ps_ym0
         else:
             j, g = entries[whom]
             if _uses_x_m(schemes[name]) and not next(m.publish_state for m in members if m.name == whom):
                 raise ConfigError(f"{where}.scheme", f"{schemes[name]} needs the state x of {whom!r}, which does "
                                                      f"not publish it; give followers[{j}] publish_state: true")
+            if uses_leader_partial_state(schemes[name]):
+                raise ConfigError(f"{where}.scheme", f"{schemes[name]} measures the leader's y_m0 = C_m0 x_m: it "
+                                                     f"tracks the leader only, not the follower {whom!r}")
+            if _uses_x_m(schemes[name]) and uses_partial_state(schemes[whom]):
+                raise ConfigError(f"{where}.scheme", f"{schemes[name]} needs the state x of {whom!r}, a "
+                                                     f"partial-state follower (its signals carry y_0 before x); "
+                                                     f"use a y_m scheme behind it")
             pred = check_keys(g["plant"], f"followers[{j}].plant", _PLANT)
             n_pred = _model(pred, f"followers[{j}].plant").n
-            leader_raw = {k: pred[k] for k in ("model", "A", "b", "c", "x0") if k in pred}
+            leader_raw = {k: pred[k] for k in ("model", "A", "b", "c", "x0", "states") if k in pred}
             leader_raw.update(k_1m=[0.0] * n_pred, reference=0.0)
+            leader_raw.pop("C_m0", None)
         pair_raw = {"name": f"{raw['name']}.{name}"[:64], "description": raw.get("description", ""),
                     "scheme": schemes[name], "rate": raw["rate"], "duration": raw["duration"], "plant": f["plant"],
                     "leader": leader_raw, "controller": {**raw["controller"], **ctrl}}

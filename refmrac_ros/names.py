@@ -22,8 +22,8 @@ def join(ns: str, name: str) -> str:
 def sample_topics(leader_ns="/leader", follower_ns="/follower", controller_ns="/controller") -> dict[str, str]:
     """Topic name of every signal."""
     return {
-        "leader": join(leader_ns, "signals"),        # [y_m, u_m, x_m.0 .. x_m.(n_m-1)]
-        "follower": join(follower_ns, "signals"),    # [y] or [y, x.0 .. x.(n-1)]
+        "leader": join(leader_ns, "signals"),        # [y_m, u_m, x_m.0 .. x_m.(n_m-1), y_m0.0 ..]
+        "follower": join(follower_ns, "signals"),    # [y, y_0.0 .., x.0 .. x.(n-1)] (y_0, x when used)
         "truth": join(follower_ns, "truth"),         # [y, d]: true output and input disturbance (only with either)
         "leader_truth": join(leader_ns, "truth"),    # [y_m]: true leader output (only with noise on y_m)
         "u": join(controller_ns, "u"),               # [u]
@@ -31,15 +31,17 @@ def sample_topics(leader_ns="/leader", follower_ns="/follower", controller_ns="/
     }
 
 
-def leader_channels(n_m: int) -> list[str]:
-    """Channels of ``<leader_ns>/signals``: ``y_m, u_m, x_m.0 .. x_m.(n_m-1)``."""
-    return ["y_m", "u_m"] + [f"x_m.{i}" for i in range(n_m)]
+def leader_channels(n_m: int, n_m0: int = 0) -> list[str]:
+    """Channels of ``<leader_ns>/signals``: ``y_m, u_m, x_m.0 .. x_m.(n_m-1)``, then ``y_m0.0 ..`` (``ps_ym0``)."""
+    return ["y_m", "u_m"] + [f"x_m.{i}" for i in range(n_m)] + [f"y_m0.{i}" for i in range(n_m0)]
 
 
 #: Channels of the follower's ground-truth topic (published only with noise or a disturbance).
 TRUTH_CHANNELS = ["y", "d"]
 
 
-def follower_channels(n: int, with_state: bool) -> list[str]:
-    """Channels of ``<follower_ns>/signals``: ``y``, and ``x.0 .. x.(n-1)`` when it publishes its state."""
-    return ["y"] + ([f"x.{i}" for i in range(n)] if with_state else [])
+def follower_channels(n: int, with_state: bool, n_0: int = 0) -> list[str]:
+    """Channels of ``<follower_ns>/signals``: ``y``, its partial state ``y_0.0 .. y_0.(n_0-1)`` (partial-state
+    schemes), and ``x.0 .. x.(n-1)`` when it publishes its state.
+    """
+    return ["y"] + [f"y_0.{i}" for i in range(n_0)] + ([f"x.{i}" for i in range(n)] if with_state else [])

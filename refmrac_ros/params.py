@@ -22,9 +22,16 @@ from refmrac_ros.core.controller import AdaptiveController, valid_rate
 from refmrac_ros.core.disturbance import MeasurementNoise, parse_input_disturbance, parse_seed
 from refmrac_ros.core.laws import LAWS, AdaptiveLaw
 from refmrac_ros.core.lti import StateSpace
+from refmrac_ros.core.partial_state import check_sensors
 from refmrac_ros.core.reference import parse_reference
 from refmrac_ros.core.robust import RobustLaw
-from refmrac_ros.core.schemes import check_scheme, is_baseline, uses_leader_observer, uses_state_feedback
+from refmrac_ros.core.schemes import (
+    check_scheme,
+    is_baseline,
+    uses_leader_observer,
+    uses_leader_partial_state,
+    uses_state_feedback,
+)
 from refmrac_ros.core.systems import Leader, Plant
 from refmrac_ros.errors import ConfigError, RefmracError
 from refmrac_ros.record.settings import RecorderSettings, recorder_settings  # noqa: F401  (re-exported)
@@ -74,7 +81,21 @@ def leader_params(sc: Scenario) -> dict:
     return {"A": _flat(sc.leader.A), "b": _flat(sc.leader.b), "c": _flat(sc.leader.c),
             "x0": _flat(sc.leader_x0), "k_1m": _flat(sc.k_1m),
             "reference": json.dumps(sc.reference_desc), "window": 50, "use_sim_time": False,
-            "noise_std": float(sc.leader_noise.std), "noise_seed": int(sc.leader_noise.seed)}
+            "noise_std": float(sc.leader_noise.std), "noise_seed": int(sc.leader_noise.seed),
+            **_sensor_params(sc.C_m0, "C_m0", "n_m0")}
+
+
+def _sensor_params(C, key: str, rows: str) -> dict:
+    """``C_0``/``C_m0`` as node parameters: the matrix row-major and its row count (none: no keys)."""
+    return {} if C is None else {key: _flat(C), rows: int(C.shape[0])}
+
+
+def _sensors_of(p: dict, key: str, rows: str, n: int) -> np.ndarray | None:
+    """The sensor matrix of :func:`_sensor_params` from node parameters (None when ``rows`` is 0)."""
+    k = integer(p.get(rows, 0), rows, 0, 20)
+    if k == 0:
+        return None
+    return _vec(p, key, k * n).reshape(k, n)
 
 
 def follower_params(sc: Scenario) -> dict:
@@ -86,7 +107,7 @@ def follower_params(sc: Scenario) -> dict:
             "x0": _flat(sc.plant_x0), "publish_state": uses_state_feedback(sc.scheme), "use_sim_time": False,
             "clock_every": 1, "noise_std": float(sc.noise.std), "noise_seed": int(sc.noise.seed),
             "input_disturbance": json.dumps(sc.disturbance_desc) if sc.disturbance_desc is not None else "",
-            "changes": json.dumps(changes) if changes else ""}
+            "changes": json.dumps(changes) if changes else "", **_sensor_params(sc.C_0, "C_0", "n_0")}
 
 
 def controller_params(sc: Scenario) -> dict:
@@ -103,6 +124,10 @@ def controller_params(sc: Scenario) -> dict:
         p["Lambda"] = _flat(sc.Lambda)
     if sc.Lambda_e is not None:
         p["Lambda_e"] = _flat(sc.Lambda_e)
+    if sc.n_0:
+        p["n_0"] = sc.n_0
+    if sc.n_m0:
+        p["n_m0"] = sc.n_m0
     return p
 
 
@@ -255,7 +280,10 @@ def build_plant(p: dict) -> Plant:
     steps = p.get("steps", 0)
     duration = steps / rate if isinstance(steps, int) and not isinstance(steps, bool) and steps > 0 else math.inf
     changes = parse_changes(changes, model, None, duration, "changes") if changes is not None else ()
-    return Plant(model, 1.0 / rate, _vec(p, "x0", model.n), changes, _noise(p), dist)
+    C_0 = _sensors_of(p, "C_0", "n_0", model.n)
+    if C_0 is not None:
+        check_sensors(model, C_0, "C_0")
+    return Plant(model, 1.0 / rate, _vec(p, "x0", model.n), changes, _noise(p), dist, C_0)
 
 
 def _noise(p: dict) -> MeasurementNoise:
@@ -274,7 +302,10 @@ def build_leader(p: dict) -> Leader:
     k = _vec(p, "k_1m", model.n)
     if np.max(np.linalg.eigvals(model.A + np.outer(model.b, k)).real) >= 0:
         raise ConfigError("k_1m", "leader loop A_m + b_m k_1m^T is not stable")
-    return Leader(model, k, ref, 1.0 / rate_of(p), _vec(p, "x0", model.n), _noise(p))
+    C_m0 = _sensors_of(p, "C_m0", "n_m0", model.n)
+    if C_m0 is not None:
+        check_sensors(model, C_m0, "C_m0")
+    return Leader(model, k, ref, 1.0 / rate_of(p), _vec(p, "x0", model.n), _noise(p), C_m0)
 
 
 def build_controller(p: dict) -> AdaptiveController:
@@ -286,7 +317,9 @@ def build_controller(p: dict) -> AdaptiveController:
             raise ConfigError(key, f"must be an integer from 1 to 20, got {v!r:.40}")
     G = _vec(p, "Gamma")
     Lam = _vec(p, "Lambda") if not uses_state_feedback(scheme) else None
-    Lam_e = _vec(p, "Lambda_e") if uses_leader_observer(scheme) else None
+    Lam_e = _vec(p, "Lambda_e") if uses_leader_observer(scheme) or uses_leader_partial_state(scheme) else None
+    n_0 = integer(p.get("n_0", 0), "n_0", 0, 20)
+    n_m0 = integer(p.get("n_m0", 0), "n_m0", 0, 20)
     diff_tau = _get(p, "diff_tau") if is_baseline(scheme) else None
     adaptive = boolean(p.get("adaptive", True), "adaptive")
     robust_kw = {}
@@ -313,7 +346,7 @@ def build_controller(p: dict) -> AdaptiveController:
                                   gamma=_get(p, "gamma"), sign_kp=_get(p, "sign_kp"), theta0=theta0, rho0=rho0,
                                   Lambda=Lam, Lambda_e=Lam_e, hold=p.get("hold", "foh"), robust=robust,
                                   diff_tau=diff_tau, adaptive=adaptive, design=p.get("design", "continuous"),
-                                  law=law)
+                                  law=law, n_0=n_0, n_m0=n_m0)
     except RefmracError as exc:
         # Node parameters are flat: a core path such as "plant.A" names the parameter "plant".
         raise exc.at(exc.field.split(".")[0] or "controller") from None

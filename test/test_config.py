@@ -157,7 +157,7 @@ def test_overrides_revalidate():
     assert sc.raw == before and sc.rate == 100.0      # the original scenario is left as it was
 
 
-@pytest.mark.parametrize("fig", ["fig1", "fig2", "fig3", "fig4", "damage"])
+@pytest.mark.parametrize("fig", ["fig1", "fig2", "fig3", "fig4", "damage", "partial_fig1"])
 def test_shipped_params_files_are_generated_from_the_scenarios(fig):
     from refmrac_ros.cli.params import render
 

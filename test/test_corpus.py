@@ -126,6 +126,12 @@ PARAM_CASES = [
     ("refmrac-leader", ["-p", "clock:=sim", "-p", "pace_topics:=['/f1/clock', '/f1/clock']"], "pace_topics",
      "names a topic twice"),
     ("refmrac-follower", ["-p", "clock:=sim", "-p", "clock_topic:=clock"], "clock_topic", "absolute topic name"),
+    # Partial-state schemes (issue #16): the sizes and the sensors of y_0 and y_m0.
+    ("refmrac-controller", ["-p", "n_0:=2"], "n_0", "of_ym has no measured signals y_0"),
+    ("refmrac-controller", ["-p", "scheme:=ps_ym", "-p", "n_0:=4"], "n_0", "1 <= n_0 < 4"),
+    ("refmrac-follower", ["-p", "n_0:=2", "-p", "C_0:=[0.0, 0.0, 1.0, 0.0]"], "C_0", "must have 8 entries"),
+    ("refmrac-follower", ["-p", "n_0:=2", "-p", "C_0:=[0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 2.0, 0.0]"], "C_0", "rank 1"),
+    ("refmrac-leader", ["-p", "n_m0:=1", "-p", "C_m0:=[.nan, 0.0, 0.0, 1.0]"], "C_m0", "finite"),
 ]
 
 

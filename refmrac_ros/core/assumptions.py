@@ -9,7 +9,14 @@ from __future__ import annotations
 import numpy as np
 
 from refmrac_ros.core.lti import StateSpace, as_poly, is_hurwitz_poly, memo_by_value
-from refmrac_ros.core.schemes import check_scheme, uses_leader_observer, uses_state_feedback
+from refmrac_ros.core.partial_state import check_sensors
+from refmrac_ros.core.schemes import (
+    check_scheme,
+    uses_leader_observer,
+    uses_leader_partial_state,
+    uses_partial_state,
+    uses_state_feedback,
+)
 from refmrac_ros.errors import AssumptionError, ConfigError, DimensionError
 from refmrac_ros.validators import show
 
@@ -60,14 +67,39 @@ def check_leader(leader: StateSpace, n_star: int, need_observer: bool) -> None:
         raise AssumptionError("leader", "(A_m, c_m) is not observable, so the y_m schemes cannot estimate x_m")
 
 
-def check_assumptions(scheme: str, plant: StateSpace, leader: StateSpace, P_m, Lambda=None, Lambda_e=None) -> None:
-    """All checks needed before a nominal design or a controller of ``scheme``."""
+def check_partial_sensors(scheme: str, plant: StateSpace, leader: StateSpace, C_0=None, C_m0=None) -> tuple[int, int]:
+    """``(n_0, n_m0)``: the rows of ``C_0`` and ``C_m0`` once each is given exactly when ``scheme`` uses it
+    (``C_0``: the partial-state schemes; ``C_m0``: ``ps_ym0``) and passes :func:`check_sensors`.
+    """
+    out = []
+    for C, model, name, used, what in (
+            (C_0, plant, "C_0", uses_partial_state(scheme), "the partial-state schemes measure y_0 = C_0 x"),
+            (C_m0, leader, "C_m0", uses_leader_partial_state(scheme), "ps_ym0 measures y_m0 = C_m0 x_m")):
+        if used and C is None:
+            raise ConfigError(name, f"missing required key for {scheme} ({what})")
+        if C is not None and not used:
+            raise ConfigError(name, f"only {what}; {scheme} does not")
+        out.append(0 if C is None else check_sensors(model, C, name).shape[0])
+    return out[0], out[1]
+
+
+def check_assumptions(scheme: str, plant: StateSpace, leader: StateSpace, P_m, Lambda=None, Lambda_e=None,
+                      C_0=None, C_m0=None) -> None:
+    """All checks needed before a nominal design or a controller of ``scheme``.
+
+    ``C_0`` and ``C_m0`` are the partial-state sensors (``ps_*`` schemes, ``ps_ym0``); refused elsewhere.
+    """
     check_scheme(scheme)
     check_plant(plant)
     n_star = plant.relative_degree
     check_stable_poly(P_m, "P_m", n_star)
     check_leader(leader, n_star, need_observer=uses_leader_observer(scheme))
-    if not uses_state_feedback(scheme):
+    n_0, n_m0 = check_partial_sensors(scheme, plant, leader, C_0, C_m0)
+    if n_0:
+        check_stable_poly(Lambda, "Lambda", plant.n - n_0)
+    if n_m0:
+        check_stable_poly(Lambda_e, "Lambda_e", leader.n - n_m0)
+    if not uses_state_feedback(scheme) and not uses_partial_state(scheme):
         if plant.n < 2:
             raise DimensionError("plant", "output feedback needs a plant of order n >= 2")
         check_stable_poly(Lambda, "Lambda", plant.n - 1)

@@ -32,7 +32,9 @@ from refmrac_ros.core.schemes import (
     check_scheme,
     is_baseline,
     uses_leader_observer,
+    uses_leader_partial_state,
     uses_leader_state,
+    uses_partial_state,
     uses_state_feedback,
 )
 from refmrac_ros.errors import ConfigError, DimensionError
@@ -119,38 +121,77 @@ def sparsity(Phi, G0, G1, Cw, Dw, Cz) -> np.ndarray:
     return np.concatenate([offsets] + parts)
 
 
-def regressor_layout(scheme: str, n: int, n_m: int) -> list[tuple[str, str, int, int]]:
-    """Blocks of ``omega`` for a scheme: ``(name, kind, channel, size)``.
+def check_partial_sizes(scheme: str, n: int, n_m: int, n_0: int, n_m0: int) -> tuple[int, int]:
+    """``(n_0, n_m0)`` when they fit ``scheme`` (sizes of ``y_0`` and ``y_m0``), else a one-line error."""
+    for name, v in (("n_0", n_0), ("n_m0", n_m0)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+            raise ConfigError(name, f"must be a non-negative integer, got {v!r:.40}")
+    n_0, n_m0 = int(n_0), int(n_m0)
+    for name, k, order, used, what, full in (
+            ("n_0", n_0, n, uses_partial_state(scheme), "measured signals y_0 = C_0 x", "state feedback: sf_*"),
+            ("n_m0", n_m0, n_m, uses_leader_partial_state(scheme), "leader signals y_m0 = C_m0 x_m", "use ps_xm")):
+        if used and not 1 <= k < order:
+            raise DimensionError(name, f"{scheme} needs 1 <= {name} < {order} {what}, got {name} = {k}"
+                                       + (f" ({name} = {order}: {full})" if k >= order else ""))
+        if k and not used:
+            raise ConfigError(name, f"{scheme} has no {what}")
+    return n_0, n_m0
 
-    ``kind`` is ``"filt"`` (``a(s)/Lambda[q]`` or ``a(s)/Lambda_e[q]``),
-    ``"direct"`` (the signal itself) or ``"diff"`` (the baseline's
-    ``r = P_m(s)/(tau s + 1)^{n*} [y_m]``).  Orders follow eqs. (2.1),
-    (3.12), (3.31), (4.5) and (4.17).
+
+def signal_size(n: int, n_m: int, n_0: int = 0, n_m0: int = 0) -> int:
+    """Length of the controller's signal vector ``[u, v, u_m, y, y_m, x, x_m, y_0, y_m0]``."""
+    return 5 + n + n_m + n_0 + n_m0
+
+
+def regressor_layout(scheme: str, n: int, n_m: int, n_0: int = 0, n_m0: int = 0) -> list[tuple[str, str, int, int, int]]:
+    """Blocks of ``omega`` for a scheme: ``(name, kind, channel, size, width)``.
+
+    ``kind`` is ``"filt"`` (``a(s)/Lambda[q]`` or ``a(s)/Lambda_e[q]`` of the
+    ``width`` signals from ``channel`` on: ``size = width deg Lambda``
+    entries, power-major as the paper's ``A_2(s) = [I, s I, ...]^T``),
+    ``"direct"`` (the ``size`` signals from ``channel`` on) or ``"diff"``
+    (the baseline's ``r = P_m(s)/(tau s + 1)^{n*} [y_m]``).  Orders follow
+    eqs. (2.1), (3.12), (3.31), (4.5), (4.17) and, for the partial-state
+    schemes (``n_0`` entries of ``y_0``, ``n_m0`` of ``y_m0``), Section 5's
+    ``u = theta_1^T omega_1 + theta_2^T omega_2 + theta_20^T y_0 + theta_3 r_m``.
     """
     check_scheme(scheme)
-    if is_baseline(scheme):
-        return [("theta_1", "filt", CH_U, n - 1), ("theta_2", "filt", CH_Y, n - 1), ("theta_20", "direct", CH_Y, 1),
-                ("theta_3", "diff", CH_YM, 1)]
-    sf = uses_state_feedback(scheme)
     x_ch, xm_ch = 5, 5 + n
+    y0_ch, ym0_ch = 5 + n + n_m, 5 + n + n_m + n_0
+    if is_baseline(scheme):
+        return [("theta_1", "filt", CH_U, n - 1, 1), ("theta_2", "filt", CH_Y, n - 1, 1),
+                ("theta_20", "direct", CH_Y, 1, 1), ("theta_3", "diff", CH_YM, 1, 1)]
+    sf = uses_state_feedback(scheme)
     if sf:
-        plant = [("k_1", "direct", x_ch, n)]
+        plant = [("k_1", "direct", x_ch, n, n)]
         p = "k"
+    elif uses_partial_state(scheme):
+        d = n - n_0
+        plant = [("theta_1", "filt", CH_U, d, 1), ("theta_2", "filt", y0_ch, n_0 * d, n_0),
+                 ("theta_20", "direct", y0_ch, n_0, n_0)]
+        p = "theta"
     else:
-        plant = [("theta_1", "filt", CH_U, n - 1), ("theta_2", "filt", CH_Y, n - 1), ("theta_20", "direct", CH_Y, 1)]
+        plant = [("theta_1", "filt", CH_U, n - 1, 1), ("theta_2", "filt", CH_Y, n - 1, 1),
+                 ("theta_20", "direct", CH_Y, 1, 1)]
         p = "theta"
     if uses_leader_state(scheme):
-        lead = [(f"{p}_21" if sf else "theta_31", "direct", xm_ch, n_m), (f"{p}_22" if sf else "theta_32", "direct", CH_UM, 1)]
+        lead = [(f"{p}_21" if sf else "theta_31", "direct", xm_ch, n_m, n_m),
+                (f"{p}_22" if sf else "theta_32", "direct", CH_UM, 1, 1)]
+    elif uses_leader_partial_state(scheme):
+        d_e = n_m - n_m0
+        lead = [("theta_31", "filt", CH_UM, d_e, 1), ("theta_32", "filt", ym0_ch, n_m0 * d_e, n_m0),
+                ("theta_33", "direct", ym0_ch, n_m0, n_m0), ("theta_34", "direct", CH_UM, 1, 1)]
     else:
         names = ("k_21", "k_22", "k_20", "k_3") if sf else ("theta_31", "theta_32", "theta_33", "theta_34")
-        lead = [(names[0], "filt", CH_UM, n_m - 1), (names[1], "filt", CH_YM, n_m - 1),
-                (names[2], "direct", CH_YM, 1), (names[3], "direct", CH_UM, 1)]
+        lead = [(names[0], "filt", CH_UM, n_m - 1, 1), (names[1], "filt", CH_YM, n_m - 1, 1),
+                (names[2], "direct", CH_YM, 1, 1), (names[3], "direct", CH_UM, 1, 1)]
     return plant + lead
 
 
 @memo_by_value()
 def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None, Lambda_e=None,
-                      hold: str = "zoh", diff_tau: float | None = None, design: str = "continuous") -> FilterBank:
+                      hold: str = "zoh", diff_tau: float | None = None, design: str = "continuous",
+                      n_0: int = 0, n_m0: int = 0) -> FilterBank:
     """Filter bank of ``scheme`` for sample period ``h`` (s).
 
     Parameters
@@ -174,6 +215,11 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
         ``sampled`` replaces the hold of the measured signals and the
         regressor used for ``u`` by those of :mod:`refmrac_ros.core.sampled`
         (``hold`` is then not used).
+    n_0, n_m0 : int
+        Partial-state schemes: entries of ``y_0 = C_0 x`` (``1 <= n_0 < n``;
+        ``Lambda`` then has degree ``n - n_0``) and, for ``ps_ym0``, of
+        ``y_m0 = C_m0 x_m`` (``1 <= n_m0 < n_m``; ``Lambda_e`` of degree
+        ``n_m - n_m0``).  0 for the other schemes.
     """
     choice(design, "design", DESIGNS)
     choice(hold, "hold", HOLDS)
@@ -181,10 +227,16 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
         raise ConfigError("rate", "sample period must be positive and finite")
     n_star = len(np.trim_zeros(np.asarray(P_m, dtype=float), "f")) - 1
     P_m = check_stable_poly(P_m, "P_m", max(n_star, 1))
-    layout = regressor_layout(scheme, n, n_m)
-    ns = 5 + n + n_m
+    n_0, n_m0 = check_partial_sizes(scheme, n, n_m, n_0, n_m0)
+    layout = regressor_layout(scheme, n, n_m, n_0, n_m0)
+    ns = signal_size(n, n_m, n_0, n_m0)
+    y0_ch, ym0_ch = 5 + n + n_m, 5 + n + n_m + n_0
     den_of = {}
-    if not uses_state_feedback(scheme):
+    if uses_partial_state(scheme):
+        Lam = check_stable_poly(Lambda, "Lambda", n - n_0)
+        for c in [CH_U, *range(y0_ch, y0_ch + n_0)]:
+            den_of[c] = Lam
+    elif not uses_state_feedback(scheme):
         if n < 2:
             raise DimensionError("plant", "output feedback needs a plant of order n >= 2")
         Lam = check_stable_poly(Lambda, "Lambda", n - 1)
@@ -194,6 +246,10 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
             raise DimensionError("leader", "the y_m schemes need a leader of order n_m >= 2")
         Lam_e = check_stable_poly(Lambda_e, "Lambda_e", n_m - 1)
         den_of[CH_UM] = den_of[CH_YM] = Lam_e
+    elif uses_leader_partial_state(scheme):
+        Lam_e = check_stable_poly(Lambda_e, "Lambda_e", n_m - n_m0)
+        for c in [CH_UM, *range(ym0_ch, ym0_ch + n_m0)]:
+            den_of[c] = Lam_e
     if is_baseline(scheme):
         if diff_tau is None:
             raise ConfigError("diff_tau", f"{scheme} needs the differentiator time constant (s)")
@@ -205,10 +261,13 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
     rows_w: list[tuple[int, np.ndarray | str, int]] = []   # (channel, filter numerator or "direct"/"diff", row)
     names: list[str] = []
     row = 0
-    for name, kind, ch, size in layout:
+    for name, kind, ch, size, width in layout:
         for i in range(size):
-            c = ch + i if kind == "direct" and size > 1 else ch
-            rows_w.append((c, a_vector_poly(size - 1)[i] if kind == "filt" else kind, row))
+            if kind == "filt":          # power-major: s^k/Lambda of signal j, k = i // width, j = i % width
+                k, j = divmod(i, width)
+                rows_w.append((ch + j, a_vector_poly(size // width - 1)[k], row))
+            else:
+                rows_w.append((ch + i if size > 1 else ch, kind, row))
             names.append(f"{name}.{i}" if size > 1 else name)
             row += 1
     n_theta = row
@@ -334,6 +393,9 @@ class AdaptiveController:
         Sampled-data implementation (see :func:`build_filter_bank`).
     law : AdaptiveLaw
         Gradient (the paper's, default) or least squares, and the step (:mod:`refmrac_ros.core.laws`).
+    n_0, n_m0 : int
+        Partial-state schemes: sizes of the measured ``y_0 = C_0 x`` and (``ps_ym0``) ``y_m0 = C_m0 x_m``;
+        the controller needs only these sizes, never ``C_0`` or ``C_m0``.
     """
 
     scheme: str
@@ -354,12 +416,15 @@ class AdaptiveController:
     adaptive: bool = True
     design: str = "continuous"
     law: AdaptiveLaw = GRADIENT
+    n_0: int = 0
+    n_m0: int = 0
 
     def __post_init__(self) -> None:
         self.rate = valid_rate(self.rate)
         self.h = 1.0 / self.rate
         self.bank = build_filter_bank(self.scheme, self.n, self.n_m, self.P_m, self.h,
-                                      self.Lambda, self.Lambda_e, self.hold, self.diff_tau, self.design)
+                                      self.Lambda, self.Lambda_e, self.hold, self.diff_tau, self.design,
+                                      self.n_0, self.n_m0)
         if self.diff_tau is not None and self.diff_tau < 0.5 * self.h:
             # the differentiator's pole must be resolved by the sampling
             raise ConfigError("diff_tau", f"must be at least half a sample period ({0.5 * self.h:g} s), "
@@ -387,14 +452,14 @@ class AdaptiveController:
         self.theta = theta0.copy()
         self.rho = np.array([float(self.rho0)])
         N = self.bank.Phi.shape[0]
-        ns = 5 + self.n + self.n_m
+        ns = signal_size(self.n, self.n_m, self.n_0, self.n_m0)
         self.z = np.zeros(N)
         self.s_prev = np.zeros(ns)
         self.s_now = np.zeros(ns)
         self.omega = np.zeros(nt)
         self.zeta = np.zeros(nt)
         self.diag = np.zeros(kernels.N_DIAG)
-        self.meas = np.zeros(3 + self.n + self.n_m)
+        self.meas = np.zeros(ns - 2)
         self.work = np.empty(kernels.work_size(N, nt))
         self.k = 0
 
@@ -431,6 +496,16 @@ class AdaptiveController:
         return uses_leader_state(self.scheme)
 
     @property
+    def needs_y_0(self) -> bool:
+        """True when the scheme needs the follower's partial state ``y_0 = C_0 x`` (partial-state schemes)."""
+        return self.n_0 > 0
+
+    @property
+    def needs_y_m0(self) -> bool:
+        """True when the scheme needs the leader's partial state ``y_m0 = C_m0 x_m`` (``ps_ym0``)."""
+        return self.n_m0 > 0
+
+    @property
     def e(self) -> float:
         """Tracking error ``e = y - y_m`` of the last sample (rad)."""
         return float(self.diag[kernels.D_E])
@@ -450,7 +525,8 @@ class AdaptiveController:
         """Normalisation ``m^2 = 1 + zeta^T zeta + xi^2`` of the last sample."""
         return float(self.diag[kernels.D_M2])
 
-    def step(self, y: float, y_m: float, u_m: float, x=None, x_m=None, adapt: bool = True) -> float:
+    def step(self, y: float, y_m: float, u_m: float, x=None, x_m=None, adapt: bool = True, y_0=None,
+             y_m0=None) -> float:
         """Compute ``u`` for one sample and advance the adaptive laws.
 
         Parameters
@@ -465,6 +541,10 @@ class AdaptiveController:
             Leader state (``x_m`` schemes).
         adapt : bool
             False freezes ``theta`` and ``rho`` for this sample.
+        y_0 : array_like, shape (n_0,), optional
+            Follower partial state ``C_0 x`` (partial-state schemes).
+        y_m0 : array_like, shape (n_m0,), optional
+            Leader partial state ``C_m0 x_m`` (``ps_ym0``).
 
         Returns
         -------
@@ -477,12 +557,17 @@ class AdaptiveController:
         meas[2] = y_m
         if x is not None:
             meas[3:3 + self.n] = x
+        o = 3 + self.n + self.n_m
         if x_m is not None:
-            meas[3 + self.n:] = x_m
+            meas[3 + self.n:o] = x_m
+        if y_0 is not None:
+            meas[o:o + self.n_0] = y_0
+        if y_m0 is not None:
+            meas[o + self.n_0:] = y_m0
         return self.step_raw(meas, adapt)
 
     def step_raw(self, meas: np.ndarray, adapt: bool = True, override: float | None = None) -> float:
-        """:meth:`step` with the measurement vector ``[u_m, y, y_m, x, x_m]`` already packed.
+        """:meth:`step` with the measurement vector ``[u_m, y, y_m, x, x_m, y_0, y_m0]`` already packed.
 
         ``override``, when given, is the control actually applied instead of
         ``theta^T omega`` (a safe value); the filters of ``u`` then see it.

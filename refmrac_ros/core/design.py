@@ -27,15 +27,24 @@ from refmrac_ros.core.lti import (
     poly_add,
     poly_of_matrix,
 )
+from refmrac_ros.core.partial_state import (
+    MATCH_RTOL,
+    PartialStateObserver,
+    leader_expansion_residual,
+    partial_state_observer,
+    plant_matching_residual,
+)
 from refmrac_ros.core.schemes import (  # noqa: F401  (re-exported: the design's vocabulary)
     BASELINES,
     CONTROLLERS,
+    PARTIAL_SCHEMES,
     SCHEME_TITLES,
     SCHEMES,
     check_scheme,
     is_baseline,
     uses_leader_observer,
     uses_leader_state,
+    uses_partial_state,
     uses_state_feedback,
 )
 from refmrac_ros.errors import AssumptionError, ConfigError, DimensionError
@@ -295,10 +304,17 @@ class NominalDesign:
     matching: OutputMatching | None = None
     k_1: np.ndarray | None = None
     k_2: float | None = None
+    #: Partial-state schemes: the observers of ``x`` from ``y_0`` and (``ps_ym0``) of ``x_m`` from ``y_m0``.
+    partial: PartialStateObserver | None = None
+    leader_partial: PartialStateObserver | None = None
+    #: ``ps_ym0``: ``(gamma_1, gamma_2, gamma_20)`` of ``r_m = gamma_1^T omega_um + gamma_2^T omega_ym0 +
+    #: gamma_20^T y_m0 + alpha_2 u_m`` (Section 5, expansion (iii)).
+    gamma_expansion: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
 
 @memo_by_value()
-def nominal_design(scheme: str, plant: StateSpace, leader: StateSpace, P_m, Lambda=None, Lambda_e=None) -> NominalDesign:
+def nominal_design(scheme: str, plant: StateSpace, leader: StateSpace, P_m, Lambda=None, Lambda_e=None,
+                   C_0=None, C_m0=None) -> NominalDesign:
     """Nominal parameters ``theta*`` of eqs. (3.9), (3.28), (4.3), (4.15).
 
     Parameters
@@ -310,10 +326,14 @@ def nominal_design(scheme: str, plant: StateSpace, leader: StateSpace, P_m, Lamb
         ``u_m`` is the leader's total input (with its own feedback).
     P_m : array_like
         Stable monic polynomial of degree ``n*`` (``W_m = 1/P_m``).
-    Lambda : array_like, degree n - 1 (output feedback only)
-    Lambda_e : array_like, degree n_m - 1 (y_m schemes only)
+    Lambda : array_like, degree n - 1 (output feedback) or n - n_0 (partial-state feedback)
+    Lambda_e : array_like, degree n_m - 1 (y_m schemes) or n_m - n_m0 (``ps_ym0``)
+    C_0 : array_like, shape (n_0, n), partial-state schemes only
+    C_m0 : array_like, shape (n_m0, n_m), ``ps_ym0`` only
     """
-    check_assumptions(scheme, plant, leader, P_m, Lambda, Lambda_e)
+    check_assumptions(scheme, plant, leader, P_m, Lambda, Lambda_e, C_0, C_m0)
+    if uses_partial_state(scheme):
+        return _partial_state_design(scheme, plant, leader, P_m, Lambda, Lambda_e, C_0, C_m0)
     tf = plant.transfer_function()
     n_star = tf.relative_degree
     a1, a2 = alpha(leader, P_m, n_star)
@@ -336,3 +356,40 @@ def nominal_design(scheme: str, plant: StateSpace, leader: StateSpace, P_m, Lamb
         match = output_matching(tf, Lambda, P_m)
         theta = np.r_[match.theta_1, match.theta_2, match.theta_20, match.theta_3 * leader_part]
     return NominalDesign(scheme, theta, float(tf.k_p), a1, a2, obs, bet, match, k1, k2)
+
+
+def _partial_state_design(scheme: str, plant: StateSpace, leader: StateSpace, P_m, Lambda, Lambda_e, C_0,
+                          C_m0) -> NominalDesign:
+    """``theta*`` of a partial-state scheme (Section 5): the observer-based state feedback ``k_1*^T x_hat + k_2* r_m``.
+
+    ``[theta_1*, theta_2*, theta_20*]`` expand ``k_1*^T x_hat`` (:mod:`refmrac_ros.core.partial_state`),
+    ``theta_3* = k_2* = 1/k_p``, and ``theta_3* r_m`` is expanded from ``x_m`` (eq. (3.4)), ``y_m``
+    (the ``beta`` form, eq. (3.27)) or ``y_m0`` (the ``gamma`` form).  Both polynomial identities are
+    checked, so a design that does not solve them is an error, never a wrong ``theta*``.
+    """
+    tf = plant.transfer_function()
+    a1, a2 = alpha(leader, P_m, tf.relative_degree)
+    k1, k2 = state_matching(plant, P_m)
+    obs = partial_state_observer(plant, C_0, Lambda, "C_0", "Lambda")
+    th1, th2, th20 = obs.expand(k1)
+    res = plant_matching_residual(plant, C_0, Lambda, P_m, th1, th2, th20, k2)
+    if not res < MATCH_RTOL:
+        raise AssumptionError("C_0", f"the partial-state matching equation is not solved (relative residual "
+                                     f"{res:.1e}); the plant is too ill-conditioned for this C_0 and Lambda")
+    obs_m = bet = gam = None
+    if uses_leader_state(scheme):
+        leader_part = np.r_[a1, a2]
+    elif uses_leader_observer(scheme):
+        obs_r = reduced_observer(leader, Lambda_e)
+        bet = beta(a1, obs_r)
+        leader_part = np.r_[bet[0], bet[1], bet[2], a2]
+    else:
+        obs_m = partial_state_observer(leader, C_m0, Lambda_e, "C_m0", "Lambda_e")
+        gam = obs_m.expand(a1)
+        res = leader_expansion_residual(leader, C_m0, Lambda_e, P_m, gam[0], gam[1], gam[2], a2)
+        if not res < MATCH_RTOL:
+            raise AssumptionError("C_m0", f"the gamma expansion of r_m does not hold (relative residual {res:.1e})")
+        leader_part = np.r_[gam[0], gam[1], gam[2], a2]
+    theta = np.r_[th1, th2, th20, k2 * leader_part]
+    return NominalDesign(scheme, theta, float(tf.k_p), a1, a2, beta=bet, k_1=k1, k_2=k2, partial=obs,
+                         leader_partial=obs_m, gamma_expansion=gam)

@@ -146,15 +146,17 @@ def simulate_formation(leader: Leader, followers: list[Follower], steps: int) ->
     for k in range(steps):
         y_true_m = leader.output()
         y_m, u_m, x_m = leader.step()                    # samples, then holds u_m over the period
-        seen = {LEADER: (y_m, u_m, x_m, y_true_m)}       # what each member broadcasts at this sample
+        seen = {LEADER: (y_m, u_m, x_m, y_true_m, leader.C_0 @ x_m)}   # what each member broadcasts
         for n in order:
             f = by_name[n]
             y_i, x_i = f.plant.measured_output(), f.plant.x.copy()
-            y_ref, u_ref, x_ref, y_ref_true = seen[f.tracks]
+            y_ref, u_ref, x_ref, y_ref_true, y_ref0 = seen[f.tracks]
             theta[n][k] = f.controller.theta
             rho[n][k] = f.controller.rho[0]
-            u_i = f.controller.step(y_i, y_ref, u_ref, x=x_i, x_m=x_ref)
-            seen[n] = (y_i, u_i, x_i, f.plant.output())
+            c = f.controller
+            u_i = c.step(y_i, y_ref, u_ref, x=x_i, x_m=x_ref, y_0=f.plant.C_0 @ x_i if c.n_0 else None,
+                         y_m0=y_ref0 if c.n_m0 else None)
+            seen[n] = (y_i, u_i, x_i, f.plant.output(), None)
             y[n][k], u[n][k], e[n][k] = f.plant.output(), u_i, f.plant.output() - y_ref_true
         for n in order:
             by_name[n].plant.advance(seen[n][1])

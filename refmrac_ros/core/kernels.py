@@ -5,9 +5,12 @@ them once per received sample through the thin wrappers in
 :mod:`refmrac_ros.core.controller` and :mod:`refmrac_ros.core.systems`.
 All arrays are float64 and are updated in place.
 
-Signal vector layout of the controller (``s``, length ``5 + n + n_m``)::
+Signal vector layout of the controller (``s``, length ``5 + n + n_m + n_0 + n_m0``)::
 
-    s = [u, v, u_m, y, y_m, x (n), x_m (n_m)]
+    s = [u, v, u_m, y, y_m, x (n), x_m (n_m), y_0 (n_0), y_m0 (n_m0)]
+
+(``y_0 = C_0 x`` and ``y_m0 = C_m0 x_m`` are the partial states of the
+partial-state schemes; ``n_0 = n_m0 = 0`` for the others.)
 
 ``u`` is the control applied, ``v = theta^T omega`` the value fed to
 ``W_m(s)[theta^T omega]`` (the same as ``u`` unless the output is overridden).
@@ -81,8 +84,8 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
 
     Parameters
     ----------
-    meas : ndarray, shape (3 + n + n_m,)
-        ``[u_m, y, y_m, x, x_m]`` at this sample (rad, rad, ...).
+    meas : ndarray, shape (3 + n + n_m + n_0 + n_m0,)
+        ``[u_m, y, y_m, x, x_m, y_0, y_m0]`` at this sample (rad, rad, ...).
     z : ndarray, shape (N,)
         Filter-bank state (``omega`` filters, ``zeta = W_m[omega]``,
         ``W_m[theta^T omega]``), advanced to this sample in place.

@@ -121,7 +121,7 @@ def _output_after(x, Phi, Gam, c, u):
 
 
 @njit(cache=True)
-def _loop(N, vm, ny, nym, du, cond, xp, Php, Gp, cp, xm, Phm, Gm, cm, k1m, n, n_m,
+def _loop(N, vm, ny, nym, du, cond, xp, Php, Gp, cp, xm, Phm, Gm, cm, k1m, n, n_m, C0, Cm0,
           meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz, cv, nz, Gam, P, P0, gam, sgn, h, adapt, mods,
           omega, zeta, diag, work, out, th_out, Phb, Gpb, Phmb, Gmb):
     M = Phb.shape[0]
@@ -136,6 +136,12 @@ def _loop(N, vm, ny, nym, du, cond, xp, Php, Gp, cp, xm, Phm, Gm, cm, k1m, n, n_
             meas[3 + i] = xp[i]
         for i in range(n_m):
             meas[3 + n + i] = xm[i]
+        o = 3 + n + n_m
+        for i in range(C0.shape[0]):          # partial states y_0 = C_0 x, y_m0 = C_m0 x_m (none: no rows)
+            meas[o + i] = kernels.lti_output(xp, C0[i])
+        o += C0.shape[0]
+        for i in range(Cm0.shape[0]):
+            meas[o + i] = kernels.lti_output(xm, Cm0[i])
         for i in range(theta.shape[0]):
             th_out[k, i] = theta[i]
         out[k, 7] = rho[0]
@@ -173,6 +179,17 @@ def _between_maps(model, h: float, M: int) -> tuple[np.ndarray, np.ndarray]:
             np.ascontiguousarray(np.array([G[:, 0] for _, G in maps])))
 
 
+def partial_sensors(plant: Plant, leader: Leader, controller: AdaptiveController) -> tuple[np.ndarray, np.ndarray]:
+    """``C_0`` and ``C_m0`` as the controller measures them: shapes (n_0, n) and (n_m0, n_m), or no rows."""
+    out = []
+    for sys_, rows, name in ((plant, controller.n_0, "plant C_0"), (leader, controller.n_m0, "leader C_m0")):
+        C = sys_.C_0 if rows else np.zeros((0, sys_.x.size))
+        if C.shape[0] != rows:
+            raise ValueError(f"the controller measures {rows} signals of the {name}, which has {C.shape[0]} rows")
+        out.append(C)
+    return out[0], out[1]
+
+
 def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps: int,
              between: int = 0) -> SimResult:
     """Run ``steps`` samples of the closed loop; the three objects are advanced in place.
@@ -207,6 +224,7 @@ def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps
     b = controller.bank
     c = controller
     adapt = 1 if c.adaptive else 0
+    C0, Cm0 = partial_sensors(plant, leader, c)
     work = np.empty(max(c.work.size, plant.x.size, leader.x.size))   # scratch of the step kernels
     # One compiled run per stretch of constant plant (scheduled changes split the run).
     cuts = [k - k0 for k, *_ in plant.segments if k0 < k < k0 + steps]
@@ -217,7 +235,7 @@ def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps
         plant.sync_model()
         Phb, Gpb = _between_maps(plant.segments[plant.current_segment][4], h, between)
         _loop(e - a, vm[a:e], ny[a:e], nym[a:e], du[a:e], cond, plant.x, plant.Phi, plant.Gam, plant.c, leader.x,
-              leader.Phi, leader.Gam, leader.c, leader.k_1m, c.n, c.n_m, c.meas, c.z, c.s_prev, c.s_now, c.theta,
+              leader.Phi, leader.Gam, leader.c, leader.k_1m, c.n, c.n_m, C0, Cm0, c.meas, c.z, c.s_prev, c.s_now, c.theta,
               c.rho, b.Phi, b.G0, b.G1, b.Cw, b.Dw, b.Cz, b.cv, b.nz, c.Gam, c.P, c.P0, float(c.gamma), float(c.sign_kp), h, adapt,
               c.mods, c.omega, c.zeta, c.diag, work, out[a:e], th[a:e], Phb, Gpb, Phmb, Gmb)
     wall = time.perf_counter() - start

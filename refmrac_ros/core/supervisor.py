@@ -66,17 +66,20 @@ class SupervisedController:
         arr = np.asarray(v, dtype=float)
         return bool(np.all(np.abs(arr) <= self.max_abs))
 
-    def step(self, y: float, y_m: float, u_m: float, x=None, x_m=None, stale: str = "") -> float:
+    def step(self, y: float, y_m: float, u_m: float, x=None, x_m=None, stale: str = "", y_0=None,
+             y_m0=None) -> float:
         """One sample; returns the control to apply (always finite).
 
         ``stale`` names an input that is too old ("" when all are fresh).
         """
         c = self.ctrl
         n = c.n
+        o = 3 + n + c.n_m
         meas = c.meas
         reason = stale
         for name, value, sl in (("u_m", u_m, slice(0, 1)), ("y", y, slice(1, 2)), ("y_m", y_m, slice(2, 3)),
-                                ("x", x, slice(3, 3 + n)), ("x_m", x_m, slice(3 + n, None))):
+                                ("x", x, slice(3, 3 + n)), ("x_m", x_m, slice(3 + n, o)),
+                                ("y_0", y_0, slice(o, o + c.n_0)), ("y_m0", y_m0, slice(o + c.n_0, None))):
             if value is None:
                 continue
             if self._valid(value):

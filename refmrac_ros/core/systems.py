@@ -41,13 +41,16 @@ class Plant:
         Noise on the measured output :meth:`measured_output`.
     disturbance : InputDisturbance, optional
         ``d(t)`` added to the input over each period.
+    C_0 : array_like, shape (n_0, n), optional
+        Partial-state sensors ``y_0 = C_0 x`` (:meth:`partial_state`; Section 5); none by default.
     """
 
     def __init__(self, model: StateSpace, h: float, x0=None, changes=(), noise: MeasurementNoise | None = None,
-                 disturbance: InputDisturbance | None = None) -> None:
+                 disturbance: InputDisturbance | None = None, C_0=None) -> None:
         self.model = model
         self.h = h
         self.x = _initial_state(x0, model.n, "plant.x0")
+        self.C_0 = _sensors(C_0, model.n, "plant.C_0")
         self._tmp = np.empty(model.n)       # the step kernel's scratch
         self.k = 0
         self.segments = [(0,) + self._discrete(model)]   # (first sample, Phi, Gamma, c, model)
@@ -100,6 +103,10 @@ class Plant:
         """``y = c x`` at the current sample (the true output)."""
         return kernels.lti_output(self.x, self.c)
 
+    def partial_state(self) -> np.ndarray:
+        """``y_0 = C_0 x`` at the current sample, shape (n_0,) (the partial-state sensors, noise-free)."""
+        return self.C_0 @ self.x
+
     def measured_output(self) -> float:
         """``y + n`` at the current sample: what the follower's sensor reports."""
         y = kernels.lti_output(self.x, self.c)
@@ -143,11 +150,14 @@ class Leader(Plant):
     x0 : array_like, optional
     noise : MeasurementNoise, optional
         Noise on the published ``y_m`` (the leader's own loop uses ``x_m`` and is unaffected).
+    C_m0 : array_like, shape (n_m0, n_m), optional
+        The leader's partial state ``y_m0 = C_m0 x_m`` (the ``ps_ym0`` scheme; :meth:`partial_state`).
     """
 
     def __init__(self, model: StateSpace, k_1m, reference: Reference, h: float, x0=None,
-                 noise: MeasurementNoise | None = None) -> None:
+                 noise: MeasurementNoise | None = None, C_m0=None) -> None:
         super().__init__(model, h, x0, noise=noise)
+        self.C_0 = _sensors(C_m0, model.n, "leader.C_m0")     # partial_state() gives y_m0
         self.k_1m = np.asarray(k_1m, dtype=float).reshape(-1).copy()
         if self.k_1m.shape != (model.n,):
             raise DimensionError("leader.k_1m", f"must have {model.n} entries, got {self.k_1m.size}")
@@ -169,3 +179,13 @@ class Leader(Plant):
         x_m = self.x.copy()
         self.advance(u_m)
         return y_m, u_m, x_m
+
+
+def _sensors(C, n: int, name: str) -> np.ndarray:
+    """A sensor matrix of shape (rows, n), C-contiguous float (shape (0, n) for none)."""
+    if C is None:
+        return np.zeros((0, n))
+    C = np.ascontiguousarray(np.atleast_2d(np.asarray(C, dtype=float)))
+    if C.ndim != 2 or C.shape[1] != n:
+        raise DimensionError(name, f"must have n = {n} columns, got shape {C.shape}")
+    return C

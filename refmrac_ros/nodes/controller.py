@@ -48,12 +48,15 @@ class ControllerNode(SampleNode):
                                   "tracked follower's namespace, y_m and x_m from <leader_ns>/signals, u_m from "
                                   "<leader_ns>/u (a chain, issue #14)"),
         "phase": (0.5, "wall mode: fraction of the period at which the controller ticks (0 <= phase < 1)"),
-        "scheme": ("of_ym", "sf_xm | sf_ym | of_xm | of_ym (Sections 3.1, 3.2, 4.1, 4.2) | of_mrac (baseline)"),
+        "scheme": ("of_ym", "sf_xm | sf_ym | of_xm | of_ym (Sections 3.1, 3.2, 4.1, 4.2) | ps_xm | ps_ym | ps_ym0 "
+                            "(partial state, Section 5) | of_mrac (baseline)"),
         "n": (int, "plant order n"),
         "n_m": (int, "leader order n_m"),
+        "n_0": (0, "partial-state schemes: entries of y_0 = C_0 x on the follower's signals (y_0.0 ..)"),
+        "n_m0": (0, "ps_ym0: entries of y_m0 = C_m0 x_m on the leader's signals (y_m0.0 ..)"),
         "P_m": (list, "stable polynomial of degree n*, W_m = 1/P_m (highest power first)"),
-        "Lambda": (list, "stable monic polynomial of degree n - 1 (output feedback)"),
-        "Lambda_e": (list, "stable monic polynomial of degree n_m - 1 (y_m schemes)"),
+        "Lambda": (list, "stable monic polynomial of degree n - 1 (output feedback) or n - n_0 (partial state)"),
+        "Lambda_e": (list, "stable monic polynomial of degree n_m - 1 (y_m schemes) or n_m - n_m0 (ps_ym0)"),
         "Gamma": (list, "adaptation gain: 1 value (Gamma I), n_theta (diagonal) or n_theta^2 (matrix)"),
         "gamma": (float, "adaptation gain of rho (> 0)"),
         "sign_kp": (int, "sign of the plant's high-frequency gain, -1 or +1"),
@@ -100,9 +103,9 @@ class ControllerNode(SampleNode):
         self.leader_ns = namespace_of(self.p, "leader_ns")   # the leader's, or behind a follower that follower's
         # Two inputs, the leader's signals and the follower's; behind a follower, three: its signals and its u.
         rid = self.run_id
-        self.codecs = {"leader": JointStateCodec(leader_channels(ctrl.n_m), rid),
-                       "follower": JointStateCodec(follower_channels(ctrl.n, ctrl.needs_x), rid,
-                                                   also=[follower_channels(ctrl.n, True)])}
+        self.codecs = {"leader": JointStateCodec(leader_channels(ctrl.n_m, ctrl.n_m0), rid),
+                       "follower": JointStateCodec(follower_channels(ctrl.n, ctrl.needs_x, ctrl.n_0), rid,
+                                                   also=[follower_channels(ctrl.n, True, ctrl.n_0)])}
         self.needed: tuple[str, ...] = ("leader", "follower")
         if self.behind_follower:
             t = dict(t, leader_u=join(self.leader_ns, "u"))
@@ -118,7 +121,7 @@ class ControllerNode(SampleNode):
         self.silent_since: float | None = None   # waiting, after a resume, on a member still declared lost
         self._silence_timer = None
         self.leader_name = self.leader_ns.strip("/") or "leader"
-        self.last_lead: tuple = (0.0,) * (2 + ctrl.n_m)
+        self.last_lead: tuple = (0.0,) * (2 + ctrl.n_m + ctrl.n_m0)
         if self.behind_follower and self.clock_mode == "sim":
             self.watch_lost_members()
         self.foreign = 0          # samples of another run, never used
@@ -201,9 +204,11 @@ class ControllerNode(SampleNode):
 
     def _step(self, lead, foll, t_ns: int, stale: str = "") -> None:
         c = self.ctrl
-        x = foll[1:1 + c.n] if c.needs_x else None
-        x_m = lead[2:2 + c.n_m] if c.needs_x_m else None
-        u = self.sup.step(foll[0], lead[0], lead[1], x, x_m, stale=stale)
+        x = foll[1 + c.n_0:1 + c.n_0 + c.n] if c.needs_x else None      # signals: y, y_0, x
+        x_m = lead[2:2 + c.n_m] if c.needs_x_m else None                # leader: y_m, u_m, x_m, y_m0
+        y_0 = foll[1:1 + c.n_0] if c.n_0 else None
+        y_m0 = lead[2 + c.n_m:2 + c.n_m + c.n_m0] if c.n_m0 else None
+        u = self.sup.step(foll[0], lead[0], lead[1], x, x_m, stale=stale, y_0=y_0, y_m0=y_m0)
         e = c.e
         self.ring[self.k % self.ring.size] = abs(e)
         if abs(e) > self.max_e:

@@ -46,6 +46,8 @@ class FollowerNode(SampleNode):
     PARAMS = {
         **MODEL_PARAMS,  # A, b, c, x(0)
         "publish_state": (False, "also publish the state x (state-feedback schemes)"),
+        "C_0": ([0.0], "partial-state sensors y_0 = C_0 x, row-major, n_0*n doubles (partial-state schemes)"),
+        "n_0": (0, "rows of C_0: the partial state y_0 published as y_0.0 .. (0 = none)"),
         "clock_every": (1, "sim mode: publish the clock every this many samples"),
         "clock_topic": ("/clock", "sim mode: topic of this follower's sim time (a formation's followers: <ns>/clock)"),
         "noise_std": (0.0, "standard deviation of white noise on the published y (rad); 0 = none"),
@@ -63,7 +65,8 @@ class FollowerNode(SampleNode):
         t = self.topics
         self.publish_state = bool(self.p["publish_state"])
         self.pub = self.sample_publisher(JointState, t["follower"], SAMPLE_QOS)
-        self.codec = JointStateCodec(follower_channels(self.plant.model.n, self.publish_state), self.run_id)
+        self.n_0 = self.plant.C_0.shape[0]
+        self.codec = JointStateCodec(follower_channels(self.plant.model.n, self.publish_state, self.n_0), self.run_id)
         self.truth = self.plant.noise.active or self.plant.disturbance.active
         if self.truth:
             self.pub_truth = self.sample_publisher(JointState, t["truth"], SAMPLE_QOS)
@@ -95,7 +98,8 @@ class FollowerNode(SampleNode):
     def publish_sample(self, t_ns: int) -> None:
         y = self.plant.measured_output()
         self.published += 1
-        self.pub.publish(self.codec.encode(t_ns, (y, *self.plant.x) if self.publish_state else (y,)))
+        y_0 = tuple(self.plant.partial_state()) if self.n_0 else ()
+        self.pub.publish(self.codec.encode(t_ns, (y, *y_0, *self.plant.x) if self.publish_state else (y, *y_0)))
         if self.truth:
             self.truth_published += 1
             self.pub_truth.publish(self.truth_codec.encode(t_ns, (self.plant.output(), self.plant.input_disturbance())))

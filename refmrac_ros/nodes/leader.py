@@ -37,6 +37,8 @@ class LeaderNode(SampleNode):
         "pace_topics": (["/clock"], "sim mode: the followers' clock topics; the leader runs ahead of the slowest"),
         "noise_std": (0.0, "standard deviation of white noise on the published y_m (rad); 0 = none"),
         "noise_seed": (0, "seed of the measurement noise"),
+        "C_m0": ([0.0], "partial state y_m0 = C_m0 x_m, row-major, n_m0*n_m doubles (ps_ym0)"),
+        "n_m0": (0, "rows of C_m0: y_m0 published as y_m0.0 .. after x_m (0 = none)"),
     }
     PHASE = 0.0
 
@@ -47,7 +49,8 @@ class LeaderNode(SampleNode):
         self.window = leader_window(self.p, SAMPLE_DEPTH // 2)
         n = self.leader.model.n
         self.pub = self.sample_publisher(JointState, self.topics["leader"], SAMPLE_QOS)
-        self.codec = JointStateCodec(leader_channels(n), self.run_id)
+        self.n_m0 = self.leader.C_0.shape[0]
+        self.codec = JointStateCodec(leader_channels(n, self.n_m0), self.run_id)
         self.truth = self.leader.noise.active
         if self.truth:
             self.pub_truth = self.sample_publisher(JointState, self.topics["leader_truth"], SAMPLE_QOS)
@@ -70,7 +73,8 @@ class LeaderNode(SampleNode):
             self.truth_published += 1
             self.pub_truth.publish(self.truth_codec.encode(t_ns, (self.leader.output(),)))
         y_m, u_m, x_m = self.leader.step()
-        self.pub.publish(self.codec.encode(t_ns, (y_m, u_m, *x_m)))
+        y_m0 = tuple(self.leader.C_0 @ x_m) if self.n_m0 else ()
+        self.pub.publish(self.codec.encode(t_ns, (y_m, u_m, *x_m, *y_m0)))
         self.k += 1
         if self.steps and self.k >= self.steps:
             self.finish()
