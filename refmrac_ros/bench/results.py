@@ -125,6 +125,15 @@ def sweep_results() -> list[str]:
             + speed() + [""] + memory() + [""] + studies())
 
 
+def scheme_families() -> list[str]:
+    from refmrac_ros.bench.families import table
+
+    return ["## Scheme families", "",
+            "State, output and partial-state feedback (`y_0 = [q, theta]`, "
+            "[partial_state.md](partial_state.md)) with the paper's gains and `1.1 theta*`; filter states of "
+            "the whole bank; steps/s of the loop on one core (`./scripts/bench families`).", "", *table()]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="bench-results", description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("docs/results.md"))
@@ -137,7 +146,7 @@ def main(argv=None) -> int:
               "speeds move between runs. Other studies: [sampled_design.md](sampled_design.md) "
               "(`./scripts/bench sampled`), [adaptive_laws.md](adaptive_laws.md) (`./scripts/bench laws`), "
               "[conditions.md](conditions.md) (`./scripts/bench conditions`)."],
-             paper_study(), discretisation(), simulator_speed()]
+             paper_study(), discretisation(), simulator_speed(), scheme_families()]
     if not args.no_nodes:
         parts.append(node_speed())
         parts.append(formation_speed())
