@@ -6,6 +6,7 @@ import os
 import sys
 from collections.abc import Callable
 
+import refmrac_ros.threads  # noqa: F401  (before any numpy import: one BLAS thread)
 from refmrac_ros.errors import RefmracError
 
 

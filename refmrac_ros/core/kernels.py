@@ -18,8 +18,27 @@ partial-state schemes; ``n_0 = n_m0 = 0`` for the others.)
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numba import njit
+from numba.core.cpu import CPUTargetOptions
+
+#: Options of every compiled kernel. The kernels allocate nothing (callers own every array, scratch
+#: included), so they run without numba's reference counting: its atomic increments and decrements
+#: of each array argument on every branch of the step cost a third of a sample's time (measured:
+#: 930 -> 590 ns per Figure 1 step). Inlining (``inline="always"``) makes one function of a step.
+KERNEL_OPTIONS: dict[str, Any] = {"cache": True}
+if hasattr(CPUTargetOptions, "_nrt"):      # numba's switch for its runtime; without it, the same kernels, slower
+    KERNEL_OPTIONS["_nrt"] = False
+
+
+def kernel(fn=None, *, inline: bool = True):
+    """``numba.njit`` with :data:`KERNEL_OPTIONS` (and inlined into its callers unless ``inline=False``)."""
+    opts = dict(KERNEL_OPTIONS, inline="always") if inline else KERNEL_OPTIONS
+    if fn is None:
+        return njit(**opts)
+    return njit(**opts)(fn)
 
 #: Indices into the controller's diagnostics vector.
 D_E, D_EPS, D_XI, D_M2, D_U, D_V, D_WV = range(7)
@@ -41,7 +60,7 @@ M_GAMMA_DIAGONAL = 14
 N_MODS = 15
 
 
-@njit(cache=True)
+@kernel
 def lti_output(x, c):
     """``y = c x``."""
     acc = 0.0
@@ -50,7 +69,7 @@ def lti_output(x, c):
     return acc
 
 
-@njit(cache=True)
+@kernel
 def lti_advance(x, Phi, Gam, u, tmp):
     """Exact ZOH step ``x <- Phi x + Gamma u`` (in place; ``tmp``, shape (n,) or longer, is scratch).
 
@@ -66,7 +85,7 @@ def lti_advance(x, Phi, Gam, u, tmp):
         x[i] = tmp[i]
 
 
-@njit(cache=True)
+@kernel
 def leader_input(x_m, k_1m, v_m):
     """Leader's own loop ``u_m = k_1m^T x_m + v_m`` (eq. (6.5))."""
     return lti_output(x_m, k_1m) + v_m
@@ -74,10 +93,10 @@ def leader_input(x_m, k_1m, v_m):
 
 def work_size(N: int, n_theta: int) -> int:
     """Length of :func:`controller_step`'s scratch array for ``N`` filter states and ``n_theta`` parameters."""
-    return max(N, 3 * (n_theta + 1))
+    return max(N, 4 * (n_theta + 1))
 
 
-@njit(cache=True)
+@kernel
 def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz, cv, nz,
                     Gam, P, P0, gam, sgn, h, adapt, mods, omega, zeta, diag, override, u_safe, work):
     """One sample of the unified adaptive controller (Section 5).
@@ -186,11 +205,12 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
         _adapt(theta, rho, zeta, eps, xi, m2, Gam, P, P0, gam, sgn, h, mods, work)
     s_now[0] = applied
     s_now[1] = u if finite else applied  # never feed a non-finite value to the filters
-    s_prev[:] = s_now
+    for i in range(s_now.shape[0]):
+        s_prev[i] = s_now[i]
     return u
 
 
-@njit(cache=True)
+@kernel
 def _switching_sigma(norm, sigma0, M0):
     """Switching sigma of :mod:`refmrac_ros.core.robust` for an estimate of size ``norm``."""
     if norm > 2.0 * M0:
@@ -200,7 +220,7 @@ def _switching_sigma(norm, sigma0, M0):
     return 0.0
 
 
-@njit(cache=True)
+@kernel
 def _adapt(theta, rho, zeta, eps, xi, m2, Gam, P, P0, gam, sgn, h, mods, work):
     """Adaptive laws (4.19)-(4.20) by forward Euler, with the optional robust modifications.
 
@@ -232,13 +252,13 @@ def _adapt(theta, rho, zeta, eps, xi, m2, Gam, P, P0, gam, sgn, h, mods, work):
             for j in range(nt):
                 acc += Gam[i, j] * (sgn * zeta[j] * f + sig * theta[j])
             dth[i] = -h * acc
-    _step_theta(theta, dth, Gam, mods)
+    _step_theta(theta, dth, Gam, mods, work[nt:2 * nt])
     f_rho = e_eff / m2 if mods[M_RHO_IMPLICIT] == 0.0 else e_eff / (m2 + h * gam * xi * xi)
     drho = -h * gam * (xi * f_rho + sig_rho * rho[0])
     _step_rho(rho, drho, sgn, mods)
 
 
-@njit(cache=True)
+@kernel
 def _quad(A, x):
     """``x^T A x``."""
     q = 0.0
@@ -250,7 +270,7 @@ def _quad(A, x):
     return q
 
 
-@njit(cache=True)
+@kernel
 def _dead_zone(eps, m2, g0):
     """Relative dead zone: ``(False, 0)`` while ``|epsilon| <= g0 m``, else ``(True, epsilon`` moved in by ``g0 m)``."""
     if g0 > 0.0:
@@ -261,7 +281,7 @@ def _dead_zone(eps, m2, g0):
     return True, eps
 
 
-@njit(cache=True)
+@kernel
 def _sigmas(theta, rho, mods):
     """Switching-sigma leakage rates of ``theta`` and ``rho`` (0 when off)."""
     if mods[M_SIGMA] > 0.0:
@@ -270,13 +290,15 @@ def _sigmas(theta, rho, mods):
     return 0.0, 0.0
 
 
-@njit(cache=True)
-def _step_theta(theta, dth, G, mods):
-    """``theta += dth``, projected onto ``||theta|| <= theta_max`` in the metric ``G`` when set."""
+@kernel
+def _step_theta(theta, dth, G, mods, scratch):
+    """``theta += dth``, projected onto ``||theta|| <= theta_max`` in the metric ``G`` when set
+    (``scratch``: ``n_theta`` entries the projection may overwrite).
+    """
     nt = theta.shape[0]
     tmax = mods[M_THETA_MAX]
     if tmax > 0.0:
-        _project_ball(theta, dth, G, tmax)
+        _project_ball(theta, dth, G, tmax, scratch)
     for i in range(nt):
         theta[i] += dth[i]
     if tmax > 0.0:
@@ -286,7 +308,7 @@ def _step_theta(theta, dth, G, mods):
                 theta[i] *= tmax / nrm
 
 
-@njit(cache=True)
+@kernel
 def _step_rho(rho, drho, sgn, mods):
     """``rho += drho``, held inside ``[rho_min, rho_max]`` (in ``sign[k_p] rho``) when set."""
     rmin = mods[M_RHO_MIN]
@@ -304,7 +326,7 @@ def _step_rho(rho, drho, sgn, mods):
     rho[0] += drho
 
 
-@njit(cache=True)
+@kernel
 def _adapt_ls(theta, rho, zeta, eps, xi, m2, P, P0, sgn, h, mods, work):
     """Normalised least squares on ``vartheta = [theta; rho]`` (see :mod:`refmrac_ros.core.laws`).
 
@@ -344,12 +366,12 @@ def _adapt_ls(theta, rho, zeta, eps, xi, m2, P, P0, sgn, h, mods, work):
             for j in range(nt):
                 acc += P[i, j] * theta[j]
         dth[i] = -h * (pp[i] * f + sig * acc)
-    _step_theta(theta, dth, P[:nt, :nt], mods)
+    _step_theta(theta, dth, P[:nt, :nt], mods, work[3 * n1:3 * n1 + nt])
     _step_rho(rho, -h * (pp[nt] * f + sig_rho * P[nt, nt] * rho[0]), sgn, mods)
     _covariance(P, P0, psi, pp, q, den, h, mods)
 
 
-@njit(cache=True)
+@kernel
 def _covariance(P, P0, psi, pp, q, den, h, mods):
     """``P <- P - h (P psi)(P psi)^T / (m^2 + h psi^T P psi)``, then forgetting and resetting.
 
@@ -380,16 +402,24 @@ def _covariance(P, P0, psi, pp, q, den, h, mods):
     reset = mods[M_RESET]
     if reset > 0.0:
         if q < reset * _quad(P0, psi):
-            P[:, :] = P0
+            _copy2(P, P0)
             return
     for i in range(n1):
         if not (P[i, i] > 0.0 and P[i, i] < np.inf):
-            P[:, :] = P0
+            _copy2(P, P0)
             return
 
 
-@njit(cache=True)
-def _project_ball(theta, dth, Gam, tmax):
+@kernel
+def _copy2(dst, src):
+    """``dst[:, :] = src`` as a loop (a slice assignment needs numba's runtime for its overlap check)."""
+    for i in range(dst.shape[0]):
+        for j in range(dst.shape[1]):
+            dst[i, j] = src[i, j]
+
+
+@kernel
+def _project_ball(theta, dth, Gam, tmax, gt):
     """Remove from ``dth`` its part leaving ``||theta|| <= tmax`` (gradient projection)."""
     nt = theta.shape[0]
     if np.sqrt(np.dot(theta, theta)) < tmax * (1.0 - 1e-12):
@@ -397,7 +427,6 @@ def _project_ball(theta, dth, Gam, tmax):
     out = np.dot(theta, dth)          # theta^T Gamma tau (dth = h Gamma tau)
     if out <= 0.0:
         return
-    gt = np.empty(nt)
     for i in range(nt):
         acc = 0.0
         for j in range(nt):

@@ -18,10 +18,10 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from refmrac_ros.core import kernels
 from refmrac_ros.core.controller import AdaptiveController
+from refmrac_ros.core.kernels import kernel
 from refmrac_ros.core.lti import zoh
 from refmrac_ros.core.systems import Leader, Plant
 
@@ -108,7 +108,7 @@ class SimResult:
         return float(np.max(np.abs(u[2:] - 2 * u[1:-1] + u[:-2])) / 4)
 
 
-@njit(cache=True)
+@kernel
 def _output_after(x, Phi, Gam, c, u):
     """``c (Phi x + Gamma u)``: the output a fraction of a period after ``x`` under the held ``u``."""
     acc_y = 0.0
@@ -120,7 +120,7 @@ def _output_after(x, Phi, Gam, c, u):
     return acc_y
 
 
-@njit(cache=True)
+@kernel(inline=False)
 def _loop(N, vm, ny, nym, du, cond, xp, Php, Gp, cp, xm, Phm, Gm, cm, k1m, n, n_m, C0, Cm0,
           meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz, cv, nz, Gam, P, P0, gam, sgn, h, adapt, mods,
           omega, zeta, diag, work, out, th_out, Phb, Gpb, Phmb, Gmb):

@@ -32,7 +32,7 @@ def test_least_squares_step_is_the_matrix_inversion_lemma():
     m2 = 1.0 + zeta @ zeta + xi * xi
     mods = _mods(AdaptiveLaw("least_squares"), nt, h=h, rho0=rho, P0=P0)
     th, r, Pk = theta.copy(), np.array([rho]), P.copy()
-    kernels._adapt(th, r, zeta, eps, xi, m2, np.eye(nt), Pk, P0, 5.0, sgn, h, mods, np.empty(3 * (nt + 1)))
+    kernels._adapt(th, r, zeta, eps, xi, m2, np.eye(nt), Pk, P0, 5.0, sgn, h, mods, np.empty(4 * (nt + 1)))
     psi = np.append(rho * zeta, xi)
     P_ref = np.linalg.inv(np.linalg.inv(P) + h * np.outer(psi, psi) / m2)
     assert np.allclose(Pk, P_ref, rtol=1e-9, atol=1e-12)
@@ -55,7 +55,7 @@ def test_covariance_stays_positive_definite_for_any_step():
         zeta = rng.normal(size=nt) * 10.0 ** rng.uniform(-3, 3)
         m2 = 1.0 + zeta @ zeta
         kernels._adapt(theta, rho, zeta, rng.normal(), 0.0, m2, np.eye(nt), P, P0, 5.0, -1.0, 0.01, mods,
-                       np.empty(3 * (nt + 1)))
+                       np.empty(4 * (nt + 1)))
     assert np.all(np.isfinite(P)) and np.array_equal(P, P.T)
     assert np.min(np.linalg.eigvalsh(P)) > 0
     assert np.all(np.isfinite(theta)) and np.isfinite(rho[0])
@@ -69,12 +69,12 @@ def test_covariance_resetting_fires_along_the_regressor():
     P = P0.copy()
     P[0, 0] = 1.0                   # the gain along e_1 has shrunk to 1 % of P(0)
     kernels._adapt(np.zeros(nt), np.array([-1.0]), zeta, 0.1, 0.0, 2.0, np.eye(nt), P, P0, 5.0, -1.0, 0.01, mods,
-                       np.empty(3 * (nt + 1)))
+                       np.empty(4 * (nt + 1)))
     assert np.array_equal(P, P0)
     P = P0.copy()
     P[1, 1] = 1.0                   # shrunk along another direction: no reset
     kernels._adapt(np.zeros(nt), np.array([-1.0]), zeta, 0.1, 0.0, 2.0, np.eye(nt), P, P0, 5.0, -1.0, 0.01, mods,
-                       np.empty(3 * (nt + 1)))
+                       np.empty(4 * (nt + 1)))
     assert P[1, 1] == 1.0 and P[0, 0] < 100.0
 
 
@@ -87,7 +87,7 @@ def test_bounded_forgetting_stops_at_the_trace_bound():
     zeta = np.zeros(nt)             # no excitation: forgetting alone
     for _ in range(2000):
         kernels._adapt(np.zeros(nt), np.array([-1.0]), zeta, 0.0, 0.0, 1.0, np.eye(nt), P, P0, 5.0, -1.0, 0.01, mods,
-                       np.empty(3 * (nt + 1)))
+                       np.empty(4 * (nt + 1)))
     assert 2.0 * np.trace(P0) <= np.trace(P) <= 2.0 * np.trace(P0) * 1.011
 
 

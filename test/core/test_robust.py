@@ -109,7 +109,7 @@ def _adapt(theta, rho, zeta, eps, xi, law, steps=1, Gam=None, gam=5.0, sgn=-1.0,
     m2 = 1.0 + zeta @ zeta + xi * xi
     for _ in range(steps):
         kernels._adapt(theta, rho, zeta, eps, xi, m2, Gam, np.zeros((0, 0)), np.zeros((0, 0)), gam, sgn, h, law.vector(),
-                       np.empty(3 * (theta.size + 1)))
+                       np.empty(4 * (theta.size + 1)))
     return m2
 
 
