@@ -21,7 +21,7 @@ fi
 warm_stamp="$ROOT/refmrac_ros/core/__pycache__/.refmrac-warm"
 warm_want="$({ cat "$ROOT"/refmrac_ros/core/*.py; echo "$want"; } | sha256sum | cut -d' ' -f1)"
 if [ ! -f "$warm_stamp" ] || [ "$(cat "$warm_stamp")" != "$warm_want" ]; then
-  echo "[setup] compiling the numba kernels (once, about 20 s)" >&2
+  echo "[setup] compiling the numba kernels (once, about a minute)" >&2
   "$VENV/bin/python" -m refmrac_ros.cli.warmup
   mkdir -p "$(dirname "$warm_stamp")" && echo "$warm_want" > "$warm_stamp"
 fi

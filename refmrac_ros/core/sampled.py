@@ -38,8 +38,8 @@ Three changes against the continuous design (:func:`build_filter_bank`):
 
 Everything is a linear map of the filter-bank state, so the sampled design
 is a :class:`FilterBank` of the same kernel (a few more states for the
-sample history; 739,059 against 785,468 steps/s for the continuous design
-on Figure 1, ``./scripts/bench sim``).
+sample history, about a fifth slower than the continuous design on
+Figure 1: ``./scripts/bench sim``).
 """
 
 from __future__ import annotations
