@@ -11,7 +11,9 @@ message naming it and a non-zero exit status.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import math
 import os
 import secrets
 import signal
@@ -77,6 +79,8 @@ class Orchestrator:
         self.children: list[Child] = []
         self.run_id = secrets.token_hex(6)     # in every sample, status and the start message
         self.interrupted: int | None = None
+        self.partial: RunSummary | None = None     # an interrupted run's summary of the part that ran
+        self._winding_down = False     # interrupted: let the recorder finish, summarise, then stop
         #: --keep-going: member -> what happened to it (its follower or controller died).
         self.lost: dict[str, str] = {}
 
@@ -171,10 +175,14 @@ class Orchestrator:
                 os.environ.pop(k, None)
         old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         monitor = None
+        interrupted = False
         try:
             monitor = Monitor(lease.domain_id, self.expected_graph(), self.run_id)
             self._start_children(params_file, logs, env)
             self._await(monitor, summary)
+        except KeyboardInterrupt:
+            interrupted = True
+            raise
         finally:
             summary.resources = {c.name: c.usage() for c in self.children if c.alive()}
             stop_children(self.children)
@@ -190,6 +198,9 @@ class Orchestrator:
                     os.environ.pop(k, None)
                 else:
                     os.environ[k] = v
+            if interrupted and summary.interrupted:       # the part that ran, summarised in _await
+                write_output(self.out / "summary.json", json.dumps(summary.__dict__, indent=2, default=str) + "\n")
+                self.partial = summary
         write_output(self.out / "summary.json", json.dumps(summary.__dict__, indent=2, default=str) + "\n")
         return summary
 
@@ -267,6 +278,21 @@ class Orchestrator:
                                f"({mon.missing(self.node_names())}; logs in {self.out / 'logs'})")
         start_ns = time.time_ns() + 300_000_000
         mon.start(start_ns)
+        try:
+            self._follow(mon, summary)
+        except KeyboardInterrupt:
+            # Ctrl-C or SIGTERM once running: let the recorder take what was published, summarise the
+            # samples that ran (marked interrupted), then let the caller stop the nodes.
+            self._winding_down = True
+            summary.interrupted = signal.Signals(self.interrupted).name if self.interrupted else "SIGINT"
+            with contextlib.suppress(Exception):
+                self.after_done(mon)
+            with contextlib.suppress(Exception):
+                self._summarize(mon, summary)
+            raise
+
+    def _follow(self, mon: Monitor, summary: RunSummary) -> None:
+        """From the start message to the end of the run: progress, stalls, the last samples, the summary."""
         t_start = time.monotonic()
         last_print = 0.0
         last_samples, last_change = -1, time.monotonic()
@@ -349,7 +375,7 @@ class Orchestrator:
         return self.layout.published(mon.status)
 
     def _poll(self, mon: Monitor) -> None:
-        if self.interrupted is not None:
+        if self.interrupted is not None and not self._winding_down:
             raise KeyboardInterrupt
         self._check_children(mon)
         mon.spin(0.05)
@@ -363,8 +389,10 @@ class Orchestrator:
         e = max(float(c.get("max_abs_e_window", "nan")) for c in running)
         window = float(running[0].get("window_s", 0))
         who = f"{len(running)} followers, " if self.formation else ""
+        # Before the controllers' first status there is no error yet: say so rather than print nan.
+        err = f"max|e| last {window:g} s {e:.2e}" if math.isfinite(e) else "max|e| (no status yet)"
         line = (f"[{self.clock}] t = {t:7.2f} s of {self.sc.duration:g} s   {who}"
-                f"max|e| last {window:g} s {e:.2e}   {t / max(elapsed, 1e-9):5.1f}x real time")
+                f"{err}   {t / max(elapsed, 1e-9):5.1f}x real time")
         print(line, file=sys.stderr, flush=True)
 
 
@@ -430,8 +458,24 @@ def _run_and_report(orch: Orchestrator, folder: RunFolder, plots: bool = True) -
         summary = orch.run(folder)
     except KeyboardInterrupt:
         name = signal.Signals(orch.interrupted).name if orch.interrupted else "SIGINT"
-        print(f"refmrac-run: interrupted by {name}; all nodes stopped", file=sys.stderr)
-        return 130
+        code = 143 if name == "SIGTERM" else 130          # 128 + the signal, as a shell reports it
+        part = orch.partial
+        if part is None:
+            print(f"refmrac-run: interrupted by {name} before the run started; all nodes stopped", file=sys.stderr)
+            return code
+        print(part.text())
+        if orch.record and orch.log_path.exists():
+            from refmrac_ros.report.report import report
+
+            try:
+                print(report(orch.log_path, out, plots=plots).text())
+            except Exception as exc:  # noqa: BLE001  (best effort: a log too short for a report; the summary stands)
+                print(f"refmrac-run: no report of the interrupted run ({exc.__class__.__name__}: {exc})",
+                      file=sys.stderr)
+        print(f"refmrac-run: interrupted by {name} at sample {part.samples} of {part.steps}; all nodes stopped; "
+              f"summary.json{' and the report' if orch.record else ''} cover the part that ran, in {out}",
+              file=sys.stderr)
+        return code
     except RunError as exc:
         print(f"refmrac-run: error: {exc}", file=sys.stderr)
         return 1

@@ -22,7 +22,7 @@ from refmrac_ros.core.simulate import SimResult, simulate
 from refmrac_ros.errors import ConfigError
 from refmrac_ros.files import open_output, output_folder, write_output
 from refmrac_ros.orchestration.budget import check_sim_fits
-from refmrac_ros.report.metrics import formation_metrics, tracking_metrics
+from refmrac_ros.report.metrics import formation_metrics, settling_text, tracking_metrics
 from refmrac_ros.report.plots import plot_estimates, plot_formation, plot_tracking
 
 
@@ -75,7 +75,7 @@ def summary_text(s: dict) -> str:
         f"  max |e| first {m['window_s']:g} s  {m['max_abs_e_first_window']:.3e} rad",
         f"  max |e| last {m['window_s']:g} s   {m['max_abs_e_last_window']:.3e} rad",
         f"  RMS e               {m['rms_e']:.3e} rad",
-        f"  settling to 1e-4    {m['settling_time_1e-4']:.2f} s",
+        f"  settling to 1e-4    {settling_text(m['settling_time_1e-4'])}",
         f"  rho final           {s['rho_final']:+.6f} (rho* = {s['rho_star_final']:+.6f})",
     ]
     b = s.get("between")
@@ -84,7 +84,7 @@ def summary_text(s: dict) -> str:
                      f"({b['points_per_period']} points per period)")
         lines.append(f"  Nyquist part of u   {b['nyquist_u_last_window']:.3e} (last {b['window_s']:g} s)")
     if s.get("steps_per_s"):
-        lines.append(f"  simulator speed     {s['steps_per_s']:,.0f} steps/s")
+        lines.append(f"  simulator speed     {s['steps_per_s']:,.0f} steps/s (the loop, kernels loaded beforehand)")
     return "\n".join(lines)
 
 
@@ -166,6 +166,8 @@ def main(argv: list[str] | None = None) -> int:
     ctrl = sc.make_controller()
     check_sim_fits(sc.steps, 12 + ctrl.n_theta, args.between)
     out = output_folder(args.out or Path("runs") / f"{sc.name}-sim", create=False)    # before the work
+    # Load (or compile) the kernels on throw-away objects first: the reported speed is the loop's alone.
+    simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), 2, between=args.between)
     r = simulate(sc.make_leader(), sc.make_plant(), ctrl, sc.steps, between=args.between)
     if not np.all(np.isfinite(r.u)):
         raise ConfigError("controller", "the simulated loop diverged (non-finite u); check gains and sign_kp")

@@ -58,6 +58,11 @@ class RecorderNode(Node):
         "run_id": ("", "the run's id, in the recorder's status (refmrac-run sets it; it records every run's samples)"),
     }
 
+    @classmethod
+    def parameter_table(cls) -> dict:
+        """Every parameter the recorder declares (``--help`` prints it)."""
+        return cls.PARAMS
+
     def __init__(self) -> None:
         super().__init__("recorder")
         p = declare_params(self, self.PARAMS)

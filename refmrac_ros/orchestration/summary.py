@@ -33,6 +33,9 @@ class RunSummary:
     followers: dict = field(default_factory=dict)
     #: Node process -> CPU seconds, peak RSS and PSS (MB) at the end of the run.
     resources: dict = field(default_factory=dict)
+    #: ``""`` for a run that ended, else the signal that stopped it (``SIGINT``, ``SIGTERM``): the figures
+    #: are then those of the samples that ran.
+    interrupted: str = ""
 
     def text(self) -> str:
         """The summary as the lines ``refmrac-run`` prints."""
@@ -47,7 +50,8 @@ class RunSummary:
 
     def _lines(self) -> list[str]:
         return [
-            f"run {self.scenario} ({self.scheme}), clock {self.clock}, domain {self.domain_id}",
+            f"run {self.scenario} ({self.scheme}), clock {self.clock}, domain {self.domain_id}"
+            + (f", interrupted by {self.interrupted}" if self.interrupted else ""),
             f"  steps               {self.samples} of {self.steps} at {self.rate_hz:g} Hz",
             f"  final max |e|       {self.max_abs_e_last_window:.3e} rad over the last {self.window_s:g} s",
             f"  max |e| overall     {self.max_abs_e:.3e} rad",

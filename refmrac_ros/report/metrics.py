@@ -21,6 +21,11 @@ def settling_time(t: np.ndarray, e: np.ndarray, tol: float) -> float:
     return float(t[above[-1] + 1])
 
 
+def settling_text(t: float) -> str:
+    """A settling time for people: ``12.34 s``, or ``not within the run`` (the metric's NaN)."""
+    return "not within the run" if t != t else f"{t:.2f} s"
+
+
 def tracking_metrics(t: np.ndarray, e: np.ndarray, window: float = 10.0) -> dict:
     """Metrics of a tracking-error trajectory ``e(t) = y(t) - y_m(t)``.
 

@@ -23,7 +23,7 @@ from refmrac_ros.files import output_folder, write_output
 from refmrac_ros.names import sample_topics
 from refmrac_ros.record.mcapio import RUN_METADATA, LogError, open_log, require_run_log
 from refmrac_ros.report.formation import formation_of, formation_report
-from refmrac_ros.report.metrics import tracking_metrics
+from refmrac_ros.report.metrics import settling_text, tracking_metrics
 from refmrac_ros.report.plots import plot_estimates, plot_tracking
 from refmrac_ros.ros.cdr import CdrError, decode_joint_state
 
@@ -98,7 +98,8 @@ class Report:
             f"  max |e| first {t['window_s']:g} s  {t['max_abs_e_first_window']:.3e} rad",
             f"  max |e| last {t['window_s']:g} s   {t['max_abs_e_last_window']:.3e} rad",
             f"  RMS e               {t['rms_e']:.3e} rad",
-            f"  settling to 1e-3    {t['settling_time_1e-3']:.2f} s, to 1e-4 {t['settling_time_1e-4']:.2f} s",
+            f"  settling to 1e-3    {settling_text(t['settling_time_1e-3'])}, to 1e-4 "
+            f"{settling_text(t['settling_time_1e-4'])}",
             f"  rho final           {m['rho_final']:+.6f}",
             f"  real-time factor    {m['real_time_factor']:.1f}x",
             "  messages            " + ", ".join(f"{k} {v}" for k, v in sorted(m["message_counts"].items())),

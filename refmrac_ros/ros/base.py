@@ -66,13 +66,18 @@ class SampleNode(Node):
     PARAMS: dict = {}
     PHASE = 0.0
 
+    @classmethod
+    def parameter_table(cls) -> dict:
+        """Every parameter the node declares: ``{name: (default or type, description)}`` (``--help`` prints it)."""
+        return {k: (v, COMMON_DOCS[k]) for k, v in COMMON_DEFAULTS.items()} | cls.PARAMS
+
     def __init__(self, name: str, namespace: str | None = None) -> None:
         # ``namespace``: set by a container (several nodes in one process), where a ``__ns`` remap would
         # apply to every node; a node process of its own takes it from its command line.
         super().__init__(name, **({"namespace": namespace} if namespace else {}))
         #: The node's name in statuses: ``leader``, or ``f2/follower`` for a formation's member.
         self.status_key = self.get_fully_qualified_name().lstrip("/")
-        self.p = self._declare({k: (v, COMMON_DOCS[k]) for k, v in COMMON_DEFAULTS.items()} | self.PARAMS)
+        self.p = self._declare(self.parameter_table())
         self.rate = rate_of(self.p)
         self.clock_mode = clock_of(self.p)
         self.steps = steps_of(self.p)
@@ -85,6 +90,7 @@ class SampleNode(Node):
         self.done = False
         self.t_start = None
         self.t_done = None
+        self.exit_at: float | None = None     # a hand-started node leaves at this monotonic time (finish())
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self._status_timer = self.create_timer(1.0, self.publish_status, clock=self._steady)
@@ -175,6 +181,11 @@ class SampleNode(Node):
         self.started = True
         self.t_start = time.monotonic()
         self.get_logger().info(f"run {self.run_id or '(no id)'} started")   # before the first sample, not in it
+        if self.standalone:
+            pubs, subs = self.peer_topics()
+            print(f"{self.get_name()}: started: {self.clock_mode} clock at {self.rate:g} Hz, "
+                  f"{self.steps or 'unlimited'} samples; publishes {', '.join(pubs)}; subscribes {', '.join(subs)}",
+                  flush=True)
         if self.clock_mode == "sim":
             self.start_sim()
             return
@@ -197,14 +208,38 @@ class SampleNode(Node):
     def tick(self, now_ns: int) -> None:
         raise NotImplementedError
 
+    #: A node started by hand (no orchestrator: ``wait_for_start`` false) with ``steps`` set leaves this
+    #: long after its last sample, so that its peers get its last messages.
+    STANDALONE_GRACE_S = 0.5
+
+    @property
+    def standalone(self) -> bool:
+        """True when started by hand: no orchestrator's start message to wait for, none to stop it."""
+        return not self.p["wait_for_start"]
+
+    def should_exit(self) -> bool:
+        """True once a hand-started node with ``steps`` set has finished and its grace period is over."""
+        return self.exit_at is not None and time.monotonic() >= self.exit_at
+
     def finish(self) -> None:
-        """Mark the run complete (all ``steps`` samples done) and report it."""
+        """Mark the run complete (all ``steps`` samples done) and report it.
+
+        A hand-started node then prints its finish line and leaves after :data:`STANDALONE_GRACE_S`
+        (``run_node`` stops the executor); an orchestrated one waits to be stopped.
+        """
         if not self.done:
             self.done = True
             self.t_done = time.monotonic()
             if self._tick_timer is not None:
                 self._tick_timer.cancel()
             self.publish_status()
+            if self.standalone and self.steps:
+                counters = ", ".join(f"{k} {v}" for k, v in self.status_values().items()
+                                     if isinstance(v, int) and not k.startswith("_"))
+                print(f"{self.get_name()}: finished: {self.k} samples in "
+                      f"{self.t_done - (self.t_start or self.t_done):.2f} s" + (f" ({counters})" if counters else ""),
+                      flush=True)
+                self.exit_at = time.monotonic() + self.STANDALONE_GRACE_S
 
     # -- status -----------------------------------------------------------------
     def status_values(self) -> dict:

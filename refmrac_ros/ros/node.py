@@ -39,13 +39,39 @@ def declare_params(node: Node, spec: dict) -> dict:
     return values
 
 
+def help_text(prog: str, node_class) -> str:
+    """``--help`` of a node: how to set parameters, then each one with its default and meaning."""
+    doc = (node_class.__doc__ or "").replace("``", "").strip().splitlines()
+    lines = [f"usage: {prog} [--ros-args -p NAME:=VALUE ... | --params-file FILE]", ""]
+    if doc:
+        lines += [doc[0], ""]
+    lines.append("parameters (name, default, meaning; read-only, set at start):")
+    table = node_class.parameter_table()
+    width = max(len(n) for n in table)
+    for name, (default, meaning) in table.items():
+        shown = "required" if isinstance(default, type) else repr(default)
+        lines.append(f"  {name:<{width}}  {shown:<12}  {meaning}")
+    lines += ["", "ros2 run and ros2 param need a system ROS 2 install; this package's nodes run without one."]
+    return "\n".join(lines)
+
+
+def _wants_help(args) -> bool:
+    argv = list(sys.argv[1:] if args is None else args[1:])
+    if "--ros-args" in argv:
+        argv = argv[:argv.index("--ros-args")]
+    return any(a in ("-h", "--help") for a in argv)
+
+
 def run_node(prog: str, make, args=None) -> int:
     """``rclpy.init``, build the node, spin, and shut down cleanly.
 
     ``make`` builds one node; a list of them builds several (a container),
     spun by one executor.  A bad parameter ends the process with one line on stderr and
-    status 2.
+    status 2.  ``-h``/``--help`` (before ``--ros-args``) prints the node's parameters and exits 0.
     """
+    if _wants_help(args) and hasattr(make, "parameter_table"):
+        print(help_text(prog, make))
+        return 0
     try:
         rclpy.init(args=args)
     except Exception as exc:  # rcl rejects the command line (e.g. a -p value it cannot parse)
@@ -57,7 +83,10 @@ def run_node(prog: str, make, args=None) -> int:
     try:
         for maker in make if isinstance(make, list) else [make]:
             nodes.append(maker())
-        SampleExecutor(nodes).spin()
+        ex = SampleExecutor(nodes)
+        # A hand-started node with ``steps`` set leaves by itself once done (SampleNode.should_exit).
+        ex.stop_when = lambda: all(getattr(n, "should_exit", lambda: False)() for n in nodes)
+        ex.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RefmracError as exc:      # a parameter the core rejects: its one-line message names it

@@ -18,6 +18,9 @@ def test_sim_writes_summary_and_plots(tmp_path):
     for f in ("summary.txt", "trajectories.npz", "tracking.png", "estimates.png"):
         assert (out / f).stat().st_size > 0
     assert (out / "tracking.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # 20 s of Figure 1 never settles to 1e-4: said in words, not "nan s"; the speed says what it measures.
+    assert "nan" not in p.stdout and "settling to 1e-4    not within the run" in p.stdout
+    assert "steps/s (the loop, kernels loaded beforehand)" in p.stdout
 
 
 def test_sim_bad_config_is_one_line_exit_2(tmp_path, capsys):

@@ -1,5 +1,6 @@
 """Integration tests of the node set, started without launch, each test on its own domain."""
 
+import json
 import shutil
 import signal
 import subprocess
@@ -129,6 +130,7 @@ def interrupted_runs(tmp_path_factory):
     with wall_runs_at_once(base, sigs, ["config/fig1.yaml", "--clock", "wall", "--duration", "60"]) as procs:
         for name in sigs:
             node_of_run(base / name, "controller", timeout=120)       # the run has started
+        time.sleep(2.0)                                               # ... and has run for a while
         before = {name: _descendants_alive(str(base / name)) for name in sigs}
         for name, s in sigs.items():
             procs[name].send_signal(s)
@@ -142,6 +144,18 @@ def interrupted_runs(tmp_path_factory):
 def test_interrupt_leaves_no_process_behind(interrupted_runs, sig):
     rc, err, before, after = interrupted_runs[sig]
     assert len(before) >= 3
-    assert rc == 130, err
-    assert "interrupted" in err and "all nodes stopped" in err
+    assert rc == (130 if sig == signal.SIGINT else 143), err         # 128 + the signal
+    assert f"interrupted by {sig.name} at sample" in err and "all nodes stopped" in err
     assert after == []
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_an_interrupted_run_leaves_its_summary_and_report(interrupted_runs, tmp_path_factory, sig):
+    """The part that ran: summary.json marked interrupted, with its samples, and the report of the log."""
+    rc, err, _, _ = interrupted_runs[sig]
+    folder = next(p for p in (tmp_path_factory.getbasetemp()).glob(f"interrupted*/{sig.name}"))
+    s = json.loads((folder / "summary.json").read_text())
+    assert s["interrupted"] == sig.name and 0 < s["samples"] < s["steps"] == 6000, s
+    assert s["max_abs_e"] == s["max_abs_e"]                          # a number, not NaN
+    rep = json.loads((folder / "report.json").read_text())
+    assert rep and (folder / "run.mcap").stat().st_size > 0
