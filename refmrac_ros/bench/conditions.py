@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import argparse
 import copy
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -188,11 +190,15 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="also write comparison tables and plots here")
     ap.add_argument("--only", choices=sorted(STUDIES), action="append", help="run only this study (repeat)")
     args = ap.parse_args(argv)
-    for key in args.only or list(STUDIES):
+    keys = args.only or list(STUDIES)
+    for i, key in enumerate(keys, 1):
         fn = STUDIES[key]
+        t0 = time.perf_counter()
+        print(f"bench conditions: study {i} of {len(keys)}: {key} ...", file=sys.stderr, flush=True)
         print(f"### {fn.__doc__.splitlines()[0]}\n")
         print(fn(args.out))
         print()
+        print(f"bench conditions: {key} done in {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
     return 0
 
 

@@ -80,6 +80,8 @@ class Orchestrator:
         self.run_id = secrets.token_hex(6)     # in every sample, status and the start message
         self.interrupted: int | None = None
         self.partial: RunSummary | None = None     # an interrupted run's summary of the part that ran
+        #: --rt-priority (passed to the nodes in params_extra): whether to tell the console it took
+        self.rt_priority = max((int(v.get("rt_priority", 0)) for v in self.params_extra.values()), default=0)
         self._winding_down = False     # interrupted: let the recorder finish, summarise, then stop
         #: --keep-going: member -> what happened to it (its follower or controller died).
         self.lost: dict[str, str] = {}
@@ -296,6 +298,7 @@ class Orchestrator:
         t_start = time.monotonic()
         last_print = 0.0
         last_samples, last_change = -1, time.monotonic()
+        rt_told = not (self.rt_priority and self.clock == "wall")     # the nodes apply it in wall mode only
         while True:
             self._poll(mon)
             members = self._running_members()
@@ -314,6 +317,8 @@ class Orchestrator:
             if self.progress and time.monotonic() - last_print > 1.0:
                 last_print = time.monotonic()
                 self._print_progress(mon, samples, time.monotonic() - t_start)
+            if not rt_told:
+                rt_told = self._tell_rt_priority(mon)
         self.after_done(mon)
         self._summarize(mon, summary)
 
@@ -382,6 +387,22 @@ class Orchestrator:
         failure = mon.status.get("recorder", {}).get("failure", "")
         if failure:
             raise RunError(f"recorder stopped writing the log in {self.out}: {failure}")
+
+    def _tell_rt_priority(self, mon: Monitor) -> bool:
+        """Once every sample node has said whether SCHED_FIFO took, one console line (True when told)."""
+        keys = [n.key for n in self.layout.nodes if n.role != "recorder"]
+        said = {k: mon.status.get(k, {}).get("rt_priority_applied") for k in keys}
+        if any(v is None for v in said.values()):
+            return False
+        refused = {k: v for k, v in said.items() if v != "yes"}
+        if not refused:
+            print(f"refmrac-run: --rt-priority {self.rt_priority}: SCHED_FIFO applied to {', '.join(keys)}",
+                  file=sys.stderr, flush=True)
+        else:
+            print(f"refmrac-run: --rt-priority {self.rt_priority}: not applied to "
+                  + "; ".join(f"{k} {v[3:] if v.startswith('no ') else v}" for k, v in refused.items())
+                  + " (normal scheduling there)", file=sys.stderr, flush=True)
+        return True
 
     def _print_progress(self, mon: Monitor, samples: int, elapsed: float) -> None:
         running = [mon.status.get(m.controller, {}) for m in self._running_members()]

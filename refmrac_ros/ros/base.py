@@ -91,6 +91,7 @@ class SampleNode(Node):
         self.t_start = None
         self.t_done = None
         self.exit_at: float | None = None     # a hand-started node leaves at this monotonic time (finish())
+        self.rt_applied = ""                  # rt_priority: "yes", or "no (why)"; "" when not asked for
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self._status_timer = self.create_timer(1.0, self.publish_status, clock=self._steady)
@@ -176,7 +177,9 @@ class SampleNode(Node):
         if self.rt_priority and self.clock_mode == "wall":
             try:
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.rt_priority))
+                self.rt_applied = "yes"
             except (OSError, AttributeError) as exc:
+                self.rt_applied = f"no ({exc.__class__.__name__}: {exc})"
                 self.get_logger().warn(f"rt_priority {self.rt_priority} not applied ({exc}); normal scheduling")
         self.started = True
         self.t_start = time.monotonic()
@@ -256,6 +259,8 @@ class SampleNode(Node):
                   "clock": self.clock_mode, "rate": self.rate}
         if self.t_start is not None:
             values["wall_s"] = round((self.t_done or time.monotonic()) - self.t_start, 6)
+        if self.rt_applied:
+            values["rt_priority_applied"] = self.rt_applied
         values.update(self.status_values())
         level = values.pop("_level", DiagnosticStatus.OK)
         st.level = bytes([level]) if isinstance(level, int) else level

@@ -173,6 +173,8 @@ def test_a_log_replayed_into_a_live_run_is_foreign_to_it(domain, tmp_path, figur
             r.kill()
             r.communicate()
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
+    # Root here: SCHED_FIFO takes, and the console says so once (#17).
+    assert p.stderr.count("--rt-priority 20: SCHED_FIFO applied to leader, follower, controller") == 1, p.stderr
     assert s["counters"]["foreign"] > 100, s["counters"]      # the replayed samples reached it, unused
     assert s["samples"] == s["steps"] == 600                   # not ended early by the replayed "done" statuses
     # Its own numbers: mixed with the log's samples it would read about 0.6 rad. (The replay's CPU load on
