@@ -484,15 +484,21 @@ def _run_and_report(orch: Orchestrator, folder: RunFolder, plots: bool = True) -
         if part is None:
             print(f"refmrac-run: interrupted by {name} before the run started; all nodes stopped", file=sys.stderr)
             return code
-        print(part.text())
+        rep = None
         if orch.record and orch.log_path.exists():
             from refmrac_ros.report.report import report
 
             try:
-                print(report(orch.log_path, out, plots=plots).text())
+                rep = report(orch.log_path, out, plots=plots)
+                part.adopt_log_metrics(rep.metrics)          # one definition per figure, as for a whole run
+                write_output(out / "summary.json", json.dumps(part.__dict__, indent=2, default=str) + "\n",
+                             replace=True)
             except Exception as exc:  # noqa: BLE001  (best effort: a log too short for a report; the summary stands)
                 print(f"refmrac-run: no report of the interrupted run ({exc.__class__.__name__}: {exc})",
                       file=sys.stderr)
+        print(part.text())
+        if rep is not None:
+            print(rep.text())
         print(f"refmrac-run: interrupted by {name} at sample {part.samples} of {part.steps}; all nodes stopped; "
               f"summary.json{' and the report' if orch.record else ''} cover the part that ran, in {out}",
               file=sys.stderr)
@@ -500,16 +506,22 @@ def _run_and_report(orch: Orchestrator, folder: RunFolder, plots: bool = True) -
     except RunError as exc:
         print(f"refmrac-run: error: {exc}", file=sys.stderr)
         return 1
-    print(summary.text())
     if summary.missing:
+        print(summary.text())
         lost = ", ".join(f"{t} {n} of {summary.published[t]}" for t, n in sorted(summary.missing.items()))
         print(f"refmrac-run: error: the log {orch.log_path} is missing samples: {lost} (the recorder did not "
               f"take them within {orch.record_timeout:g} s; see {out / 'logs' / 'recorder.log'})", file=sys.stderr)
         return 1
+    rep = None
     if orch.record:
         from refmrac_ros.report.report import report
 
         rep = report(orch.log_path, out, plots=plots)
+        # One definition per figure: the summary takes the report's numbers of the log.
+        summary.adopt_log_metrics(rep.metrics)
+        write_output(out / "summary.json", json.dumps(summary.__dict__, indent=2, default=str) + "\n", replace=True)
+    print(summary.text())
+    if rep is not None:
         print(rep.text())
         figures = (", formation.png" if orch.formation else ", tracking.png, estimates.png") if plots else ""
         print(f"wrote {orch.log_path}, the report (report.txt, report.json{figures}), "

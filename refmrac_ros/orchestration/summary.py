@@ -36,6 +36,31 @@ class RunSummary:
     #: ``""`` for a run that ended, else the signal that stopped it (``SIGINT``, ``SIGTERM``): the figures
     #: are then those of the samples that ran.
     interrupted: str = ""
+    #: Where the tracking figures and message counts come from: ``log`` (the recorded run: the report's
+    #: own numbers, the same function over the same samples) or ``nodes`` (the controllers' status).
+    metrics_source: str = "nodes"
+
+    def adopt_log_metrics(self, metrics: dict) -> None:
+        """Take the report's figures of the recorded log (``Report.metrics``), so that the summary and the
+        report agree exactly: samples, max |e| overall and over the last window, and the log's message counts.
+        """
+        self.metrics_source = "log"
+        self.recorded = dict(metrics.get("message_counts", self.recorded))
+        per = metrics.get("followers")
+        if per is None:
+            t = metrics["tracking"]
+            self.samples = int(metrics["samples"])
+            self.max_abs_e, self.max_abs_e_last_window = float(t["max_abs_e"]), float(t["max_abs_e_last_window"])
+            self.window_s = float(t["window_s"])
+            return
+        for name, f in per.items():
+            if name in self.followers:
+                self.followers[name].update(max_abs_e=float(f["max_abs_e"]),
+                                            max_abs_e_last_window=float(f["max_abs_e_last_window"]))
+        done = [f for f in self.followers.values() if not str(f.get("status", "")).startswith("lost")]
+        if done:
+            self.max_abs_e = max(f["max_abs_e"] for f in done)
+            self.max_abs_e_last_window = max(f["max_abs_e_last_window"] for f in done)
 
     def text(self) -> str:
         """The summary as the lines ``refmrac-run`` prints."""

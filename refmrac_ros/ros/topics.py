@@ -31,7 +31,10 @@ SAMPLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SAMPLE_DEPTH,
 #: QoS of the orchestrator's start message and of /clock as paced by the leader.
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: /clock as published by the follower: deep enough that a recorder keeps every tick.
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SAMPLE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+#: /clock as published by the follower: deep enough that a recorder keeps every tick, and transient-local
+#: like the samples, so that a recorder whose reader matches the writer after the first tick still logs it
+#: (seen once under load: "/clock 1 of 1001" missing; the graph showed the recorder before the writer matched it).
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SAMPLE_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: /clock as the leader paces on it: only the newest tick matters.
 CLOCK_PACE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)

@@ -43,3 +43,20 @@ def test_report_matches_offline_simulator(figure_runs, fig):
     assert got["samples"] == sc.steps and got["rate_hz"] == pytest.approx(100.0)
     assert got["message_counts"][T["u"]] == sc.steps
     assert "report of" in p.stdout and "max |e| last 10 s" in p.stdout
+
+
+@pytest.mark.parametrize("fig", ["fig1", "fig2"])
+def test_summary_and_report_agree_exactly_on_every_shared_metric(figure_runs, fig):
+    """One definition per figure (#17): a recorded run's summary takes the report's numbers of the log."""
+    d, p = figure_runs[fig]
+    s = json.loads((d / "summary.json").read_text())
+    rep = json.loads((d / "report.json").read_text())
+    assert s["metrics_source"] == "log"
+    assert s["samples"] == rep["samples"]
+    assert s["max_abs_e"] == rep["tracking"]["max_abs_e"]
+    assert s["max_abs_e_last_window"] == rep["tracking"]["max_abs_e_last_window"]
+    assert s["window_s"] == rep["tracking"]["window_s"]
+    assert s["recorded"] == rep["message_counts"]
+    # ... and the printed lines say the same figures.
+    last = f"{rep['tracking']['max_abs_e_last_window']:.3e}"
+    assert f"final max |e|       {last} rad" in p.stdout and f"max |e| last 10 s   {last} rad" in p.stdout
