@@ -25,18 +25,25 @@ from refmrac_ros.core.simulate import simulate
 FAMILY = {"sf": "state", "of": "output", "ps": "partial state"}
 
 
-def scenario(scheme: str, fig: int):
-    """Figure ``fig`` with ``scheme``: the paper's config, or for a partial-state scheme ``config/partial_fig*``."""
-    if not scheme.startswith("ps"):
-        return load_scenario(f"config/fig{fig}.yaml").with_overrides(scheme=scheme)
-    raw = copy.deepcopy(yaml.safe_load(open(f"config/partial_fig{fig}.yaml")))
+def partial_variant(fig: int, scheme: str) -> dict:
+    """``config/partial_fig<fig>.yaml`` as data, with ``scheme`` (``ps_ym0``: the leader's ``[q, theta]`` and
+    ``Lambda_e = (s + 4)^2``, as the shipped configs' comment says; ``ps_xm``: no ``Lambda_e``).
+    """
+    raw = yaml.safe_load(open(f"config/partial_fig{fig}.yaml"))
     raw["scheme"] = scheme
-    if scheme == "ps_ym0":                  # as the shipped configs' comment says
+    if scheme == "ps_ym0":
         raw["leader"]["C_m0"] = ["q", "theta"]
         raw["controller"]["Lambda_e"] = {"roots": [-4, -4]}
     elif scheme == "ps_xm":
         raw["controller"].pop("Lambda_e")
-    return scenario_from_dict(raw)
+    return raw
+
+
+def scenario(scheme: str, fig: int):
+    """Figure ``fig`` with ``scheme``: the paper's config, or for a partial-state scheme :func:`partial_variant`."""
+    if not scheme.startswith("ps"):
+        return load_scenario(f"config/fig{fig}.yaml").with_overrides(scheme=scheme)
+    return scenario_from_dict(partial_variant(fig, scheme))
 
 
 def table(repeat: int = 3) -> list[str]:

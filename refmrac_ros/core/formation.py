@@ -146,7 +146,7 @@ def simulate_formation(leader: Leader, followers: list[Follower], steps: int) ->
     for k in range(steps):
         y_true_m = leader.output()
         y_m, u_m, x_m = leader.step()                    # samples, then holds u_m over the period
-        seen = {LEADER: (y_m, u_m, x_m, y_true_m, leader.C_0 @ x_m)}   # what each member broadcasts
+        seen = {LEADER: (y_m, u_m, x_m, y_true_m, leader.C_m0 @ x_m)}   # what each member broadcasts
         for n in order:
             f = by_name[n]
             y_i, x_i = f.plant.measured_output(), f.plant.x.copy()

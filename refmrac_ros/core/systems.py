@@ -163,6 +163,11 @@ class Leader(Plant):
             raise DimensionError("leader.k_1m", f"must have {model.n} entries, got {self.k_1m.size}")
         self.reference = reference
 
+    @property
+    def C_m0(self) -> np.ndarray:
+        """The leader's partial-state sensors ``y_m0 = C_m0 x_m``, shape (n_m0, n_m) (the plant's ``C_0`` slot)."""
+        return self.C_0
+
     def warm_up(self) -> None:
         """Compile (or load) the step kernels, the leader's own loop included."""
         super().warm_up()

@@ -49,7 +49,7 @@ class LeaderNode(SampleNode):
         self.window = leader_window(self.p, SAMPLE_DEPTH // 2)
         n = self.leader.model.n
         self.pub = self.sample_publisher(JointState, self.topics["leader"], SAMPLE_QOS)
-        self.n_m0 = self.leader.C_0.shape[0]
+        self.n_m0 = self.leader.C_m0.shape[0]
         self.codec = JointStateCodec(leader_channels(n, self.n_m0), self.run_id)
         self.truth = self.leader.noise.active
         if self.truth:
@@ -73,7 +73,7 @@ class LeaderNode(SampleNode):
             self.truth_published += 1
             self.pub_truth.publish(self.truth_codec.encode(t_ns, (self.leader.output(),)))
         y_m, u_m, x_m = self.leader.step()
-        y_m0 = tuple(self.leader.C_0 @ x_m) if self.n_m0 else ()
+        y_m0 = tuple(self.leader.C_m0 @ x_m) if self.n_m0 else ()
         self.pub.publish(self.codec.encode(t_ns, (y_m, u_m, *x_m, *y_m0)))
         self.k += 1
         if self.steps and self.k >= self.steps:

@@ -84,8 +84,10 @@ def run_node(prog: str, make, args=None) -> int:
         for maker in make if isinstance(make, list) else [make]:
             nodes.append(maker())
         ex = SampleExecutor(nodes)
-        # A hand-started node with ``steps`` set leaves by itself once done (SampleNode.should_exit).
-        ex.stop_when = lambda: all(getattr(n, "should_exit", lambda: False)() for n in nodes)
+        # A hand-started node with ``steps`` set leaves by itself once done (SampleNode.should_exit); an
+        # orchestrated one adds no check to the executor's loop.
+        if all(getattr(n, "standalone", False) and n.steps for n in nodes):
+            ex.stop_when = lambda: all(n.should_exit() for n in nodes)
         ex.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
+from refmrac_ros.bench.families import partial_variant
 from refmrac_ros.config import load_scenario, scenario_from_dict
 from refmrac_ros.core.design import nominal_design
 from refmrac_ros.core.lti import StateSpace, poly_from_roots
@@ -143,17 +144,6 @@ def test_y_m0_equal_to_y_m_and_y_0_equal_to_y_give_the_output_feedback_design():
     assert np.allclose(ps.theta, of.theta, rtol=1e-8, atol=1e-9 * np.max(np.abs(of.theta)))
 
 
-def _variant(f: int, scheme: str) -> dict:
-    raw = yaml.safe_load(open(f"config/partial_fig{f}.yaml"))
-    raw["scheme"] = scheme
-    if scheme == "ps_ym0":      # the leader's pitch rate and pitch, as the shipped configs' comment says
-        raw["leader"]["C_m0"] = ["q", "theta"]
-        raw["controller"]["Lambda_e"] = {"roots": [-4, -4]}
-    if scheme == "ps_xm":
-        raw["controller"].pop("Lambda_e")
-    return raw
-
-
 def _last10(raw_or_sc) -> float:
     sc = scenario_from_dict(raw_or_sc) if isinstance(raw_or_sc, dict) else raw_or_sc
     r = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
@@ -174,10 +164,10 @@ def test_aircraft_with_pitch_rate_and_pitch_tracks_figures_1_to_4(scheme, output
     Figures 2-4 within twice the output-feedback scheme with the same expansion of r_m (of_xm for ps_xm,
     of_ym for the y_m and y_m0 forms).
     """
-    assert _last10(_variant(1, scheme)) < 1e-4
+    assert _last10(partial_variant(1, scheme)) < 1e-4
     ref = "of_xm" if scheme == "ps_xm" else "of_ym"
     for f in (2, 3, 4):
-        got = _last10(_variant(f, scheme))
+        got = _last10(partial_variant(f, scheme))
         assert got < 2 * output_feedback_figures[(f, ref)], (scheme, f, got, output_feedback_figures[(f, ref)])
 
 
@@ -197,7 +187,7 @@ def test_partial_state_filters_have_degree_n_minus_n_0():
 @pytest.mark.parametrize("scheme", PARTIAL_SCHEMES)
 def test_the_sampled_design_runs_the_partial_state_schemes(scheme):
     """``design: sampled`` (the hold-compensated regressor): Figure 1 tracks as with the continuous design."""
-    raw = _variant(1, scheme)
+    raw = partial_variant(1, scheme)
     cont = _last10(raw)
     raw["controller"]["design"] = "sampled"
     assert _last10(raw) < 2 * cont and _last10(raw) < 1e-4
@@ -214,7 +204,7 @@ def test_a_leader_unlike_the_follower_from_a_realistic_start_at_two_rates(scheme
     at the sampling floor of issue #10 here (about 1.4e-3 rad at 100 Hz, docs/partial_state.md).
     """
     for rate in (50.0, 200.0):
-        raw = _variant(1, scheme)
+        raw = partial_variant(1, scheme)
         raw.update(rate=rate, duration=200.0)
         raw["leader"] = {"A": A_M3, "b": [0.0, 0.0, 1.0], "c": [6.0, 1.0, 0.0], "states": ["p", "v", "a"],
                          "k_1m": [0.0, 0.0, 0.0], "reference": {"sine": {"amplitude": 0.5, "frequency": 0.3}}}
