@@ -201,9 +201,9 @@ class Orchestrator:
                 else:
                     os.environ[k] = v
             if interrupted and summary.interrupted:       # the part that ran, summarised in _await
-                write_output(self.out / "summary.json", json.dumps(summary.__dict__, indent=2, default=str) + "\n")
+                _write_summary(self.out, summary)
                 self.partial = summary
-        write_output(self.out / "summary.json", json.dumps(summary.__dict__, indent=2, default=str) + "\n")
+        _write_summary(self.out, summary)
         return summary
 
     def niceness(self, role: str) -> int:
@@ -473,6 +473,20 @@ def main(argv: list[str] | None = None) -> int:
         return _run_and_report(orch, folder, plots=not args.no_plots)
 
 
+def _write_summary(out: Path, summary: RunSummary, replace: bool = False) -> None:
+    write_output(out / "summary.json", json.dumps(summary.__dict__, indent=2, default=str) + "\n", replace=replace)
+
+
+def _report_into(orch: Orchestrator, summary: RunSummary, out: Path, plots: bool):
+    """The report of the run's log, and the summary rewritten with its figures (one definition per figure)."""
+    from refmrac_ros.report.report import report
+
+    rep = report(orch.log_path, out, plots=plots)
+    summary.adopt_log_metrics(rep.metrics)
+    _write_summary(out, summary, replace=True)
+    return rep
+
+
 def _run_and_report(orch: Orchestrator, folder: RunFolder, plots: bool = True) -> int:
     out = folder.path
     try:
@@ -486,13 +500,8 @@ def _run_and_report(orch: Orchestrator, folder: RunFolder, plots: bool = True) -
             return code
         rep = None
         if orch.record and orch.log_path.exists():
-            from refmrac_ros.report.report import report
-
             try:
-                rep = report(orch.log_path, out, plots=plots)
-                part.adopt_log_metrics(rep.metrics)          # one definition per figure, as for a whole run
-                write_output(out / "summary.json", json.dumps(part.__dict__, indent=2, default=str) + "\n",
-                             replace=True)
+                rep = _report_into(orch, part, out, plots)
             except Exception as exc:  # noqa: BLE001  (best effort: a log too short for a report; the summary stands)
                 print(f"refmrac-run: no report of the interrupted run ({exc.__class__.__name__}: {exc})",
                       file=sys.stderr)
@@ -512,14 +521,7 @@ def _run_and_report(orch: Orchestrator, folder: RunFolder, plots: bool = True) -
         print(f"refmrac-run: error: the log {orch.log_path} is missing samples: {lost} (the recorder did not "
               f"take them within {orch.record_timeout:g} s; see {out / 'logs' / 'recorder.log'})", file=sys.stderr)
         return 1
-    rep = None
-    if orch.record:
-        from refmrac_ros.report.report import report
-
-        rep = report(orch.log_path, out, plots=plots)
-        # One definition per figure: the summary takes the report's numbers of the log.
-        summary.adopt_log_metrics(rep.metrics)
-        write_output(out / "summary.json", json.dumps(summary.__dict__, indent=2, default=str) + "\n", replace=True)
+    rep = _report_into(orch, summary, out, plots) if orch.record else None
     print(summary.text())
     if rep is not None:
         print(rep.text())
