@@ -152,7 +152,10 @@ def layout_of(cfg: Scenario | Formation, clock: str, record: bool = False, orche
     lay = _formation_layout(cfg, clock) if isinstance(cfg, Formation) else _scenario_layout(cfg, clock)
     if record:
         lay.nodes.append(NodeSpec("recorder", "recorder", "recorder"))
-        lay.params["recorder"] = {"ros__parameters": dict(common_params(scenario_of(cfg), clock))}
+        rec = dict(common_params(scenario_of(cfg), clock))
+        if clock == "sim":      # logged in the run's sim time: the slowest of the followers' clocks
+            rec.update(time_base="sim", clock_topics=[m.clock_topic for m in lay.members], use_sim_time=False)
+        lay.params["recorder"] = {"ros__parameters": rec}
     if orchestrated:
         for p in lay.params.values():
             p["ros__parameters"]["wait_for_start"] = True

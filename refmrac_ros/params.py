@@ -34,6 +34,7 @@ from refmrac_ros.core.schemes import (
 )
 from refmrac_ros.core.systems import Leader, Plant
 from refmrac_ros.errors import ConfigError, RefmracError
+from refmrac_ros.names import CLOCK_TOPIC
 from refmrac_ros.record.settings import RecorderSettings, recorder_settings  # noqa: F401  (re-exported)
 from refmrac_ros.validators import (
     MAX_WALL_RATE,
@@ -159,8 +160,10 @@ def params_for(sc: Scenario, clock: str = "sim", steps: int | None = None, nodes
                extra: dict | None = None) -> dict:
     """``{node_name: {"ros__parameters": {...}}}`` for a scenario."""
     common = common_params(sc, clock, steps)
+    # A sim-mode recorder logs in the run's sim time, following /clock itself (rosbag2's use_sim_time).
+    recorder = {"time_base": "sim", "clock_topics": [CLOCK_TOPIC], "use_sim_time": False} if clock == "sim" else {}
     makers = {"leader": leader_params, "follower": follower_params, "controller": controller_params,
-              "recorder": lambda s: {}}
+              "recorder": lambda s: recorder}
     out = {}
     for name in nodes:
         p = dict(common)

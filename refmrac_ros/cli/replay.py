@@ -1,10 +1,25 @@
 """``refmrac-replay``: republish a recorded run into a live graph, like ``ros2 bag play``.
 
 Messages go out serialized, as recorded, on publishers with the recorded
-QoS (``offered_qos_profiles``), spaced by their recorded receive times
-divided by ``--rate``.  ``--clock [HZ]`` publishes ``/clock`` from the
-recorded time so that sim-time nodes follow the replay (the recorded
-``/clock`` is then not replayed).
+QoS (``offered_qos_profiles``), in the order and spacing of one of the log's
+time bases, divided by ``--rate``:
+
+- ``receive``: the log times of a log recorded in wall time (when the
+  recorder received each message); the default for such logs, as
+  ``ros2 bag play`` does.
+- ``sim``: the log times of a log recorded in sim mode (the run's sim time
+  when the recorder received each message, as rosbag2 records under
+  ``use_sim_time``).
+- ``header``: the publish times, i.e. the header stamps (the send time for
+  unstamped types). The default for sim-mode logs, whose stamps are each
+  sample's own sim time: ``--start-offset 10`` then starts at the samples
+  of t = 10 s.
+
+``--start-offset S`` skips the first S seconds of that time base (in a
+sim-mode log, everything before sim time S); an offset past the end is an
+error. ``--clock [HZ]`` publishes ``/clock`` in the same time base, so that
+sim-time nodes follow the replay (the recorded ``/clock`` is then not
+replayed).
 """
 
 from __future__ import annotations
@@ -18,7 +33,7 @@ from pathlib import Path
 
 from refmrac_ros.cli import run_cli
 from refmrac_ros.errors import ConfigError
-from refmrac_ros.record.mcapio import open_log
+from refmrac_ros.record.mcapio import RunLog, open_log
 from refmrac_ros.record.qos import parse_offered
 from refmrac_ros.validators import integer, number
 
@@ -52,12 +67,57 @@ def _sleep_until(t: float) -> None:
         time.sleep(left - 0.001 if left > 0.002 else 0)
 
 
+TIME_BASES = ("receive", "header", "sim")
+#: A stamp after this (September 2001) is a wall-clock time; a run's sim time never gets there.
+WALL_EPOCH_NS = 10**18
+
+
+def time_base_of(log: RunLog, asked: str | None) -> str:
+    """The time base to replay ``log`` in: ``asked``, or the log's default; one line if the log has no such base."""
+    recorded = log.time_base
+    base = asked or ("header" if recorded == "sim" else "receive")
+    if base in ("receive", "sim") and base != recorded:
+        other = "sim or header" if recorded == "sim" else "receive or header"
+        how = "sim mode (its log times are the run's sim time)" if recorded == "sim" else "wall time (receive times)"
+        raise ConfigError("--time-base", f"{base}: {log.path} was recorded in {how}; use {other}")
+    return base
+
+
+def time_window(log: RunLog, topics: list[str], base: str, offset_s: float) -> tuple[int, int]:
+    """``(origin, end)`` in ns of ``topics`` in ``base``: where time 0 of the replay is, and the last message.
+
+    A sim-mode log's sim and header times start at sim time 0; a wall log's
+    at its first message. An offset past the end, and header stamps of two
+    clocks (a wall-stamped topic next to sim-stamped ones), are one-line errors.
+    """
+    lo, hi = (0, 1) if base != "header" else (2, 3)
+    spans = {t: log.spans[t] for t in topics if t in log.spans}
+    if not spans:
+        raise ConfigError("--topics", f"the replayed topics hold no messages in {log.path}")
+    wall = sorted(t for t, s in spans.items() if s[lo] >= WALL_EPOCH_NS)
+    if base == "header" and wall and len(wall) < len(spans):
+        sim = sorted(set(spans) - set(wall))
+        raise ConfigError("--time-base", f"header: the stamps of {wall[0]} are wall-clock times and those of "
+                                         f"{sim[0]} are not; leave one out with --exclude-topics, or replay "
+                                         f"in {'sim' if log.time_base == 'sim' else 'receive'} time")
+    origin = 0 if log.time_base == "sim" and not wall else min(s[lo] for s in spans.values())
+    end = max(s[hi] for s in spans.values())
+    if origin + offset_s * 1e9 > end:
+        raise ConfigError("--start-offset", f"{offset_s:g} s is past the end of {log.path}: its {base} time "
+                                            f"runs {(end - origin) / 1e9:.6g} s")
+    return origin, end
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="refmrac-replay", description=__doc__.splitlines()[0])
     ap.add_argument("log", type=Path, help="run.mcap")
     ap.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
     ap.add_argument("--loop", action="store_true", help="play again and again until interrupted")
-    ap.add_argument("--start-offset", type=float, default=0.0, metavar="S", help="skip the first S seconds")
+    ap.add_argument("--start-offset", type=float, default=0.0, metavar="S",
+                    help="skip the first S seconds of the time base (a sim-mode log: before sim time S)")
+    ap.add_argument("--time-base", choices=TIME_BASES, default=None,
+                    help="what spaces the messages: receive (log time of a wall log), sim (log time of a "
+                         "sim-mode log) or header (the stamps); default: receive for wall logs, header for sim")
     ap.add_argument("--topics", nargs="+", default=None, help="replay only these topics")
     ap.add_argument("--exclude-topics", nargs="+", default=[], help="do not replay these topics")
     ap.add_argument("--clock", type=float, nargs="?", const=100.0, default=None, metavar="HZ",
@@ -84,6 +144,8 @@ def main(argv: list[str] | None = None) -> int:
         raise ConfigError("--topics", f"{unknown[0]} is not in {args.log} (it has {', '.join(sorted(log.topics))})")
     if not topics:
         raise ConfigError("--topics", "nothing to replay")
+    base = time_base_of(log, args.time_base)
+    origin, _ = time_window(log, topics, base, args.start_offset)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.pop("ROS_LOCALHOST_ONLY", None)
 
@@ -111,15 +173,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.delay > 0:
             time.sleep(args.delay)
         sent = 0
+        t0 = origin + int(args.start_offset * 1e9)
         while not _stop:
-            t0 = None
             start = time.perf_counter()
             next_clock = start
-            for topic, log_time, _, data in log.messages(topics):
+            for log_time, topic, data in log.in_time_order(topics, publish=base == "header"):
                 if _stop:
                     break
-                if t0 is None:
-                    t0 = log_time + int(args.start_offset * 1e9)
                 if log_time < t0:
                     continue
                 due = start + (log_time - t0) / 1e9 / args.rate
@@ -136,7 +196,8 @@ def main(argv: list[str] | None = None) -> int:
         time.sleep(0.2)  # let reliable writers deliver the tail
         if not args.quiet:
             run_id = log.metadata.get("refmrac_run", {}).get("run_id", "")
-            print(f"replayed {sent} messages on {len(topics)} topics from {args.log}"
+            print(f"replayed {sent} messages on {len(topics)} topic{'s' if len(topics) != 1 else ''} from {args.log} ({base} time"
+                  + (f", from {args.start_offset:g} s" if args.start_offset else "") + ")"
                   + (f" (run id {run_id}: a node driven by them needs -p run_id:={run_id})" if run_id else ""))
     finally:
         for s, h in old.items():

@@ -279,7 +279,7 @@ class Orchestrator:
                 raise RunError(f"nodes not discovered within {self.discovery_timeout:g} s "
                                f"({mon.missing(self.node_names())}; logs in {self.out / 'logs'})")
         start_ns = time.time_ns() + 300_000_000
-        mon.start(start_ns)
+        mon.start(start_ns if self.clock == "wall" else 0)     # sim mode: every stamp of the log is sim time
         try:
             self._follow(mon, summary)
         except KeyboardInterrupt:

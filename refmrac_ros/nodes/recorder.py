@@ -2,9 +2,15 @@
 
 Topics are discovered every ``discovery_period`` seconds (or taken from
 ``topics``) and subscribed raw, with the QoS their publishers offer, so the
-bytes are stored exactly as sent.  Log time is the receive time, publish
-time the header stamp (for types that start with a ``std_msgs/Header``) or
-else the send time.  The file is finished (summary and index) on SIGINT,
+bytes are stored exactly as sent.  Log time is the receive time
+(``time_base: receive``) or, in a sim-mode run (``time_base: sim``), the
+run's sim time at receipt: the slowest of ``clock_topics``, as rosbag2 logs
+with the node's clock under ``use_sim_time``.  Publish time is the header
+stamp (for types that start with a ``std_msgs/Header``), else the send time
+(in sim time: the tick itself for a clock topic, the log time for others).
+The metadata record ``refmrac_run`` names the time base; the wall-clock span
+of each topic's receipts goes into ``refmrac_recording`` when the file is
+finished (a sim-time log's real-time factor comes from it).  The file is finished (summary and index) on SIGINT,
 SIGTERM and at the end of the run; a chunk is closed and flushed at least
 every ``flush_period`` seconds, so after SIGKILL all but about the last
 second can be recovered with ``refmrac-recover``.
@@ -23,7 +29,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from refmrac_ros.errors import ConfigError, OutputError
-from refmrac_ros.record.mcapio import COMPRESSIONS, RUN_METADATA, LogError, RunWriter
+from refmrac_ros.record.mcapio import COMPRESSIONS, RECORDING_METADATA, RUN_METADATA, LogError, RunWriter
 from refmrac_ros.record.msgdef import MsgDefError, full_definition
 from refmrac_ros.record.qos import offered_qos_yaml
 from refmrac_ros.record.settings import recorder_settings
@@ -56,6 +62,8 @@ class RecorderNode(Node):
         "discovery_period": (0.1, "seconds between topic discoveries"),
         "metadata": ("{}", "JSON object stored as the MCAP metadata record 'refmrac_run'"),
         "run_id": ("", "the run's id, in the recorder's status (refmrac-run sets it; it records every run's samples)"),
+        "time_base": ("receive", "log time: receive (wall clock at receipt) | sim (the run's sim time at receipt)"),
+        "clock_topics": (["/clock"], "time_base sim: the run's clock topics; sim time is the slowest of them"),
     }
 
     @classmethod
@@ -77,7 +85,14 @@ class RecorderNode(Node):
             self.writer = RunWriter(out, comp, chunk, flush)
         except (OSError, LogError) as exc:
             raise ConfigError("output", f"cannot write {out} ({exc})") from None
+        self.sim = st.time_base == "sim"
+        self.clock_topics = set(st.clock_topics) if self.sim else set()
+        self.ticks: dict[str, int] = dict.fromkeys(self.clock_topics, 0)    # newest tick per clock topic, ns
+        self.sim_now = 0                   # the run's sim time: the slowest clock topic's newest tick
+        self._tick_subs: set[str] = set()  # clock topics followed but not recorded
+        self.wall_spans: dict[str, list[int]] = {}    # topic -> [first, last] wall receive time, ns
         meta.setdefault("recorder_start_time_ns", str(time.time_ns()))
+        meta["time_base"] = st.time_base
         self.writer.add_metadata(RUN_METADATA, {k: v if isinstance(v, str) else json.dumps(v) for k, v in meta.items()})
         self.header_types: dict[str, bool] = {}
         self.skipped: set[str] = set()
@@ -98,9 +113,14 @@ class RecorderNode(Node):
 
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
-            if topic in self.writer.channels or topic in self.skipped or topic in self.exclude:
+            if topic in self.writer.channels or topic in self.skipped:
                 continue
-            if self.only and topic not in self.only:
+            if topic in self.exclude or (self.only and topic not in self.only):
+                if topic in self.clock_topics and topic not in self._tick_subs:
+                    # Not recorded, but the log's sim time still comes from it.
+                    self._tick_subs.add(topic)
+                    self.create_subscription(get_message(types[0]), topic,
+                                             lambda data, t=topic: self.on_tick(t, data), 100, raw=True)
                 continue
             infos = self.get_publishers_info_by_topic(topic)
             if not infos:
@@ -138,12 +158,25 @@ class RecorderNode(Node):
 
     # -- recording ----------------------------------------------------------------------
     def on_message(self, topic: str, data: bytes, info) -> None:
-        log_time = time.time_ns()
-        if self.header_types[topic] and len(data) >= 12:
-            sec = int.from_bytes(data[4:8], "little", signed=True)
-            publish_time = sec * 1_000_000_000 + int.from_bytes(data[8:12], "little")
+        wall = time.time_ns()
+        span = self.wall_spans.get(topic)
+        if span is None:
+            self.wall_spans[topic] = [wall, wall]
         else:
-            publish_time = int(info.get("source_timestamp", log_time)) if isinstance(info, dict) else log_time
+            span[1] = wall
+        stamped = self.header_types[topic] and len(data) >= 12
+        # A header (or a rosgraph_msgs/Clock) starts with builtin_interfaces/Time after the 4-byte CDR header.
+        stamp = (int.from_bytes(data[4:8], "little", signed=True) * 1_000_000_000
+                 + int.from_bytes(data[8:12], "little")) if len(data) >= 12 else 0
+        if self.sim:
+            if topic in self.clock_topics:
+                self.on_tick(topic, data)
+            log_time = self.sim_now
+            publish_time = stamp if stamped or topic in self.clock_topics else log_time
+        else:
+            log_time = wall
+            publish_time = stamp if stamped else (
+                int(info.get("source_timestamp", wall)) if isinstance(info, dict) else wall)
         if self.failure:
             return
         try:
@@ -153,6 +186,14 @@ class RecorderNode(Node):
             # this node's own log may be on the same disk) and keep the file as it is: recoverable.
             self.failure = str(exc)
             self.publish_status()
+
+    def on_tick(self, topic: str, data: bytes) -> None:
+        """A clock topic's tick (a rosgraph_msgs/Clock: its time after the 4-byte CDR header) moves sim time."""
+        if len(data) >= 12:
+            tick = int.from_bytes(data[4:8], "little", signed=True) * 1_000_000_000 + int.from_bytes(data[8:12], "little")
+            if tick > self.ticks[topic]:
+                self.ticks[topic] = tick
+                self.sim_now = min(self.ticks.values())
 
     def publish_status(self) -> None:
         st = DiagnosticStatus()
@@ -165,12 +206,19 @@ class RecorderNode(Node):
                      KeyValue(key="counts", value=json.dumps(self.writer.counts)),
                      KeyValue(key="failure", value=self.failure)]
         arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
+        if self.sim:      # every stamp of a sim-mode log is sim time, so that it replays by its stamps
+            arr.header.stamp.sec, arr.header.stamp.nanosec = divmod(self.sim_now, 1_000_000_000)
+        else:
+            arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [st]
         self._diag.publish(arr)
 
     def destroy_node(self) -> None:
         try:
+            if not self.writer.closed and not self.failure:
+                self.writer.add_metadata(RECORDING_METADATA, {
+                    "time_base": "sim" if self.sim else "receive",
+                    "wall_spans_ns": json.dumps(self.wall_spans, separators=(",", ":"))})
             self.writer.close()
         except OutputError:
             pass               # already reported; the file stays recoverable

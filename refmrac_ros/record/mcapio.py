@@ -9,11 +9,13 @@ chunked, zstd by default, with a chunk closed and flushed at least every
 from __future__ import annotations
 
 import io
+import json
 import os
 import struct
 import tempfile
 import time
 import zlib
+from collections import deque
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,6 +33,8 @@ from refmrac_ros.record.msgdef import full_definition
 
 COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 RUN_METADATA = "refmrac_run"
+#: Written when the recorder finishes the file: the time base and each topic's wall-clock span of receipts.
+RECORDING_METADATA = "refmrac_recording"
 
 
 class LogError(RefmracError):
@@ -144,6 +148,31 @@ class RunLog:
     qos: dict[str, str] = field(default_factory=dict)             # topic -> offered_qos_profiles
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     complete: bool = True
+    #: topic -> (least log time, greatest log time, least publish time, greatest publish time), ns
+    spans: dict[str, tuple[int, int, int, int]] = field(default_factory=dict)
+
+    @property
+    def time_base(self) -> str:
+        """What the log times are: ``"receive"`` (wall clock at receipt) or ``"sim"`` (the run's sim time).
+
+        Logs written before the recorder said so are receive-time logs.
+        """
+        return self.metadata.get(RUN_METADATA, {}).get("time_base", "receive")
+
+    def wall_span(self, topic: str) -> float:
+        """Seconds of wall clock between the first and last receipt of ``topic`` (nan if not known).
+
+        A receive-time log has it in its log times; a sim-time log in its
+        ``refmrac_recording`` record (absent from a recovered log).
+        """
+        if self.time_base == "receive":
+            span = self.spans.get(topic)
+            return (span[1] - span[0]) / 1e9 if span else float("nan")
+        try:
+            first, last = json.loads(self.metadata[RECORDING_METADATA]["wall_spans_ns"])[topic]
+        except (KeyError, ValueError, TypeError):
+            return float("nan")
+        return (last - first) / 1e9
 
     def messages(self, topics=None):
         """``(topic, log_time, publish_time, data)`` of the intact messages, in file order.
@@ -161,6 +190,44 @@ class RunLog:
                     yield topic, rec.log_time, rec.publish_time, rec.data
             elif isinstance(rec, Channel):
                 channels[rec.id] = rec.topic
+
+    def in_time_order(self, topics, publish: bool = False):
+        """``(time, topic, data)`` of ``topics`` ordered by log time (or by publish time with ``publish``).
+
+        One pass over the file. Each topic's own messages keep their file
+        order; across topics the earliest buffered head goes next, once
+        every topic with messages left (the counts are known) has one
+        buffered, ties in file order. Memory is bounded by how far one topic
+        runs ahead of another in the file: in a sim-mode run, the leader's
+        window. A log recorded in time order comes out in file order.
+        """
+        want = list(dict.fromkeys(topics))
+        left = {t: self.counts.get(t, 0) for t in want}
+        queues: dict[str, deque] = {t: deque() for t in want}
+
+        def heads():
+            while True:
+                if not all(queues[t] or left[t] <= 0 for t in want):
+                    return
+                best = None
+                for t in want:
+                    q = queues[t]
+                    if q and (best is None or q[0][:2] < queues[best][0][:2]):
+                        best = t
+                if best is None:
+                    return
+                stamp, _, data = queues[best].popleft()
+                yield stamp, best, data
+
+        seq = 0
+        for topic, log_time, publish_time, data in self.messages(want):
+            left[topic] -= 1
+            queues[topic].append((publish_time if publish else log_time, seq, data))
+            seq += 1
+            yield from heads()
+        for t in want:                 # a damaged file held fewer than its counts: the rest as it is
+            left[t] = 0
+        yield from heads()
 
     def read(self, topics) -> dict[str, list[tuple[int, int, bytes]]]:
         """``{topic: [(log_time, publish_time, data), ...]}`` for ``topics``, in one pass over the file."""
@@ -191,6 +258,8 @@ class Scan:
     dropped: list[tuple[int, int, str]] = field(default_factory=list)
     end: str = ""
     summary: bool = False      # the writer reached its summary section (DataEnd)
+    #: channel id -> [least log time, greatest log time, least publish time, greatest publish time]
+    spans: dict[int, list[int]] = field(default_factory=dict)
 
     @property
     def complete(self) -> bool:
@@ -296,7 +365,20 @@ def _walk(path, out: Scan):
                 continue
             for r in recs:
                 if isinstance(r, Message):
-                    out.counts[r.channel_id] = out.counts.get(r.channel_id, 0) + 1
+                    cid = r.channel_id
+                    out.counts[cid] = out.counts.get(cid, 0) + 1
+                    span = out.spans.get(cid)
+                    if span is None:
+                        out.spans[cid] = [r.log_time, r.log_time, r.publish_time, r.publish_time]
+                    else:
+                        if r.log_time < span[0]:
+                            span[0] = r.log_time
+                        elif r.log_time > span[1]:
+                            span[1] = r.log_time
+                        if r.publish_time < span[2]:
+                            span[2] = r.publish_time
+                        elif r.publish_time > span[3]:
+                            span[3] = r.publish_time
                 yield r
 
 
@@ -344,6 +426,8 @@ def _from_scan(log: RunLog, sc: Scan) -> None:
         log.topics[ch.topic] = schemas[ch.schema_id].name if ch.schema_id in schemas else ""
         log.counts[ch.topic] = log.counts.get(ch.topic, 0) + sc.counts.get(cid, 0)
         log.qos[ch.topic] = ch.metadata.get("offered_qos_profiles", "")
+        if cid in sc.spans:
+            log.spans[ch.topic] = tuple(sc.spans[cid])  # type: ignore[assignment]
     log.complete = sc.complete
 
 

@@ -23,6 +23,12 @@ class RecorderSettings:
     flush_period: float
     discovery_period: float
     metadata: dict
+    time_base: str = "receive"
+    clock_topics: tuple[str, ...] = ("/clock",)
+
+
+#: What the recorder's log times are: the wall clock at receipt, or the run's sim time (rosbag2 under use_sim_time).
+TIME_BASES = ("receive", "sim")
 
 
 def recorder_settings(p: dict, compressions) -> RecorderSettings:
@@ -42,4 +48,13 @@ def recorder_settings(p: dict, compressions) -> RecorderSettings:
             raise ValueError
     except (TypeError, ValueError):
         raise ConfigError("metadata", "must be a JSON object") from None
-    return RecorderSettings(out, comp, chunk, flush, disc, meta)
+    base = p.get("time_base", "receive")
+    if base not in TIME_BASES:
+        raise ConfigError("time_base", f"must be one of {', '.join(TIME_BASES)}, got {base!r:.40}")
+    clocks = tuple(t for t in (p.get("clock_topics") or []) if t)
+    if base == "sim" and not clocks:
+        raise ConfigError("clock_topics", "time_base sim needs the run's clock topics (e.g. ['/clock'])")
+    bad = next((t for t in clocks if not isinstance(t, str) or not t.startswith("/")), None)
+    if bad is not None:
+        raise ConfigError("clock_topics", f"must be absolute topic names like /clock, got {bad!r:.40}")
+    return RecorderSettings(out, comp, chunk, flush, disc, meta, base, clocks)

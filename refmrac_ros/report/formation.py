@@ -88,7 +88,7 @@ def formation_report(log, meta: dict, followers: dict[str, dict], out: Path | No
         raise LogError(f"follower {bad}: no sample with both its output and its reference's", field=str(log.path))
     tracks = {name: f["tracks"] for name, f in followers.items()}
     per = formation_metrics(t, e, tracks)
-    walls = [(d.log_times[-1] - d.log_times[0]) / 1e9 for d in diags.values()]
+    walls = [log.wall_span(topics[f"{name}:diagnostics"]) for name in followers]
     sim_span = float(t[-1] - t[0])
     for name, f in followers.items():
         d = diags[name]

@@ -159,7 +159,7 @@ def report(path, out: Path | None = None, leader_ns="/leader", follower_ns="/fol
     ok = np.isfinite(e)
     theta_names = diag.names[diag.names.index("frozen") + 1:]
     theta = diag.values[:, len(diag.names) - len(theta_names):]
-    wall = (diag.log_times[-1] - diag.log_times[0]) / 1e9
+    wall = log.wall_span(t["diagnostics"])         # a sim-time log keeps its wall clock in its metadata
     sim_span = (diag.stamps[-1] - diag.stamps[0]) / 1e9
     metrics = {
         "log": str(path), "scenario": meta.get("scenario"), "scheme": meta.get("scheme"), "clock": meta.get("clock"),

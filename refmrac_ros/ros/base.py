@@ -267,6 +267,9 @@ class SampleNode(Node):
         st.message = values.pop("_message", "done" if self.done else ("running" if self.started else "waiting"))
         st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
+        if self.clock_mode == "sim":   # the node's sample time: every stamp of a sim-mode log is sim time
+            arr.header.stamp.sec, arr.header.stamp.nanosec = divmod(self.k * self.h_ns, 1_000_000_000)
+        else:
+            arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [st]
         self._diag_pub.publish(arr)

@@ -18,21 +18,24 @@ import time
 
 import rclpy
 from rclpy.context import Context
+from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
 from refmrac_ros.ros.cdr import decode_joint_state
 from refmrac_ros.ros.executor import SampleExecutor
-from refmrac_ros.ros.topics import SAMPLE_QOS
+from refmrac_ros.ros.topics import SAMPLE_DEPTH, SAMPLE_QOS
 
 
 class Probe:
     """Subscribe (raw) to JointState topics on a domain and keep every sample.
 
     ``samples[topic]`` is a list of ``(receive_ns, stamp_ns, names, values)``.
+    ``types`` subscribes further topics of other types (``{"/clock": Clock}``),
+    kept as ``(receive_ns, bytes)`` in ``raw[topic]``.
     """
 
-    def __init__(self, domain_id: int, topics: list[str], qos=SAMPLE_QOS) -> None:
+    def __init__(self, domain_id: int, topics: list[str], qos=SAMPLE_QOS, types: dict | None = None) -> None:
         self.ctx = Context()
         rclpy.init(context=self.ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("probe", context=self.ctx, start_parameter_services=False)
@@ -42,6 +45,11 @@ class Probe:
             # not to lose samples from a sim-mode run (thousands per second).
             self.node.create_subscription(JointState, t, lambda data, t=t: self._raw[t].append((time.time_ns(), data)),
                                           qos, raw=True)
+        self.raw: dict[str, list] = {t: [] for t in (types or {})}
+        for t, kind in (types or {}).items():
+            # Volatile, so that it matches any reliable writer (a transient-local reader would not a volatile one).
+            self.node.create_subscription(kind, t, lambda data, t=t: self.raw[t].append((time.time_ns(), data)),
+                                          QoSProfile(depth=SAMPLE_DEPTH), raw=True)
         self._stop = False
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()

@@ -57,7 +57,7 @@ def test_replay_reproduces_recorded_sequence_and_spacing(domain, tmp_path):
 def test_controller_runs_against_replayed_topics(domain, tmp_path, figure_runs):
     """A controller node alone, fed the leader's and follower's samples of a log, gives the log's u bit for bit.
 
-    The log is Figure 1's figure run (30 s, sim mode), replayed at 0.7x its recorded pace.
+    The log is Figure 1's figure run (30 s, sim mode), replayed in its sim time at 14x (as fast as it ran).
     """
     from refmrac_ros.cli.params import render
 
@@ -77,7 +77,7 @@ def test_controller_runs_against_replayed_topics(domain, tmp_path, figure_runs):
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         p = subprocess.run([shutil.which("refmrac-replay"), str(rec / "run.mcap"), "--topics", T["leader"],
-                            T["follower"], "--wait-subscribers", "1", "--delay", "1.0", "--rate", "0.7"],
+                            T["follower"], "--wait-subscribers", "1", "--delay", "1.0", "--rate", "14"],
                            capture_output=True, text=True, timeout=120, env=env)
         assert p.returncode == 0, p.stderr
         deadline = time.time() + 60
@@ -89,3 +89,33 @@ def test_controller_runs_against_replayed_topics(domain, tmp_path, figure_runs):
         out, _ = ctrl.communicate(timeout=20)
         probe.close()
     assert got == recorded_u, out[-2000:]  # the same controller on the same inputs: the same u, bit for bit
+
+
+def test_a_sim_mode_log_replays_in_sim_time_from_an_offset(domain, figure_runs):
+    """``--start-offset 10`` of a sim-mode log republishes every sample from t = 10 s on and none before,
+    with ``/clock`` in the log's sim time (not wall epoch time).
+    """
+    from rosgraph_msgs.msg import Clock
+
+    path = figure_runs["fig1"][0] / "run.mcap"
+    log = open_log(path)
+    assert log.time_base == "sim" and log.metadata["refmrac_run"]["time_base"] == "sim"
+    want = {t: [s for s in (decode_joint_state(d)[0] for _, _, _, d in log.messages([t])) if s >= 10e9]
+            for t in (T["leader"], T["follower"])}
+    end = max(max(w) for w in want.values())
+    probe = Probe(domain, list(want), types={"/clock": Clock})
+    try:
+        p = subprocess.run([shutil.which("refmrac-replay"), str(path), "--start-offset", "10", "--clock", "50",
+                            "--rate", "4", "--topics", *want, "--wait-subscribers", "1"],
+                           capture_output=True, text=True, timeout=120, env=dict(os.environ, ROS_DOMAIN_ID=str(domain)))
+        time.sleep(0.3)
+        got = probe.samples
+        ticks = [int.from_bytes(d[4:8], "little") * 10**9 + int.from_bytes(d[8:12], "little")
+                 for _, d in probe.raw["/clock"]]
+    finally:
+        probe.close()
+    assert p.returncode == 0 and "(header time, from 10 s)" in p.stdout, p.stdout + p.stderr
+    for t, stamps in want.items():
+        assert len(stamps) == 2000 and [g[1] for g in got[t]] == stamps, t     # t = 10 s to the end, in order
+    assert len(ticks) > 100 and ticks == sorted(ticks), ticks[:5]
+    assert 10e9 <= ticks[0] < 11e9 and ticks[-1] <= end + 0.2e9, (ticks[0], ticks[-1], end)

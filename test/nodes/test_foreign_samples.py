@@ -129,10 +129,10 @@ def _first_done_status(path) -> float:
     from refmrac_ros.record.mcapio import open_log
 
     msgs = open_log(path).read(["/diagnostics"])["/diagnostics"]
-    for log_time, _, data in msgs:
+    for _, stamp, data in msgs:      # a sim-mode log's statuses are stamped in sim time, its replay's default
         if any(kv.key == "done" and kv.value == "True" for st in deserialize_message(data, DiagnosticArray).status
                for kv in st.values):
-            return (log_time - msgs[0][0]) / 1e9
+            return stamp / 1e9
     raise AssertionError(f"{path}: no status says done")
 
 
@@ -151,9 +151,9 @@ def test_a_log_replayed_into_a_live_run_is_foreign_to_it(domain, tmp_path, figur
         deadline = time.time() + 60
         while time.time() < deadline and not probe.samples[T["u"]]:
             time.sleep(0.05)
-        # The log is a sim-mode run (about 20x real time): its samples replayed at 1/20 come at 100 Hz;
-        # its start message at its own pace, and its statuses from 1 s before the first "done" one.
-        for args in (["--topics", T["leader"], T["follower"], "--rate", "0.05"],
+        # The log is a sim-mode run, replayed in its sim time: its samples come at 100 Hz, its start
+        # message at once, and its statuses from 1 s before the first "done" one.
+        for args in (["--topics", T["leader"], T["follower"]],
                      ["--topics", "/refmrac/start"],
                      ["--topics", "/diagnostics", "--start-offset", f"{max(0.0, done_at - 1.0):.3f}"]):
             replay.append(subprocess.Popen([shutil.which("refmrac-replay"), str(log), *args],
