@@ -33,6 +33,7 @@ setup(
             "refmrac-report = refmrac_ros.cli.report:entry",
             "refmrac-compare = refmrac_ros.cli.compare:entry",
             "refmrac-replay = refmrac_ros.cli.replay:entry",
+            "refmrac-start = refmrac_ros.cli.start:entry",
             "refmrac-recover = refmrac_ros.cli.recover:entry",
             "refmrac-leader = refmrac_ros.nodes.leader:entry",
             "refmrac-follower = refmrac_ros.nodes.follower:entry",

@@ -9,6 +9,7 @@ leader:
     follower_ns: /follower
     controller_ns: /controller
     wait_for_start: false
+    orchestrated: false
     rt_priority: 0
     run_id: ''
     use_sim_time: false
@@ -31,6 +32,7 @@ follower:
     follower_ns: /follower
     controller_ns: /controller
     wait_for_start: false
+    orchestrated: false
     rt_priority: 0
     run_id: ''
     use_sim_time: false
@@ -54,6 +56,7 @@ controller:
     follower_ns: /follower
     controller_ns: /controller
     wait_for_start: false
+    orchestrated: false
     rt_priority: 0
     run_id: ''
     use_sim_time: false

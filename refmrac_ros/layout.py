@@ -146,7 +146,7 @@ class RunLayout:
 def layout_of(cfg: Scenario | Formation, clock: str, record: bool = False, orchestrated: bool = True) -> RunLayout:
     """The run layout of a scenario or a formation.
 
-    ``orchestrated``: every node waits for the orchestrator's start message (``wait_for_start``);
+    ``orchestrated``: every node waits for the orchestrator's start message (``wait_for_start``) and is stopped by it;
     without, each starts once its peers are matched (nodes started by hand).
     """
     lay = _formation_layout(cfg, clock) if isinstance(cfg, Formation) else _scenario_layout(cfg, clock)
@@ -158,7 +158,7 @@ def layout_of(cfg: Scenario | Formation, clock: str, record: bool = False, orche
         lay.params["recorder"] = {"ros__parameters": rec}
     if orchestrated:
         for p in lay.params.values():
-            p["ros__parameters"]["wait_for_start"] = True
+            p["ros__parameters"].update(wait_for_start=True, orchestrated=True)
     return lay
 
 

@@ -59,7 +59,8 @@ COMMON_DEFAULTS = {
     "leader_ns": "/leader",
     "follower_ns": "/follower",
     "controller_ns": "/controller",
-    "wait_for_start": False,  # wait for the orchestrator's start message
+    "wait_for_start": False,  # wait for the start message (refmrac-run's, or refmrac-start's for nodes started by hand)
+    "orchestrated": False,    # refmrac-run stops the node: it does not exit by itself after its steps
     "rt_priority": 0,         # wall mode: SCHED_FIFO priority 1-99 of the node; 0 = normal scheduling
     "run_id": "",             # the run's id: written into every sample's frame_id; others' samples are foreign
 }

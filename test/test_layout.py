@@ -14,7 +14,7 @@ def test_a_scenario_runs_as_the_three_nodes_with_the_scenarios_params():
     got = lay.params_file()
     want = params_for(sc, "sim", nodes=("leader", "follower", "controller", "recorder"))
     for name, p in want.items():
-        assert got[name]["ros__parameters"] == p["ros__parameters"] | {"wait_for_start": True}, name
+        assert got[name]["ros__parameters"] == p["ros__parameters"] | {"wait_for_start": True, "orchestrated": True}, name
     g = lay.expected_graph("sim", extra=1)
     assert g == {"/leader/signals": (1, 2), "/follower/signals": (1, 2), "/controller/u": (1, 2),
                  "/controller/diagnostics": (1, 1), "/clock": (1, 2)}

@@ -40,7 +40,9 @@ COMMON_DOCS = {
     "leader_ns": "namespace of the leader's topics",
     "follower_ns": "namespace of the follower's topics",
     "controller_ns": "namespace of the controller's topics",
-    "wait_for_start": "wait for the orchestrator's message on /refmrac/start",
+    "wait_for_start": "once the peers are matched, wait for the start message on /refmrac/start "
+                      "(refmrac-run sends it, or refmrac-start for nodes started by hand)",
+    "orchestrated": "set by refmrac-run, which stops the node: it does not exit by itself after its steps",
     "rt_priority": "wall mode: real-time (SCHED_FIFO) priority 1-99 for the node's process; 0 = normal",
     "run_id": "the run's id (refmrac-run sets a random one): in every sample's header.frame_id, every status "
               "and the start message; samples and start messages with another id are another run's, never used",
@@ -211,14 +213,14 @@ class SampleNode(Node):
     def tick(self, now_ns: int) -> None:
         raise NotImplementedError
 
-    #: A node started by hand (no orchestrator: ``wait_for_start`` false) with ``steps`` set leaves this
+    #: A node started by hand (not ``orchestrated``) with ``steps`` set leaves this
     #: long after its last sample, so that its peers get its last messages.
     STANDALONE_GRACE_S = 0.5
 
     @property
     def standalone(self) -> bool:
-        """True when started by hand: no orchestrator's start message to wait for, none to stop it."""
-        return not self.p["wait_for_start"]
+        """True when started by hand: no orchestrator to stop it (it may still wait for refmrac-start)."""
+        return not self.p["orchestrated"]
 
     def should_exit(self) -> bool:
         """True once a hand-started node with ``steps`` set has finished and its grace period is over."""

@@ -4,9 +4,16 @@ from __future__ import annotations
 
 import os
 import subprocess
+import time
 
+import numpy as np
 import pytest
-from helpers import ROOT
+from helpers import ROOT, refmrac_run
+
+from refmrac_ros.ros.testing import Probe
+from refmrac_ros.ros.topics import sample_topics
+
+TOPICS = sample_topics()
 
 pytestmark = pytest.mark.ros
 
@@ -28,3 +35,56 @@ def test_a_hand_started_trio_with_steps_exits_by_itself(domain, tmp_path):
         name = exe.removeprefix("refmrac-")
         assert f"{name}: started: wall clock at 100 Hz, 200 samples; publishes " in out, out
         assert f"{name}: finished: 200 samples in " in out, out
+
+
+def _u_of_log(path) -> np.ndarray:
+    from refmrac_ros.record.mcapio import open_log
+    from refmrac_ros.ros.cdr import decode_joint_state
+
+    return np.array([decode_joint_state(d)[2][0] for _, _, _, d in open_log(path).messages([TOPICS["u"]])])
+
+
+def test_a_hand_started_trio_started_together_runs_as_an_orchestrated_one(domain, tmp_path):
+    """``refmrac-params --wait-for-start`` nodes begin on ``refmrac-start``'s common start time, in wall mode:
+    each exits 0 after its steps, and ``u`` matches an orchestrated wall run's to what wall timing allows.
+
+    Without the handshake each node began 100 ms after it matched its peers, and the unsynchronised
+    start gave a transient of ``u`` three times the orchestrated one.
+    """
+    steps = 300
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    pf = tmp_path / "trio.params.yaml"
+    subprocess.run(["refmrac-params", "config/fig1.yaml", "--clock", "wall", "--steps", str(steps),
+                    "--wait-for-start", "-o", str(pf)], check=True, cwd=ROOT, env=env)
+    probe = Probe(domain, [TOPICS["u"], TOPICS["diagnostics"]])
+    procs = {exe: subprocess.Popen([exe, "--ros-args", "--params-file", str(pf)], stdout=subprocess.PIPE,
+                                   stderr=subprocess.PIPE, text=True, env=env)
+             for exe in ("refmrac-leader", "refmrac-follower", "refmrac-controller")}
+    try:
+        start = subprocess.run(["refmrac-start", "--timeout", "60"], capture_output=True, text=True, env=env,
+                               timeout=120)
+        outs = {exe: p.communicate(timeout=120) for exe, p in procs.items()}
+        time.sleep(0.3)
+        trio = np.array([s[3][0] for s in probe.samples[TOPICS["u"]]])
+        diag = probe.samples[TOPICS["diagnostics"]]
+    finally:
+        probe.close()
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+    assert start.returncode == 0 and "refmrac-start: started leader, follower, controller" in start.stdout, \
+        start.stdout + start.stderr
+    for exe, (out, err) in outs.items():
+        assert procs[exe].returncode == 0 and f"finished: {steps} samples" in out, (exe, err[-2000:])
+    p = refmrac_run(["config/fig1.yaml", "--clock", "wall", "--duration", str(steps / 100), "--no-plots",
+                     "--out", str(tmp_path / "orchestrated")], domain)
+    assert p.returncode == 0, p.stderr[-2000:]
+    orch = _u_of_log(tmp_path / "orchestrated" / "run.mcap")
+    assert trio.size == orch.size == steps
+    # Lock-step in both, every sample on time: the same u bit for bit. A period bridged with held inputs
+    # on a loaded machine (counted stale or lost) shifts u a little from there on: 5 % of its range at most.
+    names, last = diag[-1][2], diag[-1][3]
+    late = sum(last[names.index(k)] for k in ("stale", "lost", "missed"))
+    err = np.max(np.abs(trio - orch)) / np.max(np.abs(orch))
+    assert err <= (0.05 if late else 1e-12), (err, late)
