@@ -1,6 +1,7 @@
 """Scenario configs and reference-input descriptions."""
 
 import copy
+import re
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +32,46 @@ def test_damage_scenario_loads():
     assert sc.duration == 150.0 and len(sc.changes) == 1 and sc.changes[0].at == 50.0
     assert np.allclose(sc.changes[0].model.b, 0.5 * sc.plant.b)
     assert not sc.noise.active and sc.disturbance_desc is None and not sc.robust.active
+
+
+def _converges(sc) -> tuple[bool, str]:
+    """The true error over the last 10 s below 1e-3 rad and 1 % of its peak: re-adapted after the damage."""
+    from refmrac_ros.core.simulate import simulate
+
+    r = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
+    e = np.abs(r.e)
+    last = e[-round(10 * sc.rate):].max()
+    return bool(np.all(np.isfinite(e)) and last < 1e-3 and last < 0.01 * e.max()), f"last 10 s {last:.3g}"
+
+
+#: An option line of config/damage.yaml: ``  # key: {flow mapping}  # meaning``.
+OPTION = re.compile(r"^(\s+)# (\w+: \{.*\})(\s+#.*)?$")
+
+
+def test_every_commented_option_of_the_damage_config_runs_and_converges():
+    """Uncommented one at a time, each real-world option of ``config/damage.yaml`` loads with the value shown,
+    is in effect, and the run still converges after the damage (issue #17: the values shown must work).
+    """
+    from refmrac_ros.yamltext import load_yaml
+
+    lines = Path("config/damage.yaml").read_text().splitlines()
+    options = [i for i, ln in enumerate(lines) if OPTION.match(ln)]
+    keys = [OPTION.match(lines[i]).group(2).split(":")[0] for i in options]
+    assert sorted(set(keys)) == ["input_disturbance", "noise", "robust"] and len(options) >= 10, keys
+    for i in options:
+        indent, option = OPTION.match(lines[i]).groups()[:2]
+        sc = scenario_from_dict(load_yaml("\n".join(lines[:i] + [indent + option] + lines[i + 1:])))
+        assert sc.noise.active or sc.leader_noise.active or sc.disturbance_desc is not None or sc.robust.active, option
+        ok, how = _converges(sc)
+        assert ok, (option, how)
+
+
+def test_the_every_condition_config_has_every_condition_and_converges():
+    sc = load_scenario("config/every_condition.yaml")
+    assert len(sc.changes) == 1 and sc.noise.active and sc.leader_noise.active and sc.disturbance_desc is not None
+    assert sc.robust.theta_max > 0 and sc.robust.sigma0 > 0 and sc.robust.dead_zone > 0
+    ok, how = _converges(sc)
+    assert ok, how
 
 
 def test_conditions_config_forms():
