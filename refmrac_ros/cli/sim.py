@@ -98,8 +98,10 @@ def write_outputs(out: Path, sc, r: SimResult) -> dict:
                             epsilon=r.epsilon, theta=r.theta, rho=r.rho, theta_names=np.array(r.theta_names),
                             y_meas=r.y_meas, y_m_meas=r.y_m_meas, d=r.d)
     title = f"{sc.name}: {sc.description or sc.scheme}"
-    plot_tracking(out / "tracking.png", r.t, r.e, r.y, r.y_m, title)
-    plot_estimates(out / "estimates.png", r.t, r.theta, r.theta_names, r.u, r.u_m, title)
+    plot_tracking(out / "tracking.png", r.t, r.e, r.y, r.y_m, title,
+                  events={"plant change": [ch.at for ch in sc.changes]})
+    plot_estimates(out / "estimates.png", r.t, r.theta, r.theta_names, r.u, r.u_m, title, rho=r.rho,
+                   theta_star=sc.design.theta, rho_star=sc.design.rho)
     return s
 
 

@@ -21,7 +21,6 @@ from refmrac_ros.files import output_folder, write_output
 from refmrac_ros.report.metrics import settling_time, window_max
 
 #: Largest number of shared estimates drawn one panel each.
-MAX_THETA_PANELS = 8
 
 
 @dataclass
@@ -169,48 +168,49 @@ def table_text(rows: list[dict], t_after: float, window: float = 10.0) -> str:
 
 
 def plot_compare(out: Path, runs: list[Trajectory], title: str = "") -> list[Path]:
-    """``compare_e.png`` and ``compare_theta.png`` in ``out``."""
-    from refmrac_ros.report.plots import _pyplot
+    """``compare_e.png`` (``e(t)`` and ``|e(t)|`` on a log scale) and ``compare_theta.png`` in ``out``.
+
+    ``compare_theta.png`` is four panels: how far each run's ``theta``
+    moved (``||theta(t) - theta(0)||``), ``rho(t)``, and the two estimates
+    the runs share that move most (relative to their size).
+    """
+    from refmrac_ros.report.plots import _pyplot, relative_motion, save_figure, wrap_title
 
     plt = _pyplot()
     paths = []
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8.0, 6.5), sharex=True)
-    a1.set_title(title or "tracking error")
+    a1.set_title(wrap_title(title or "tracking error"))
     for tr in runs:
         a1.plot(tr.t, tr.e, lw=0.9, label=tr.label)
         a2.semilogy(tr.t, np.maximum(np.abs(tr.e), 1e-12), lw=0.7, label=tr.label)
     a1.set_ylabel("e(t) = y - y_m (rad)")
     a2.set_ylabel("|e(t)| (rad)")
-    a2.set_xlabel("t (s)")
-    for ax in (a1, a2):
-        ax.grid(True, alpha=0.3)
     a1.legend(fontsize=7, loc="best")
-    fig.tight_layout()
-    paths.append(out / "compare_e.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(save_figure(plt, fig, (a1, a2), out / "compare_e.png"))
 
-    shared = [n for n in runs[0].theta_names if all(n in tr.theta_names for tr in runs)][:MAX_THETA_PANELS]
-    rows = 2 + len(shared)
-    fig, axes = plt.subplots(rows, 1, figsize=(8.0, 2.0 * rows + 1.0), sharex=True)
-    axes[0].set_title(title or "estimates")
+    shared = [n for n in runs[0].theta_names if all(n in tr.theta_names for tr in runs)]
+    # Each shared estimate's motion: the most any run moved it, relative to its size in that run.
+    motion = np.max([relative_motion(tr.theta[:, [tr.theta_names.index(n) for n in shared]]) for tr in runs],
+                    axis=0) if shared else np.zeros(0)
+    picked = [shared[j] for j in np.argsort(-motion, kind="stable")[:2] if motion[j] > 0]
+    fig, axes = plt.subplots(2, 2, figsize=(10.0, 6.5), sharex=True)
+    axes = axes.reshape(-1)
+    fig.suptitle(wrap_title(title or "estimates", 100))
     for tr in runs:
-        axes[0].plot(tr.t, np.linalg.norm(tr.theta, axis=1), lw=0.9, label=tr.label)
+        axes[0].plot(tr.t, np.linalg.norm(tr.theta - tr.theta[0], axis=1), lw=0.9, label=tr.label)
         axes[1].plot(tr.t, tr.rho, lw=0.9, label=tr.label)
-        for ax, name in zip(axes[2:], shared, strict=False):
+        for ax, name in zip(axes[2:], picked, strict=False):
             ax.plot(tr.t, tr.theta[:, tr.theta_names.index(name)], lw=0.8, label=tr.label)
-    axes[0].set_ylabel("||theta(t)||")
-    axes[1].set_ylabel("rho(t)")
-    for ax, name in zip(axes[2:], shared, strict=False):
-        ax.set_ylabel(name, fontsize=8)
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
+    axes[0].set_title("||theta(t) - theta(0)||: how far the estimates moved", fontsize=9)
+    axes[1].set_title("rho(t)", fontsize=9)
+    for ax, name in zip(axes[2:], picked, strict=False):
+        ax.set_title(f"{name}(t), a shared estimate that moves most", fontsize=9)
+    for ax in axes[len(picked) + 2:]:
+        ax.text(0.5, 0.5, "no further shared estimate", ha="center", va="center", transform=ax.transAxes)
+    for ax in axes[2:]:
+        ax.set_xlabel("t (s)")
     axes[0].legend(fontsize=7, loc="best")
-    axes[-1].set_xlabel("t (s)")
-    fig.tight_layout()
-    paths.append(out / "compare_theta.png")
-    fig.savefig(paths[-1], dpi=100)
-    plt.close(fig)
+    paths.append(save_figure(plt, fig, list(axes), out / "compare_theta.png", xlabel=None))
     return paths
 
 

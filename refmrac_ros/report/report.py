@@ -127,6 +127,24 @@ class FormationReport(Report):
         return "\n".join(lines)
 
 
+def run_events(meta: dict, td: np.ndarray, diag) -> dict[str, list[float]]:
+    """What ``tracking.png`` marks: the scenario's plant changes (from the run's config in the log's
+    metadata) and the samples the controller counted stale or lost (where its counters rose).
+    """
+    events: dict[str, list[float]] = {}
+    try:
+        raw = json.loads(meta.get("scenario_config", "{}"))
+        events["plant change"] = [float(ch["at"]) for ch in (raw.get("plant") or {}).get("changes") or []]
+    except (ValueError, TypeError, KeyError, AttributeError):
+        pass                    # a config of another form: no markers rather than a failed report
+    late = np.zeros(td.size, dtype=bool)
+    for key in ("stale", "lost"):
+        if key in diag.names:
+            late[1:] |= np.diff(diag.channel(key)) > 0
+    events["stale or lost"] = td[late].tolist()
+    return events
+
+
 def report(path, out: Path | None = None, leader_ns="/leader", follower_ns="/follower",
            controller_ns="/controller", plots: bool = True) -> Report:
     """Metrics (and plots into ``out``) of the run log at ``path``.
@@ -186,7 +204,11 @@ def report(path, out: Path | None = None, leader_ns="/leader", follower_ns="/fol
             y_src = foll_truth if foll_truth is not None else foll
             y_m_src = lead_truth if lead_truth is not None else lead
             y_m = np.interp((y_src.stamps - t0) / 1e9, (y_m_src.stamps - t0) / 1e9, y_m_src.channel("y_m"))
-            plot_tracking(out / "tracking.png", td, e, y_src.channel("y"), y_m, title, t_y=(y_src.stamps - t0) / 1e9)
+            plot_tracking(out / "tracking.png", td, e, y_src.channel("y"), y_m, title, t_y=(y_src.stamps - t0) / 1e9,
+                          events=run_events(meta, td, diag))
             u_m = np.interp(tu, tl, lead.channel("u_m"))
-            plot_estimates(out / "estimates.png", td, theta, theta_names, u.channel("u"), u_m, title, t_u=tu)
+            star = meta.get("theta_star")
+            plot_estimates(out / "estimates.png", td, theta, theta_names, u.channel("u"), u_m, title, t_u=tu,
+                           rho=diag.channel("rho"), theta_star=json.loads(star) if star else None,
+                           rho_star=float(meta["rho_star"]) if meta.get("rho_star") else None)
     return rep
