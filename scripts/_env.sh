@@ -1,7 +1,7 @@
 # Sourced by scripts/*: creates or reuses .venv, installs the package, and
 # sets the ROS environment (discovery on this machine only).
 set -euo pipefail
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+ROOT="$(cd -P "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"   # -P: the checkout itself, also when reached through a symlink
 VENV="${REFMRAC_VENV:-$ROOT/.venv}"
 PY="${PYTHON:-python3}"
 if [ ! -x "$VENV/bin/python" ]; then

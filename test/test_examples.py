@@ -1,0 +1,75 @@
+"""Every shell example of the README and docs runs as written (short durations), each into its own output.
+
+The runner is ``test/examples.py`` (``python test/examples.py`` runs them by hand).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shlex
+from collections import Counter
+
+import pytest
+from examples import SKIPPED, blocks, rewrite, run_block, workspace
+from helpers import ROOT
+
+FILES = sorted({b.file for b in blocks()})
+
+
+def _commands():
+    for b in blocks():
+        for line in b.text.splitlines():
+            code = line.split(" #", 1)[0].strip()
+            if code and not code.startswith("#"):
+                for cmd in re.split(r"\s*(?:&&|\|\||;|&|\|)\s*", code):
+                    yield b, cmd
+
+
+def test_the_examples_are_commands_not_synopses():
+    """A runnable block holds no ``[optional]`` parts or placeholders: synopses go in ```text blocks."""
+    assert len(blocks()) >= 10 and "README.md" in FILES and "docs/interface.md" in FILES
+    for b, cmd in _commands():
+        assert not re.search(r"\[--|\bLOG\b|\bDIR\b|\.\.\.$", cmd), f"{b.where}: {cmd}"
+
+
+def test_no_example_writes_where_another_does():
+    """Each run, simulation and sweep writes its own folder (a sweep's --resume and --only go back to its own)."""
+    outs = []
+    for _, cmd in _commands():
+        words = shlex.split(cmd)
+        exe = words[0].removeprefix(".venv/bin/") if words else ""
+        if exe not in ("refmrac-run", "refmrac-sim", "refmrac-sweep") or "--resume" in words or "--only" in words:
+            continue
+        if "--out" in words:
+            outs.append(words[words.index("--out") + 1])
+        elif exe == "refmrac-sim":                         # its default: runs/<config name>-sim
+            outs.append(f"runs/{os.path.basename(words[1]).removesuffix('.yaml')}-sim")
+        # refmrac-run without --out: a new runs/<name>-<date>-<time> each time
+    dup = [o for o, n in Counter(outs).items() if n > 1]
+    assert not dup and len(outs) >= 15, dup
+
+
+def test_the_rewrite_only_shortens():
+    script, skipped = rewrite("./scripts/test\nrefmrac-run config/damage.yaml --clock sim --out runs/d  # why\n"
+                              "refmrac-replay runs/d/run.mcap --start-offset 60 --rate 10\n"
+                              "for n in a b; do refmrac-$n --ros-args --params-file p.yaml & done; wait\n",
+                              ROOT, ROOT)
+    assert skipped == [f"./scripts/test: {SKIPPED['./scripts/test']}"]
+    lines = script.splitlines()
+    # The damage at 50 s stays in the run: 2 s past it, not a fiftieth of 150 s.
+    assert lines[0] == "refmrac-run config/damage.yaml --clock sim --out runs/d --duration 52 --no-plots"
+    assert lines[1] == "refmrac-replay runs/d/run.mcap --start-offset 1.2 --rate 10"
+    assert lines[2] == ("for n in a b; do refmrac-$n --ros-args --params-file p.yaml -p steps:=100 & done; wait")
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("file", FILES)
+def test_every_example_runs_as_written(file, domain, tmp_path):
+    """The blocks of ``file``, in order, in one fresh workspace (nodes started by hand on this test's domain)."""
+    ws = workspace(tmp_path / "ws")
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    for b in [b for b in blocks() if b.file == file]:
+        code, out, _ = run_block(b, ws, env, timeout=600)
+        assert code == 0, f"{b.where}\n{out[-4000:]}"
