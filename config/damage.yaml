@@ -38,7 +38,7 @@ controller:
   rho0: {nominal_scale: 1.1}
   hold: foh
   # Robust modifications (docs/conditions.md), all off by default; ||theta*|| = 1.12e4, |k_p| = 0.023 here:
-  # robust: {projection: {theta_max: 2.0e4, rho_min: 5.0e-3, rho_max: 0.5}}   # ||theta|| <= theta_max, rho bounded
-  # robust: {sigma: {sigma0: 0.1, M0: 1.5e4, M0_rho: 0.1}}                    # leakage beyond ||theta|| = M0
+  # robust: {projection: {theta_max: 2.0e+4, rho_min: 5.0e-3, rho_max: 0.5}}   # ||theta|| <= theta_max, rho bounded
+  # robust: {sigma: {sigma0: 0.1, M0: 1.5e+4, M0_rho: 0.1}}                    # leakage beyond ||theta|| = M0
   # robust: {dead_zone: 2.0e-5}                                               # no adaptation while |epsilon|/m <= 2e-5
-  # robust: {projection: {theta_max: 2.0e4, rho_min: 5.0e-3, rho_max: 0.5}, sigma: {sigma0: 0.1, M0: 1.5e4, M0_rho: 0.1}, dead_zone: 2.0e-5}
+  # robust: {projection: {theta_max: 2.0e+4, rho_min: 5.0e-3, rho_max: 0.5}, sigma: {sigma0: 0.1, M0: 1.5e+4, M0_rho: 0.1}, dead_zone: 2.0e-5}

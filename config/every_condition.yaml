@@ -33,6 +33,6 @@ controller:
   rho0: {nominal_scale: 1.1}
   hold: foh
   robust:
-    projection: {theta_max: 2.0e4, rho_min: 5.0e-3, rho_max: 0.5}
-    sigma: {sigma0: 0.1, M0: 1.5e4, M0_rho: 0.1}
+    projection: {theta_max: 2.0e+4, rho_min: 5.0e-3, rho_max: 0.5}
+    sigma: {sigma0: 0.1, M0: 1.5e+4, M0_rho: 0.1}
     dead_zone: 2.0e-5
