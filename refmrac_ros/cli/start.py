@@ -28,8 +28,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--run-id", default="", help="the nodes' run_id parameter (default: none)")
     ap.add_argument("--timeout", type=float, default=60.0, metavar="S",
                     help="give up after S seconds without every node ready (default 60)")
-    ap.add_argument("--delay", type=float, default=0.3, metavar="S",
-                    help="start S seconds after the start message, so that every node has it (default 0.3)")
+    ap.add_argument("--delay", type=float, default=1.0, metavar="S",
+                    help="start S seconds after the start message, so that every node has it in time, "
+                         "also on a loaded machine (default 1)")
     ap.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default $ROS_DOMAIN_ID)")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
