@@ -10,6 +10,7 @@ leader:
     controller_ns: /controller
     wait_for_start: false
     orchestrated: false
+    start_topic: /refmrac/start
     rt_priority: 0
     run_id: ''
     use_sim_time: false
@@ -33,6 +34,7 @@ follower:
     controller_ns: /controller
     wait_for_start: false
     orchestrated: false
+    start_topic: /refmrac/start
     rt_priority: 0
     run_id: ''
     use_sim_time: false
@@ -57,6 +59,7 @@ controller:
     controller_ns: /controller
     wait_for_start: false
     orchestrated: false
+    start_topic: /refmrac/start
     rt_priority: 0
     run_id: ''
     use_sim_time: false
@@ -73,6 +76,7 @@ controller:
     rho0: -0.025262600000000003
     hold: foh
     stale_periods: 5.0
+    max_clock_offset: 1.0
     safe_mode: hold
     u_safe: 0.0
     metrics_window: 10.0

@@ -34,7 +34,7 @@ from refmrac_ros.core.schemes import (
 )
 from refmrac_ros.core.systems import Leader, Plant
 from refmrac_ros.errors import ConfigError, RefmracError
-from refmrac_ros.names import CLOCK_TOPIC
+from refmrac_ros.names import CLOCK_TOPIC, START_TOPIC
 from refmrac_ros.record.settings import RecorderSettings, recorder_settings  # noqa: F401  (re-exported)
 from refmrac_ros.validators import (
     MAX_WALL_RATE,
@@ -61,6 +61,7 @@ COMMON_DEFAULTS = {
     "controller_ns": "/controller",
     "wait_for_start": False,  # wait for the start message (refmrac-run's, or refmrac-start's for nodes started by hand)
     "orchestrated": False,    # refmrac-run stops the node: it does not exit by itself after its steps
+    "start_topic": START_TOPIC,  # a run split across hosts: each side's start message, in its own clock
     "rt_priority": 0,         # wall mode: SCHED_FIFO priority 1-99 of the node; 0 = normal scheduling
     "run_id": "",             # the run's id: written into every sample's frame_id; others' samples are foreign
 }
@@ -117,7 +118,7 @@ def controller_params(sc: Scenario) -> dict:
     p = {"scheme": sc.scheme, "n": int(sc.plant.n), "n_m": int(sc.leader.n), "P_m": _flat(sc.P_m),
          "Gamma": _flat(G.reshape(-1)), "gamma": float(sc.gamma), "sign_kp": int(sc.sign_kp),
          "theta0": _flat(sc.theta0), "rho0": float(sc.rho0), "hold": sc.hold,
-         "stale_periods": 5.0, "safe_mode": "hold", "u_safe": 0.0, "metrics_window": 10.0,
+         "stale_periods": 5.0, "max_clock_offset": 1.0, "safe_mode": "hold", "u_safe": 0.0, "metrics_window": 10.0,
          "adaptive": bool(sc.adaptive), "design": sc.controller_design,
          **{k: float(v) for k, v in sc.robust.as_dict().items()}, **law_params(sc.law, sc.theta0, sc.rho0)}
     if sc.diff_tau is not None:
@@ -374,6 +375,7 @@ class ControllerNodeSettings:
     metrics_window: float
     leader_kind: str = "leader"   # leader | follower (a chain: leader_ns is the tracked follower's)
     phase: float = 0.5            # wall mode: fraction of the period at which it ticks
+    max_clock_offset: float = 1.0  # wall mode: s an input's sender's clock may be from this node's
 
 
 #: What a controller node tracks: the leader's signals, or a follower's signals and u.
@@ -381,7 +383,7 @@ LEADER_KINDS = ("leader", "follower")
 
 
 def controller_node_settings(p: dict, rate: float = 100.0) -> ControllerNodeSettings:
-    """``safe_mode``, ``u_safe``, ``stale_periods``, ``metrics_window``, ``leader_kind`` and ``phase``
+    """``safe_mode``, ``u_safe``, ``stale_periods``, ``metrics_window``, ``leader_kind``, ``phase`` and ``max_clock_offset``
     of the controller node at ``rate`` (Hz).
     """
     mode = p.get("safe_mode", "hold")
@@ -392,7 +394,8 @@ def controller_node_settings(p: dict, rate: float = 100.0) -> ControllerNodeSett
     return ControllerNodeSettings(u_safe, number(p.get("stale_periods", 5.0), "stale_periods", positive=True),
                                   number(p.get("metrics_window", 10.0), "metrics_window", positive=True,
                                          hi=min(1e5, MAX_WINDOW_SAMPLES / rate)),
-                                  choice(p.get("leader_kind", "leader"), "leader_kind", LEADER_KINDS), phase)
+                                  choice(p.get("leader_kind", "leader"), "leader_kind", LEADER_KINDS), phase,
+                                  number(p.get("max_clock_offset", 1.0), "max_clock_offset", lo=0.0, hi=3600.0))
 
 
 def follower_clock_every(p: dict) -> int:

@@ -15,6 +15,7 @@ import contextlib
 import json
 import math
 import os
+import re
 import secrets
 import signal
 import sys
@@ -26,6 +27,7 @@ from refmrac_ros.config import Formation, Scenario, load_config, scenario_of
 from refmrac_ros.errors import ConfigError
 from refmrac_ros.files import write_output
 from refmrac_ros.layout import RunLayout, layout_of
+from refmrac_ros.names import START_TOPIC
 from refmrac_ros.orchestration.budget import check_log_fits
 from refmrac_ros.orchestration.children import Child, start_child, stop_children
 from refmrac_ros.orchestration.domains import (
@@ -36,11 +38,13 @@ from refmrac_ros.orchestration.domains import (
     domain_from_env,
     lease_domain,
 )
+from refmrac_ros.orchestration.roles import ROLES, parse_roles, scenario_hash, side_name
 from refmrac_ros.orchestration.runfolder import RunFolder, auto_folder
 from refmrac_ros.orchestration.summary import RunSummary, git_revision
 from refmrac_ros.params import check_wall_rate, dump_params
 from refmrac_ros.ros.monitor import Monitor
 from refmrac_ros.ros.topics import SAMPLE_DEPTH
+from refmrac_ros.validators import run_id_of
 
 #: DDS participants that discovery with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST finds on one domain:
 #: rmw_fastrtps sends its announcements to the first 32 participant ports of 127.0.0.1 only
@@ -55,7 +59,8 @@ class Orchestrator:
                  discovery_range: str = "LOCALHOST", record: bool = False, progress: bool = True,
                  discovery_timeout: float = 30.0, stall_timeout: float = 30.0, params_extra: dict | None = None,
                  expect_subscribers: int = 0, overwrite: bool = False, record_timeout: float = 20.0,
-                 compose: bool = False, keep_going: bool = False) -> None:
+                 compose: bool = False, keep_going: bool = False, roles: tuple[str, ...] | None = None,
+                 run_id: str | None = None, peers: str = "") -> None:
         if discovery_range not in DISCOVERY_RANGES:
             raise ConfigError("--discovery-range", f"must be one of {', '.join(DISCOVERY_RANGES)}")
         self.cfg = cfg
@@ -66,6 +71,7 @@ class Orchestrator:
         self.record_timeout = record_timeout
         self.requested_domain = domain_id
         self.discovery_range = discovery_range
+        self.peers = peers                 # ROS_STATIC_PEERS of the nodes and the monitor ("" = none)
         self.record = record
         self.progress = progress
         self.discovery_timeout = discovery_timeout
@@ -77,7 +83,16 @@ class Orchestrator:
         self.layout: RunLayout = layout_of(cfg, clock, record)
         self._check_participants()
         self.children: list[Child] = []
-        self.run_id = secrets.token_hex(6)     # in every sample, status and the start message
+        self.run_id = run_id or secrets.token_hex(6)     # in every sample, status and the start message
+        # --roles: this side runs some of the nodes, another host the rest (issue #18).
+        self.every_role = parse_roles(None, record)
+        self.roles = roles or self.every_role
+        self.split = self.roles != self.every_role
+        self.record_here = record and "recorder" in self.roles
+        self.side = side_name(self.roles)
+        self.start_topic = f"{START_TOPIC}/{self.side}" if self.split else START_TOPIC
+        self.starter = "controller" in self.roles     # the side that starts the run and follows it
+        self.peer = None
         self.interrupted: int | None = None
         self.partial: RunSummary | None = None     # an interrupted run's summary of the part that ran
         #: --rt-priority (passed to the nodes in params_extra): whether to tell the console it took
@@ -133,6 +148,8 @@ class Orchestrator:
         lay = self.layout
         for n in lay.nodes:
             lay.params[n.key]["ros__parameters"]["run_id"] = self.run_id
+            if self.split:      # each side its own start message, stamped on its own clock
+                lay.params[n.key]["ros__parameters"]["start_topic"] = self.start_topic
         if self.record:
             lay.add_params("recorder", self.recorder_params())
             if self.clock == "sim":       # pause for a recorder that falls behind rather than lose samples
@@ -150,6 +167,8 @@ class Orchestrator:
                                              nice=self.niceness("container")))
             nodes = [n for n in nodes if n.role == "recorder"]
         for n in nodes:
+            if n.role not in self.roles:
+                continue                        # the other side's (--roles)
             self.children.append(start_child(n.key, params_file, logs, env, role=n.role, namespace=n.namespace,
                                              nice=self.niceness(n.role)))
 
@@ -165,8 +184,8 @@ class Orchestrator:
             print(f"refmrac-run: {lease.note}", file=sys.stderr)
         scheme = "formation" if self.formation else sc.scheme
         summary = RunSummary(self.cfg.name, scheme, self.clock, sc.rate, sc.steps, domain_id=lease.domain_id,
-                             run_id=self.run_id)
-        env = child_env(lease.domain_id, self.discovery_range)
+                             run_id=self.run_id, roles=list(self.roles) if self.split else [])
+        env = child_env(lease.domain_id, self.discovery_range, self.peers)
         # The monitor's rclpy context reads the discovery range and the DDS profile from the
         # environment: give it the children's for the run and put the caller's back afterwards.
         saved_env = {k: os.environ.get(k) for k in RUN_ENV_VARS}
@@ -180,10 +199,21 @@ class Orchestrator:
         interrupted = False
         try:
             monitor = Monitor(lease.domain_id, self.expected_graph(), self.run_id)
+            if self.split:
+                from refmrac_ros.ros.peer import Peer
+
+                self.peer = Peer(monitor.node, self.run_id, self.side, self.roles, scenario_hash(self.layout.params))
             self._start_children(params_file, logs, env)
             self._await(monitor, summary)
         except KeyboardInterrupt:
             interrupted = True
+            raise
+        except RunError as exc:
+            summary.error = str(exc)
+            if self.peer is not None:
+                with contextlib.suppress(Exception):
+                    self.peer.say("abort", why=str(exc))
+            _write_summary(self.out, summary)
             raise
         finally:
             summary.resources = {c.name: c.usage() for c in self.children if c.alive()}
@@ -271,16 +301,67 @@ class Orchestrator:
         """The topics of the lost members' nodes (--keep-going): no longer expected complete in the log."""
         return {t for m in self.layout.members if m.name in self.lost for t in m.own_topics()}
 
+    def _other_side_ready(self) -> bool:
+        """A split run: the other side has said who it is, and the two sides fit together (else one line)."""
+        if self.peer is None:
+            return True
+        why = self.peer.disagreement(self.every_role)
+        if why:
+            raise RunError(f"refusing to start: {why}")
+        return self.peer.other is not None
+
+    def _start_split(self, mon: Monitor, summary: RunSummary) -> None:
+        """Start both sides together: the side with the controller measures the other side's clock,
+        picks the start and says go; each side starts its own nodes on its own clock.
+        """
+        peer = self.peer
+        if self.starter:
+            est = peer.measure_clock(mon.spin)
+            start_ns = time.time_ns() + 1_000_000_000       # time for the go to cross, on a loaded link too
+            peer.say("go", start_ns=start_ns, offset_ns=est.offset_ns, one_way_ns=est.one_way_ns)
+            offset, one_way, pings = est.offset_ns, est.one_way_ns, est.pings
+            local = start_ns
+        else:
+            t0 = time.monotonic()
+            while peer.kind() not in ("go", "abort"):
+                self._poll(mon)
+                if time.monotonic() - t0 > self.discovery_timeout:
+                    raise RunError(f"the other side ({', '.join(peer.other.get('roles', []))}) did not start the "
+                                   f"run within {self.discovery_timeout:g} s")
+            go = peer.other
+            if go["kind"] == "abort":
+                raise RunError(f"the other side did not start: {go.get('why', '?')}")
+            # The starter measured this side's clock minus its own: the start on this clock.
+            local = int(go["start_ns"]) + int(go["offset_ns"])
+            offset, one_way, pings = -int(go["offset_ns"]), int(go["one_way_ns"]), 0
+        summary.link = {"side": self.side, "other_side": peer.other.get("side"), "other_host": peer.other.get("host"),
+                        "clock_offset_ms": offset / 1e6, "one_way_ms": one_way / 1e6, "pings": pings}
+        mon.publish_link(summary.link)
+        if self.progress:
+            print(f"refmrac-run: side {self.side}, with {peer.other.get('side')} on {peer.other.get('host')}: its "
+                  f"clock {offset / 1e6:+.3f} ms from this one, {one_way / 1e6:.3f} ms one way", file=sys.stderr)
+        mon.start(local if self.clock == "wall" else 0, self.start_topic)
+
     def _await(self, mon: Monitor, summary: RunSummary) -> None:
         t0 = time.monotonic()
-        while not mon.discovered(self.node_names()):
+        while not (mon.discovered(self.node_names()) and self._other_side_ready()):
             self._poll(mon)
             if time.monotonic() - t0 > self.discovery_timeout:
+                other = ""
+                if self.peer is not None and self.peer.other is None:
+                    other = (f"; the other side of run {self.run_id} not heard from: is it started with "
+                             f"--run-id {self.run_id} and the same --discovery-range and --peers?")
                 raise RunError(f"nodes not discovered within {self.discovery_timeout:g} s "
-                               f"({mon.missing(self.node_names())}; logs in {self.out / 'logs'})")
-        start_ns = time.time_ns() + 300_000_000
-        mon.start(start_ns if self.clock == "wall" else 0)     # sim mode: every stamp of the log is sim time
+                               f"({mon.missing(self.node_names())}{other}; logs in {self.out / 'logs'})")
+        if self.split:
+            self._start_split(mon, summary)
+        else:
+            start_ns = time.time_ns() + 300_000_000
+            mon.start(start_ns if self.clock == "wall" else 0)     # sim mode: every stamp of the log is sim time
         try:
+            if self.split and not self.starter:
+                self._follow_other_side(mon, summary)
+                return
             self._follow(mon, summary)
         except KeyboardInterrupt:
             # Ctrl-C or SIGTERM once running: let the recorder take what was published, summarise the
@@ -314,12 +395,43 @@ class Orchestrator:
                 raise RunError(f"run stalled at sample {samples} for {self.stall_timeout:g} s")
             if all(mon.status.get(k, {}).get("done") == "True" for m in members for k in (m.controller, m.follower)):
                 break
+            self._check_other_side(samples)
             if self.progress and time.monotonic() - last_print > 1.0:
                 last_print = time.monotonic()
                 self._print_progress(mon, samples, time.monotonic() - t_start)
             if not rt_told:
                 rt_told = self._tell_rt_priority(mon)
         self.after_done(mon)
+        self._summarize(mon, summary)
+        if self.peer is not None:
+            self.peer.say("done", samples=summary.samples)      # the other side stops its nodes
+
+    def _check_other_side(self, samples: int) -> None:
+        """A split run: the heartbeat, and the other side's loss or abort as a named error."""
+        peer = self.peer
+        if peer is None:
+            return
+        peer.beat()
+        other = peer.other or {}
+        who = f"the other side ({', '.join(other.get('roles', []))} on {other.get('host', '?')})"
+        if other.get("kind") == "abort":
+            raise RunError(f"{who} stopped the run at sample {samples}: {other.get('why', '?')}")
+        if peer.lost():
+            held = " (this side's controller held its output, adaptation frozen)" if self.starter else ""
+            raise RunError(f"{who} was lost at sample {samples}: no word from it for "
+                           f"{time.monotonic() - peer.heard:.1f} s{held}")
+
+    def _follow_other_side(self, mon: Monitor, summary: RunSummary) -> None:
+        """The side without the controller: its nodes run until the other side says the run is done."""
+        last_print = 0.0
+        t_start = time.monotonic()
+        while self.peer.kind() != "done":
+            self._poll(mon)
+            samples = min(int(mon.status.get(m.controller, {}).get("samples", 0)) for m in self.layout.members)
+            self._check_other_side(samples)
+            if self.progress and time.monotonic() - last_print > 1.0:
+                last_print = time.monotonic()
+                self._print_progress(mon, samples, time.monotonic() - t_start)
         self._summarize(mon, summary)
 
     def _summarize(self, mon: Monitor, summary: RunSummary) -> None:
@@ -443,6 +555,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--keep-going", action="store_true",
                     help="formations: when a follower or controller dies, go on with the others (those behind it "
                          "hold their output, adaptation frozen); the run still exits 1, naming it")
+    ap.add_argument("--roles", default=None, metavar="ROLE,...",
+                    help=f"run only these nodes on this host ({','.join(ROLES)}), the others on another host "
+                         "started with the complementary --roles and the same --run-id (docs/hosts.md)")
+    ap.add_argument("--run-id", default=None, metavar="ID",
+                    help="the run's id (default: a random one); a run split with --roles needs the same on both sides")
+    ap.add_argument("--peers", default="", metavar="HOST,...",
+                    help="ROS_STATIC_PEERS of the nodes: hosts to discover by unicast (with --discovery-range "
+                         "LOCALHOST or SUBNET)")
     ap.add_argument("--record-timeout", type=float, default=20.0, metavar="S",
                     help="seconds to wait at the end for the recorder to take every published sample (default 20); "
                          "a log still missing samples then fails the run")
@@ -466,9 +586,30 @@ def main(argv: list[str] | None = None) -> int:
     if args.keep_going and not isinstance(cfg, Formation):
         raise ConfigError("--keep-going", "applies to formations (a followers: list); a one-follower run has "
                                           "nobody to keep going")
+    roles = parse_roles(args.roles, not args.no_record) if args.roles is not None else None
+    split = roles is not None and roles != parse_roles(None, not args.no_record)
+    if split and isinstance(cfg, Formation):
+        raise ConfigError("--roles", "applies to one-follower scenarios (a formation runs on one host)")
+    if split and args.compose:
+        raise ConfigError("--roles", "cannot be combined with --compose")
+    if split and not args.run_id:
+        raise ConfigError("--run-id", "a run split with --roles needs an id, the same on both sides "
+                                      "(e.g. --run-id fig1a)")
+    if args.run_id is not None:
+        try:
+            run_id_of({"run_id": args.run_id})
+        except ConfigError as exc:
+            raise exc.at("--run-id") from None
+        if not args.run_id:
+            raise ConfigError("--run-id", "must not be empty")
+    peers = ",".join(h.strip() for h in args.peers.split(",") if h.strip())
+    bad = next((h for h in peers.split(",") if h and not re.fullmatch(r"[A-Za-z0-9.:_\-\[\]]+", h)), None)
+    if bad:
+        raise ConfigError("--peers", f"must be host names or addresses separated by commas, got {bad!r:.40}")
     orch = Orchestrator(cfg, args.clock, out, args.domain_id, args.discovery_range, record=not args.no_record,
                         progress=not args.quiet, expect_subscribers=args.expect_subscribers, params_extra=rt,
-                        record_timeout=args.record_timeout, compose=args.compose, keep_going=args.keep_going)
+                        record_timeout=args.record_timeout, compose=args.compose, keep_going=args.keep_going,
+                        roles=roles if split else None, run_id=args.run_id, peers=peers)
     with RunFolder(out, args.overwrite) as folder:      # held through the report too
         return _run_and_report(orch, folder, plots=not args.no_plots)
 
@@ -499,7 +640,7 @@ def _run_and_report(orch: Orchestrator, folder: RunFolder, plots: bool = True) -
             print(f"refmrac-run: interrupted by {name} before the run started; all nodes stopped", file=sys.stderr)
             return code
         rep = None
-        if orch.record and orch.log_path.exists():
+        if orch.record_here and orch.log_path.exists():
             try:
                 rep = _report_into(orch, part, out, plots)
             except Exception as exc:  # noqa: BLE001  (best effort: a log too short for a report; the summary stands)
@@ -509,7 +650,7 @@ def _run_and_report(orch: Orchestrator, folder: RunFolder, plots: bool = True) -
         if rep is not None:
             print(rep.text())
         print(f"refmrac-run: interrupted by {name} at sample {part.samples} of {part.steps}; all nodes stopped; "
-              f"summary.json{' and the report' if orch.record else ''} cover the part that ran, in {out}",
+              f"summary.json{' and the report' if orch.record_here else ''} cover the part that ran, in {out}",
               file=sys.stderr)
         return code
     except RunError as exc:
@@ -521,7 +662,7 @@ def _run_and_report(orch: Orchestrator, folder: RunFolder, plots: bool = True) -
         print(f"refmrac-run: error: the log {orch.log_path} is missing samples: {lost} (the recorder did not "
               f"take them within {orch.record_timeout:g} s; see {out / 'logs' / 'recorder.log'})", file=sys.stderr)
         return 1
-    rep = _report_into(orch, summary, out, plots) if orch.record else None
+    rep = _report_into(orch, summary, out, plots) if orch.record_here else None
     print(summary.text())
     if rep is not None:
         print(rep.text())

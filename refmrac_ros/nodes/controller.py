@@ -71,7 +71,9 @@ class ControllerNode(SampleNode):
         "forgetting": (0.0, "least_squares: forgetting rate (1/s) while trace P < P_max_factor trace P(0); 0 = off"),
         "P_max_factor": (1.0, "least_squares: bound on trace P relative to trace P(0), for the forgetting"),
         "k_bar": (0.0, "gradient: bound on |k_p| for the implicit step beyond h k_bar lambda_max(Gamma) > 1; 0 = 2|rho0|"),
-        "stale_periods": (5.0, "wall mode: an input older than this many periods is stale"),
+        "stale_periods": (5.0, "wall mode: an input older than this many periods is stale (on this node's clock)"),
+        "max_clock_offset": (1.0, "wall mode: how far (s) the clock of an input's sender (another host) may be from "
+                                  "this node's; the offset is estimated from the stamps; 0 = the same clock"),
         "safe_mode": ("hold", "output while inputs are invalid or stale: hold (last good u) | value (u_safe)"),
         "u_safe": (0.0, "safe output when safe_mode is value"),
         "metrics_window": (10.0, "seconds of the trailing window for max |e| in the status"),
@@ -114,7 +116,8 @@ class ControllerNode(SampleNode):
                                                     also=[follower_channels(ctrl.n_m, True)])
             self.codecs["leader_u"] = JointStateCodec(["u"], rid)
             self.needed = ("leader", "leader_u", "follower")
-        self.gates = {k: StampGate(self.h_ns, self.clock_mode == "sim", window=SAMPLE_DEPTH) for k in self.needed}
+        self.gates = {k: StampGate(self.h_ns, self.clock_mode == "sim", window=SAMPLE_DEPTH,
+                                   max_offset_ns=round(settings.max_clock_offset * 1e9)) for k in self.needed}
         # --keep-going: the tracked member may be lost; then the output is held (sim mode; wall mode has staleness).
         self.leader_lost = False
         self.resume_at: int | None = None   # the first sample the lost member sent again
@@ -190,9 +193,10 @@ class ControllerNode(SampleNode):
             if self.started:
                 self._drain()
         else:
-            self.latest[key] = (values, ts)
+            local = self.gates[key].local_ns(ts)   # on this node's clock: the sender may be another host
+            self.latest[key] = (values, local)
             if key == "follower":
-                self._on_follower((values, ts))
+                self._on_follower((values, local))
 
     # -- stepping -------------------------------------------------------------------
     def _leader_sample(self, values: dict) -> tuple:
@@ -341,6 +345,9 @@ class ControllerNode(SampleNode):
                 "missed": self.missed, "lost": self.lost, "stale": cnt.stale,
                 "rejected": cnt.rejected + self.rejected_msgs, "frozen": cnt.frozen,
                 "nonfinite_u": cnt.nonfinite_u, "foreign": self.foreign}
+        if self.clock_mode == "wall":
+            # Each input's sender's clock minus this node's, less the one-way delay (estimated from the stamps).
+            vals.update({f"clock_offset_ms.{k}": round(g.offset_ns / 1e6, 3) for k, g in self.gates.items()})
         if cnt.frozen or self.lost or self.missed:
             vals["_level"] = DiagnosticStatus.WARN
             vals["_message"] = ("done" if self.done else "running") + " with events"

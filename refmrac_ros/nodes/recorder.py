@@ -37,8 +37,8 @@ from refmrac_ros.ros.node import declare_params, run_node
 from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, SAMPLE_DEPTH
 from refmrac_ros.validators import run_id_of
 
-#: Topics never recorded unless listed explicitly (graph chatter).
-DEFAULT_EXCLUDE = ("/parameter_events", "/rosout")
+#: Topics never recorded unless listed explicitly (graph chatter, and the split run's pings and heartbeats).
+DEFAULT_EXCLUDE = ("/parameter_events", "/rosout", "/refmrac/ping")
 
 
 def get_message(datatype: str):

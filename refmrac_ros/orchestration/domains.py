@@ -125,12 +125,18 @@ PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE
 
 #: Environment variables that child_env sets or removes: the orchestrator's own node uses them too.
 RUN_ENV_VARS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY", "RMW_IMPLEMENTATION",
+                "ROS_STATIC_PEERS",
                 *PROFILE_VARS)
 
 
-def child_env(domain_id: int, discovery_range: str = "LOCALHOST") -> dict:
-    """Environment of the children: their own domain, discovery on this machine unless told otherwise."""
+def child_env(domain_id: int, discovery_range: str = "LOCALHOST", peers: str = "") -> dict:
+    """Environment of the children: their own domain, discovery on this machine unless told otherwise.
+
+    ``peers`` (``--peers``): ``ROS_STATIC_PEERS``, hosts to discover by unicast besides the range.
+    """
     env = dict(os.environ)
+    if peers:
+        env["ROS_STATIC_PEERS"] = peers
     if not any(env.get(k) for k in PROFILE_VARS):
         env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(FASTDDS_PROFILE)
     env["ROS_DOMAIN_ID"] = str(domain_id)

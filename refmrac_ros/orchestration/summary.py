@@ -39,6 +39,12 @@ class RunSummary:
     #: Where the tracking figures and message counts come from: ``log`` (the recorded run: the report's
     #: own numbers, the same function over the same samples) or ``nodes`` (the controllers' status).
     metrics_source: str = "nodes"
+    #: A run split across hosts (--roles): this side's roles, the other side's, and the link between them
+    #: (the other side's clock minus this one's and the one-way delay, from pings, in ms).
+    roles: list = field(default_factory=list)
+    link: dict = field(default_factory=dict)
+    #: The error the run ended with ("" if none): a lost other side, a stall.
+    error: str = ""
 
     def adopt_log_metrics(self, metrics: dict) -> None:
         """Take the report's figures of the recorded log (``Report.metrics``), so that the summary and the

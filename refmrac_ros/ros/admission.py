@@ -4,7 +4,14 @@ A sample is used only when its stamp fits the node's clock mode:
 
 - **wall**: stamps increase, and none lies more than ``future_tol_ns`` ahead
   of the node's own clock (a stamp years ahead would otherwise become the
-  newest one and make every genuine sample "not increasing");
+  newest one and make every genuine sample "not increasing"). With
+  ``max_offset_ns`` the sender's clock may differ from this node's by up to
+  that much (another host): the gate estimates the offset from the stamps
+  against the receive times (the median of ``stamp - now`` over the last
+  :data:`OFFSET_WINDOW` samples, so a few wild stamps move nothing while a
+  clock step is followed within half a window), judges "ahead" against the
+  sender's estimated clock, and :meth:`StampGate.local_ns` gives a stamp on
+  this node's clock (for staleness);
 - **sim**: the stamp is on the sample grid's index ``i`` with
   ``k <= i <= k + window`` (``k`` the next sample to step), and no sample of
   that index has been taken yet.
@@ -15,10 +22,13 @@ again as soon as they come.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 #: Wall mode: how far ahead of the node's clock a stamp may be (nodes of a run share one machine's clock).
 FUTURE_TOLERANCE_NS = 50_000_000
+#: Wall mode, clocks of other hosts: the samples whose ``stamp - now`` the offset is the median of.
+OFFSET_WINDOW = 64
 
 
 @dataclass
@@ -34,15 +44,29 @@ class StampGate:
     window : int
         Sim: how many samples ahead of the next step an input may be.
     future_tol_ns : int
-        Wall: how far ahead of the node's clock a stamp may be.
+        Wall: how far ahead of the node's clock (or of the sender's estimated clock) a stamp may be.
+    max_offset_ns : int
+        Wall: how far the sender's clock may be from this node's (0: the same clock, no estimate).
     """
 
     h_ns: int
     sim: bool
     window: int = 5000
     future_tol_ns: int = FUTURE_TOLERANCE_NS
+    max_offset_ns: int = 0
     last_ns: int | None = None
     taken: set[int] = field(default_factory=set)
+    offsets: deque = field(default_factory=lambda: deque(maxlen=OFFSET_WINDOW))
+    offset_ns: int = 0      # the sender's clock minus this node's, less the one-way delay (estimated)
+
+    def _estimate(self, apparent_ns: int) -> None:
+        self.offsets.append(apparent_ns)
+        ordered = sorted(self.offsets)
+        self.offset_ns = ordered[len(ordered) // 2]
+
+    def local_ns(self, ts_ns: int) -> int:
+        """A sender's stamp on this node's clock (wall mode with ``max_offset_ns``; else the stamp)."""
+        return ts_ns - self.offset_ns
 
     def admit(self, ts_ns: int, now_ns: int = 0, k: int = 0) -> str:
         """``""`` when the sample is taken (and remembered), else the reason it is refused.
@@ -58,6 +82,16 @@ class StampGate:
             self.taken.add(i)
             if len(self.taken) > 4 * self.window:     # forget indices long stepped past
                 self.taken = {j for j in self.taken if j >= k}
+        elif self.max_offset_ns:
+            apparent = ts_ns - now_ns
+            if abs(apparent) > self.max_offset_ns + self.future_tol_ns:
+                return (f"stamp {apparent / 1e9:.3g} s from this node's clock, beyond the {self.max_offset_ns / 1e9:g} s "
+                        f"a sender's clock may differ (max_clock_offset)")
+            self._estimate(apparent)      # also a refused sample: a clock that stepped is followed
+            if apparent > self.offset_ns + self.future_tol_ns:
+                return f"stamp {(apparent - self.offset_ns) / 1e9:.3g} s ahead of the sender's estimated clock"
+            if self.last_ns is not None and ts_ns <= self.last_ns:
+                return "stamp not increasing"
         else:
             if ts_ns > now_ns + self.future_tol_ns:
                 return f"stamp {(ts_ns - now_ns) / 1e9:.3g} s ahead of this node's clock"

@@ -20,6 +20,7 @@ from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallba
 from rclpy.node import Node
 from std_msgs.msg import Header, String
 
+from refmrac_ros.errors import ConfigError
 from refmrac_ros.params import (
     COMMON_DEFAULTS,
     clock_of,
@@ -43,6 +44,7 @@ COMMON_DOCS = {
     "wait_for_start": "once the peers are matched, wait for the start message on /refmrac/start "
                       "(refmrac-run sends it, or refmrac-start for nodes started by hand)",
     "orchestrated": "set by refmrac-run, which stops the node: it does not exit by itself after its steps",
+    "start_topic": "topic of the start message (a run split across hosts: each side's own, on its own clock)",
     "rt_priority": "wall mode: real-time (SCHED_FIFO) priority 1-99 for the node's process; 0 = normal",
     "run_id": "the run's id (refmrac-run sets a random one): in every sample's header.frame_id, every status "
               "and the start message; samples and start messages with another id are another run's, never used",
@@ -102,7 +104,11 @@ class SampleNode(Node):
         self._last_status = 0.0
         self.start_ns = None
         if self.p["wait_for_start"]:
-            self._start_sub = self.create_subscription(Header, START_TOPIC, self._on_start, LATCHED_QOS)
+            topic = self.p.get("start_topic") or START_TOPIC
+            if not isinstance(topic, str) or not topic.startswith("/"):
+                raise ConfigError("start_topic", f"must be an absolute topic name like {START_TOPIC}, "
+                                                 f"got {topic!r:.40}")
+            self._start_sub = self.create_subscription(Header, topic, self._on_start, LATCHED_QOS)
         self._gate_timer = self.create_timer(0.02, self._check_peers, clock=self._steady)
         #: Namespaces of the formation members the orchestrator says are lost (--keep-going).
         self.lost_members: set[str] = set()

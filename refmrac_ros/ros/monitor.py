@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import rclpy
 import rclpy.executors
 from diagnostic_msgs.msg import DiagnosticArray
@@ -26,8 +28,9 @@ class Monitor:
         self.executor.add_node(self.node)
         self.status: dict[str, dict] = {}
         self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diag, 50)
-        self.start_pub = self.node.create_publisher(Header, START_TOPIC, LATCHED_QOS)
+        self.start_pubs: dict = {}     # topic -> latched publisher, made at the start (a split run: its side's)
         self.lost_pub = None      # made at the first loss: a run without one has no such topic in its log
+        self.diag_pub = None      # made for the first link status (a run split across hosts)
         self.expect = expect
         self.run_id = run_id
         self.foreign_status = 0      # statuses of another run (e.g. a replayed log): never taken
@@ -71,11 +74,14 @@ class Monitor:
         return sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}"
                       for i in self.node.get_publishers_info_by_topic(topic))
 
-    def start(self, at_ns: int) -> None:
+    def start(self, at_ns: int, topic: str = START_TOPIC) -> None:
+        """The start message: start at ``at_ns`` (the nodes' clock; 0 in sim mode), on ``topic``."""
         msg = self.Header()
         set_stamp(msg.stamp, at_ns)
         msg.frame_id = self.run_id or "refmrac_run"
-        self.start_pub.publish(msg)
+        if topic not in self.start_pubs:
+            self.start_pubs[topic] = self.node.create_publisher(Header, topic, LATCHED_QOS)
+        self.start_pubs[topic].publish(msg)
 
     def announce_lost(self, namespaces: list[str]) -> None:
         """Tell the nodes which formation members are lost (--keep-going): the leader stops pacing on them,
@@ -84,6 +90,21 @@ class Monitor:
         if self.lost_pub is None:
             self.lost_pub = self.node.create_publisher(String, LOST_TOPIC, LATCHED_QOS)
         self.lost_pub.publish(String(data=lost_notice(self.run_id, namespaces)))
+
+    def publish_link(self, link: dict) -> None:
+        """The link to the other side of a split run (clock offset, one-way delay) as the status ``refmrac/link``."""
+        from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+        if self.diag_pub is None:
+            self.diag_pub = self.node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        st = DiagnosticStatus(name=f"refmrac/link/{link.get('side', '')}", hardware_id=self.node.get_name(),
+                              message=f"clock of {link.get('other_side')} {link.get('clock_offset_ms', 0):+.3f} ms, "
+                                      f"{link.get('one_way_ms', 0):.3f} ms one way")
+        st.values = [KeyValue(key="run_id", value=self.run_id)] + [KeyValue(key=k, value=str(v)) for k, v in link.items()]
+        arr = DiagnosticArray()
+        set_stamp(arr.header.stamp, time.time_ns())
+        arr.status = [st]
+        self.diag_pub.publish(arr)
 
     def close(self) -> None:
         self.executor.shutdown()

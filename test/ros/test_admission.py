@@ -38,3 +38,42 @@ def test_a_burst_of_bad_stamps_changes_nothing():
     for j in range(1000):
         assert g.admit(now + YEARS_5 + j, now) != ""
     assert g.admit(now + H, now + H) == "" and g.last_ns == now + H
+
+
+def _sender(offset_ns: int, delay_ns: int = 300_000, n: int = 200, start: int = 10**18):
+    """``(stamp, receive time)`` of ``n`` samples from a clock ``offset_ns`` ahead, ``delay_ns`` on the way."""
+    return [(start + k * H + offset_ns, start + k * H + delay_ns) for k in range(n)]
+
+
+def test_wall_another_hosts_clock_is_estimated_and_its_stamps_put_on_this_clock():
+    for offset in (500_000_000, -500_000_000, 0):
+        g = StampGate(H, sim=False, max_offset_ns=2 * 10**9)
+        for ts, now in _sender(offset):
+            assert g.admit(ts, now) == "", (offset, g.admit(ts, now))
+        # The estimate is the offset less the one-way delay (stamps alone cannot tell them apart).
+        assert abs(g.offset_ns - (offset - 300_000)) < 1000, g.offset_ns
+        ts, now = _sender(offset, n=201)[-1]
+        assert abs(g.local_ns(ts) - now) <= 300_000         # on this clock: as old as its delay, not 0.5 s
+
+
+def test_wall_a_few_wild_stamps_move_no_estimate_and_a_clock_step_is_followed():
+    g = StampGate(H, sim=False, max_offset_ns=2 * 10**9)
+    samples = _sender(500_000_000, n=300)
+    for ts, now in samples[:100]:
+        assert g.admit(ts, now) == ""
+    before = g.offset_ns
+    for j in range(5):                        # five stamps 1 s too far ahead: refused, the estimate holds
+        assert "ahead of the sender's estimated clock" in g.admit(samples[100][0] + 10**9 + j, samples[100][1])
+    assert g.offset_ns == before
+    assert "beyond the 2 s" in g.admit(samples[100][0] + YEARS_5, samples[100][1])    # never estimated
+    # The sender's clock steps back 0.2 s (a time sync correcting it): within half a window it is followed.
+    took = [g.admit(ts - 200_000_000, now) for ts, now in samples[100:300]]
+    assert all(t in ("", "stamp not increasing") for t in took) and took[-100:] == [""] * 100
+    assert abs(g.offset_ns - (300_000_000 - 300_000)) < 1000
+
+
+def test_without_max_offset_the_rules_are_the_same_clocks_ones():
+    g = StampGate(H, sim=False)
+    now = 10**18
+    assert "ahead of this node's clock" in g.admit(now + 500_000_000, now)
+    assert g.offset_ns == 0 and g.local_ns(now) == now
