@@ -10,7 +10,7 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*"]),
-    package_data={package_name: ["py.typed", "orchestration/fastdds_profile.xml"]},
+    package_data={package_name: ["py.typed", "orchestration/fastdds_profile.xml", "orchestration/fastdds_link_profile.xml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),

@@ -63,13 +63,45 @@ def test_the_rewrite_only_shortens():
     assert lines[2] == ("for n in a b; do refmrac-$n --ros-args --params-file p.yaml -p steps:=100 & done; wait")
 
 
+#: The files whose examples take longest first, so that the two lanes finish together.
+SLOW_FIRST = ("docs/interface.md", "README.md", "docs/sweeps.md", "docs/conditions.md")
+
+
 @pytest.mark.ros
-@pytest.mark.parametrize("file", FILES)
-def test_every_example_runs_as_written(file, domain, tmp_path):
-    """The blocks of ``file``, in order, in one fresh workspace (nodes started by hand on this test's domain)."""
-    ws = workspace(tmp_path / "ws")
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    env.pop("ROS_LOCALHOST_ONLY", None)
-    for b in [b for b in blocks() if b.file == file]:
-        code, out, _ = run_block(b, ws, env, timeout=600)
-        assert code == 0, f"{b.where}\n{out[-4000:]}"
+def test_every_example_runs_as_written(tmp_path):
+    """Each file's blocks in order in a workspace of its own, two files at a time (nodes started by hand on
+    the lane's own domain). Most of an example's time is process start-up and discovery: two lanes share
+    the two cores well.
+    """
+    import queue
+    from concurrent.futures import ThreadPoolExecutor
+
+    from refmrac_ros.orchestration.domains import lease_domain
+
+    leases: queue.Queue = queue.Queue()
+    held = [lease_domain() for _ in range(2)]
+    for lease in held:
+        leases.put(lease)
+
+    def run_file(file: str) -> str:
+        lease = leases.get()
+        try:
+            ws = workspace(tmp_path / file.replace("/", "_"))
+            env = dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+            env.pop("ROS_LOCALHOST_ONLY", None)
+            for b in [b for b in blocks() if b.file == file]:
+                code, out, _ = run_block(b, ws, env, timeout=600)
+                if code:
+                    return f"{b.where} exited {code}\n{out[-4000:]}"
+            return ""
+        finally:
+            leases.put(lease)
+
+    order = [f for f in SLOW_FIRST if f in FILES] + [f for f in FILES if f not in SLOW_FIRST]
+    try:
+        with ThreadPoolExecutor(2) as pool:
+            failures = [f for f in pool.map(run_file, order) if f]
+    finally:
+        for lease in held:
+            lease.close()
+    assert not failures, "\n\n".join(failures)

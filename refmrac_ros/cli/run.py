@@ -52,6 +52,10 @@ from refmrac_ros.validators import run_id_of
 MAX_PARTICIPANTS = 32
 
 
+#: How long a side of a run split across hosts waits for the other side to come up (s).
+OTHER_SIDE_TIMEOUT_S = 120.0
+
+
 class Orchestrator:
     """One run of a scenario or a formation through the nodes (see module docstring)."""
 
@@ -325,9 +329,10 @@ class Orchestrator:
             t0 = time.monotonic()
             while peer.kind() not in ("go", "abort"):
                 self._poll(mon)
-                if time.monotonic() - t0 > self.discovery_timeout:
+                self._check_other_side(0)
+                if time.monotonic() - t0 > OTHER_SIDE_TIMEOUT_S:
                     raise RunError(f"the other side ({', '.join(peer.other.get('roles', []))}) did not start the "
-                                   f"run within {self.discovery_timeout:g} s")
+                                   f"run within {OTHER_SIDE_TIMEOUT_S:g} s")
             go = peer.other
             if go["kind"] == "abort":
                 raise RunError(f"the other side did not start: {go.get('why', '?')}")
@@ -344,14 +349,16 @@ class Orchestrator:
 
     def _await(self, mon: Monitor, summary: RunSummary) -> None:
         t0 = time.monotonic()
+        # A split run's other side may be started a while later, by hand on another host.
+        timeout = max(self.discovery_timeout, OTHER_SIDE_TIMEOUT_S) if self.split else self.discovery_timeout
         while not (mon.discovered(self.node_names()) and self._other_side_ready()):
             self._poll(mon)
-            if time.monotonic() - t0 > self.discovery_timeout:
+            if time.monotonic() - t0 > timeout:
                 other = ""
                 if self.peer is not None and self.peer.other is None:
                     other = (f"; the other side of run {self.run_id} not heard from: is it started with "
                              f"--run-id {self.run_id} and the same --discovery-range and --peers?")
-                raise RunError(f"nodes not discovered within {self.discovery_timeout:g} s "
+                raise RunError(f"nodes not discovered within {timeout:g} s "
                                f"({mon.missing(self.node_names())}{other}; logs in {self.out / 'logs'})")
         if self.split:
             self._start_split(mon, summary)
@@ -411,7 +418,6 @@ class Orchestrator:
         peer = self.peer
         if peer is None:
             return
-        peer.beat()
         other = peer.other or {}
         who = f"the other side ({', '.join(other.get('roles', []))} on {other.get('host', '?')})"
         if other.get("kind") == "abort":
@@ -495,6 +501,8 @@ class Orchestrator:
         if self.interrupted is not None and not self._winding_down:
             raise KeyboardInterrupt
         self._check_children(mon)
+        if self.peer is not None:
+            self.peer.beat()          # a split run: the other side knows this one is there
         mon.spin(0.05)
         failure = mon.status.get("recorder", {}).get("failure", "")
         if failure:

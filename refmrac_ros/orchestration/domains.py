@@ -121,6 +121,8 @@ def lease_domain(requested: int | None = None, forced: bool = True) -> DomainLea
 
 #: Fast DDS profile that shortens discovery (see the file); a caller's own profile file wins.
 FASTDDS_PROFILE = Path(__file__).with_name("fastdds_profile.xml")
+#: The same for a run that crosses hosts, with reliable writers tuned for a lossy link.
+FASTDDS_LINK_PROFILE = Path(__file__).with_name("fastdds_link_profile.xml")
 PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 
 #: Environment variables that child_env sets or removes: the orchestrator's own node uses them too.
@@ -137,8 +139,12 @@ def child_env(domain_id: int, discovery_range: str = "LOCALHOST", peers: str = "
     env = dict(os.environ)
     if peers:
         env["ROS_STATIC_PEERS"] = peers
-    if not any(env.get(k) for k in PROFILE_VARS):
-        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(FASTDDS_PROFILE)
+    ours = {str(FASTDDS_PROFILE), str(FASTDDS_LINK_PROFILE)}
+    if all(env.get(k, "") in ("", *ours) for k in PROFILE_VARS):     # a caller's own profile file wins
+        # Beyond this machine, reliable writers repair a lost packet within a few periods (see the file).
+        link = discovery_range != "LOCALHOST" or bool(peers)
+        env.pop("FASTDDS_DEFAULT_PROFILES_FILE", None)
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(FASTDDS_LINK_PROFILE if link else FASTDDS_PROFILE)
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = discovery_range
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated, and it would override the range

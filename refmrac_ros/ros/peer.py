@@ -29,6 +29,8 @@ PING_TOPIC = "/refmrac/ping"
 #: Seconds between heartbeats; a side silent for :data:`LOST_AFTER_S` is lost.
 BEAT_S = 0.25
 LOST_AFTER_S = 3.0
+#: Seconds between repeats of this side's newest /refmrac/peer message.
+REPEAT_S = 1.0
 _PING_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -59,7 +61,9 @@ class Peer:
 
     # -- words ------------------------------------------------------------------------
     def say(self, kind: str, **extra) -> None:
-        self._pub.publish(String(data=json.dumps(dict(self.me, kind=kind, **extra))))
+        self._said = String(data=json.dumps(dict(self.me, kind=kind, **extra)))
+        self._said_at = time.monotonic()
+        self._pub.publish(self._said)
 
     def _ours(self, data: str) -> dict | None:
         try:
@@ -120,6 +124,10 @@ class Peer:
             self._last_beat = now
             self._ping.publish(String(data=json.dumps({"run_id": self.me["run_id"], "side": self.me["side"],
                                                        "kind": "beat"})))
+        if now - self._said_at >= REPEAT_S:
+            # Said again now and then: a reader that matched without receiving the latched copy still hears it.
+            self._said_at = now
+            self._pub.publish(self._said)
 
     def measure_clock(self, spin, pings: int = 20, timeout_s: float = 5.0) -> ClockEstimate:
         """Ping the other side ``pings`` times (``spin(timeout)`` spins this side's node meanwhile)."""

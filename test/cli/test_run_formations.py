@@ -1,7 +1,7 @@
 """Formations through the nodes (issue #14): tracking, bit-for-bit equivalence, report, compose, wall mode, faults.
 
 The shipped star runs as processes, the shipped chain with ``--compose``
-(one container): both 200 s in sim mode, recorded, and shared by the
+(one container): both 100 s in sim mode, recorded, and shared by the
 tests below. Sim mode must give the offline formation simulator's numbers
 bit for bit either way.
 """
@@ -28,15 +28,21 @@ from refmrac_ros.report.report import read_series
 pytestmark = pytest.mark.ros  # needs rclpy (and most start ROS processes)
 
 SHIPPED = {"star": ("config/formation_star.yaml", []), "chain": ("config/formation_chain.yaml", ["--compose"])}
+SHIPPED_S = 100.0
 
 
 @pytest.fixture(scope="module")
 def shipped_runs(tmp_path_factory):
-    """``{kind: (folder, process)}``: the shipped star (processes) and chain (--compose), 200 s, sim mode, recorded."""
+    """``{kind: (folder, process)}``: the shipped star (processes) and chain (--compose), 100 s, sim mode, recorded.
+
+    100 s of the shipped 200 s: every follower has settled below the bounds asserted (the slowest, f4,
+    to 4.1e-4 rad over the last 10 s against 5e-4), and the suite saves half a minute.
+    """
     runs = {}
     for kind, (cfg, extra) in SHIPPED.items():
         d = tmp_path_factory.mktemp(kind)
-        runs[kind] = (d, refmrac_run([cfg, "--clock", "sim", "--out", str(d), *extra], timeout=400, check=False))
+        runs[kind] = (d, refmrac_run([cfg, "--clock", "sim", "--duration", str(SHIPPED_S), "--out", str(d), *extra],
+                                     timeout=400, check=False))
     return runs
 
 
@@ -46,6 +52,7 @@ def offline():
     out = {}
     for kind, (cfg, _) in SHIPPED.items():
         fm = load_config(cfg)
+        fm = fm.with_overrides(duration=SHIPPED_S)
         out[kind] = (fm, simulate_formation(fm.make_leader(), fm.make_followers(), fm.steps))
     return out
 
@@ -63,10 +70,10 @@ def test_shipped_formations_track_through_the_nodes(shipped_runs, kind):
     report = json.loads((d / "report.json").read_text())
     n = 3 if kind == "star" else 4
     assert summary["scheme"] == "formation" and len(summary["followers"]) == n
-    assert summary["samples"] == 20000 and summary["real_time_factor"] > 0
+    assert summary["samples"] == round(SHIPPED_S * 100) and summary["real_time_factor"] > 0
     for name, f in summary["followers"].items():
         first = report["followers"][name]["max_abs_e_first_window"]
-        assert f["status"] == "completed" and f["samples"] == 20000
+        assert f["status"] == "completed" and f["samples"] == round(SHIPPED_S * 100)
         assert f["max_abs_e_last_window"] < 5e-4, (name, f)
         assert f["max_abs_e_last_window"] < first / 20, (name, f, first)
         # The run's figure is the report's, from the log (no noise here: measured = true error).
