@@ -7,9 +7,9 @@ A sample is used only when its stamp fits the node's clock mode:
   newest one and make every genuine sample "not increasing"). With
   ``max_offset_ns`` the sender's clock may differ from this node's by up to
   that much (another host): the gate estimates the offset from the stamps
-  against the receive times (the median of ``stamp - now`` over the last
-  :data:`OFFSET_WINDOW` samples, so a few wild stamps move nothing while a
-  clock step is followed within half a window), judges "ahead" against the
+  against the receive times (the 90th percentile of ``stamp - now`` over the
+  last :data:`OFFSET_WINDOW` samples: late samples do not lower it, a few wild
+  stamps ahead do not raise it, and a clock step is followed within a window), judges "ahead" against the
   sender's estimated clock, and :meth:`StampGate.local_ns` gives a stamp on
   this node's clock (for staleness);
 - **sim**: the stamp is on the sample grid's index ``i`` with
@@ -60,9 +60,12 @@ class StampGate:
     offset_ns: int = 0      # the sender's clock minus this node's, less the one-way delay (estimated)
 
     def _estimate(self, apparent_ns: int) -> None:
+        # A high quantile, not the median: samples that come late (a stalled link or CPU, then a burst)
+        # lower ``stamp - now`` and must not make the next on-time ones look early; the top tenth is
+        # left out so that a few stamps ahead do not move it either.
         self.offsets.append(apparent_ns)
         ordered = sorted(self.offsets)
-        self.offset_ns = ordered[len(ordered) // 2]
+        self.offset_ns = ordered[(9 * (len(ordered) - 1)) // 10]
 
     def local_ns(self, ts_ns: int) -> int:
         """A sender's stamp on this node's clock (wall mode with ``max_offset_ns``; else the stamp)."""

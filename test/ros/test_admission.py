@@ -66,10 +66,23 @@ def test_wall_a_few_wild_stamps_move_no_estimate_and_a_clock_step_is_followed():
         assert "ahead of the sender's estimated clock" in g.admit(samples[100][0] + 10**9 + j, samples[100][1])
     assert g.offset_ns == before
     assert "beyond the 2 s" in g.admit(samples[100][0] + YEARS_5, samples[100][1])    # never estimated
-    # The sender's clock steps back 0.2 s (a time sync correcting it): within half a window it is followed.
+    # The sender's clock steps back 0.2 s (a time sync correcting it): within a window it is followed.
     took = [g.admit(ts - 200_000_000, now) for ts, now in samples[100:300]]
     assert all(t in ("", "stamp not increasing") for t in took) and took[-100:] == [""] * 100
     assert abs(g.offset_ns - (300_000_000 - 300_000)) < 1000
+
+
+def test_late_samples_after_a_stall_do_not_make_the_next_ones_look_early():
+    g = StampGate(H, sim=False, max_offset_ns=2 * 10**9)
+    samples = _sender(500_000_000, n=300)
+    for ts, now in samples[:100]:
+        assert g.admit(ts, now) == ""
+    stall_end = samples[130][1]
+    for ts, _ in samples[100:130]:            # 0.3 s of samples held up, then delivered in a burst
+        assert g.admit(ts, stall_end) == ""
+    for ts, now in samples[131:300]:          # on time again: none refused as early
+        assert g.admit(ts, now) == ""
+    assert abs(g.offset_ns - (500_000_000 - 300_000)) < 1000
 
 
 def test_without_max_offset_the_rules_are_the_same_clocks_ones():
