@@ -24,7 +24,7 @@ from pathlib import Path
 
 from refmrac_ros.cli import run_cli
 from refmrac_ros.config import Formation, Scenario, load_config, scenario_of
-from refmrac_ros.errors import ConfigError
+from refmrac_ros.errors import ConfigError, RefmracError
 from refmrac_ros.files import write_output
 from refmrac_ros.layout import RunLayout, layout_of
 from refmrac_ros.names import START_TOPIC
@@ -217,7 +217,9 @@ class Orchestrator:
             if self.peer is not None:
                 with contextlib.suppress(Exception):
                     self.peer.say("abort", why=str(exc))
-            _write_summary(self.out, summary)
+            # Best effort: on a full disk the summary cannot be written either, and the error says why.
+            with contextlib.suppress(OSError, RefmracError):
+                _write_summary(self.out, summary)
             raise
         finally:
             summary.resources = {c.name: c.usage() for c in self.children if c.alive()}

@@ -45,13 +45,17 @@ class Split:
     """One run split over a host pair: ``a`` the leader's side, ``b`` the follower's."""
 
     def __init__(self, pair: HostPair, ws: Path, name: str, args_a: list[str], args_b: list[str] | None = None,
-                 env_a: dict | None = None) -> None:
+                 env_a: dict | None = None, peers: bool = False) -> None:
         self.pair, self.name, self.out = pair, name, ws / name
         common = ["--run-id", name, "--domain-id", str(DOMAIN), "--discovery-range", "SUBNET", "--quiet"]
-        self.a = pair.popen(pair.a, [EXE, *args_a, "--roles", "leader", "--out", str(self.out / "leader"), *common],
-                            _env(env_a), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        # --peers: each side also names the other's address (unicast discovery, ROS_STATIC_PEERS).
+        peer_a = ["--peers", pair.addr[pair.b]] if peers else []
+        peer_b = ["--peers", pair.addr[pair.a]] if peers else []
+        self.a = pair.popen(pair.a, [EXE, *args_a, "--roles", "leader", "--out", str(self.out / "leader"), *common,
+                                     *peer_a], _env(env_a), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
         self.b = pair.popen(pair.b, [EXE, *(args_b or args_a), "--roles", FOLLOWER_SIDE,
-                                     "--out", str(self.out / "follower"), *common],
+                                     "--out", str(self.out / "follower"), *common, *peer_b],
                             _env(), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         self.result: dict = {}
 
@@ -106,7 +110,8 @@ def hosts(tmp_path_factory, figure_runs):
     lease = lease_domain()
     try:
         # Batch 1: lock-step across the hosts, scenarios that disagree, a side killed mid-run.
-        runs["sim"] = Split(pair("s", 11), ws, "sim", ["config/fig1.yaml", "--clock", "sim", "--duration", "30"])
+        runs["sim"] = Split(pair("s", 11), ws, "sim", ["config/fig1.yaml", "--clock", "sim", "--duration", "30"],
+                            peers=True)
         runs["mismatch"] = Split(pair("m", 12), ws, "mismatch", ["config/fig1.yaml", "--duration", "5"],
                                  ["config/fig2.yaml", "--duration", "5"])
         wall = ["config/fig1.yaml", "--clock", "wall", "--duration", str(WALL_S)]
@@ -147,6 +152,7 @@ def _report(folder: Path) -> dict:
 
 
 def test_sim_mode_across_two_hosts_equals_one_host_bit_for_bit(hosts, figure_runs):
+    """(Both sides also name each other with --peers: unicast discovery next to the subnet's.)"""
     s = hosts["sim"]
     for side in ("a", "b"):
         assert s.result[side][0] == 0, s.result[side][2][-3000:]
@@ -154,6 +160,7 @@ def test_sim_mode_across_two_hosts_equals_one_host_bit_for_bit(hosts, figure_run
     assert np.array_equal(_u(log), _u(figure_runs["fig1"][0] / "run.mcap"))
     counts = open_log(log).counts
     assert counts["/leader/signals"] == counts["/follower/signals"] == 3000       # every topic, both hosts'
+    assert s.summary("follower")["link"]["pings"] >= 10          # the clock measured by pings
     lead = s.summary("leader")
     assert lead["roles"] == ["leader"] and lead["link"]["other_side"] == "follower_controller_recorder"
     assert abs(s.summary("follower")["link"]["clock_offset_ms"]) < 5.0           # one machine's clock
@@ -191,10 +198,13 @@ def test_wall_mode_over_a_lossy_link_tracks_and_accounts_for_every_late_sample(h
         (rep["tracking"], ref["tracking"])
     counts = open_log(r.out / "follower" / "run.mcap").counts
     assert counts["/leader/signals"] == counts["/controller/u"] == STEPS     # complete on its side
+    # Every period stepped; each late or missing sample counted once, the same in the log's samples as in
+    # the controller's final status (on a loaded machine a few are: 5 missed, 8 lost, 9 stale once).
     c = rep["counters"]
-    assert rep["samples"] == STEPS and c["missed"] == 0, c
     ctrl = _last_status(r.out / "follower" / "run.mcap", "controller")
-    assert int(ctrl["samples"]) == STEPS and int(ctrl["stale"]) == c["stale"], (ctrl, c)
+    assert rep["samples"] == STEPS == int(ctrl["samples"]), (rep["samples"], ctrl)
+    assert all(int(ctrl[k]) == c[k] for k in ("missed", "lost", "stale", "frozen")), (ctrl, c)
+    assert c["stale"] + c["lost"] + c["missed"] <= 0.02 * STEPS, c
 
 
 @pytest.mark.parametrize("name, offset_ms", [("ahead", 500.0), ("behind", -500.0)])
