@@ -29,7 +29,14 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from refmrac_ros.errors import ConfigError, OutputError
-from refmrac_ros.record.mcapio import COMPRESSIONS, RECORDING_METADATA, RUN_METADATA, LogError, RunWriter
+from refmrac_ros.record.mcapio import (
+    COMPRESSIONS,
+    RECORDING_METADATA,
+    RUN_METADATA,
+    LogError,
+    RunWriter,
+    hold_interrupts,
+)
 from refmrac_ros.record.msgdef import MsgDefError, full_definition
 from refmrac_ros.record.qos import offered_qos_yaml
 from refmrac_ros.record.settings import recorder_settings
@@ -85,6 +92,7 @@ class RecorderNode(Node):
             self.writer = RunWriter(out, comp, chunk, flush)
         except (OSError, LogError) as exc:
             raise ConfigError("output", f"cannot write {out} ({exc})") from None
+        hold_interrupts()      # a stop never lands half-way through a chunk
         self.sim = st.time_base == "sim"
         self.clock_topics = set(st.clock_topics) if self.sim else set()
         self.ticks: dict[str, int] = dict.fromkeys(self.clock_topics, 0)    # newest tick per clock topic, ns

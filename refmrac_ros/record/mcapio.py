@@ -49,6 +49,46 @@ def recover_hint(path) -> str:
     return f"is incomplete (the recorder was killed before closing it); recover it with: refmrac-recover {path}"
 
 
+class _HeldInterrupts:
+    """SIGINT and SIGTERM held while the writer is half-way through a record (see :func:`hold_interrupts`).
+
+    A KeyboardInterrupt raised inside ``mcap``'s chunk finalisation (the recorder's flush timer, or a
+    message being added) left the chunk's data unwritten but its index kept, and the close that followed
+    wrote an empty chunk: a log with its messages counted and gone (seen once in the suite).
+    """
+
+    depth = 0
+    pending: int | None = None
+
+    def __enter__(self) -> None:
+        type(self).depth += 1
+
+    def __exit__(self, *exc) -> None:
+        cls = type(self)
+        cls.depth -= 1
+        if cls.depth == 0 and cls.pending is not None and exc[0] is None:
+            cls.pending = None
+            raise KeyboardInterrupt        # now, with the record complete
+
+    @classmethod
+    def handler(cls, signum, frame) -> None:
+        if cls.depth:
+            cls.pending = signum
+            return
+        raise KeyboardInterrupt
+
+
+_HELD = _HeldInterrupts()
+
+
+def hold_interrupts() -> None:
+    """Make SIGINT and SIGTERM wait for the record being written (a recorder process calls this once)."""
+    import signal
+
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, _HeldInterrupts.handler)
+
+
 class RunWriter:
     """An MCAP writer with per-type schemas and per-topic channels.
 
@@ -82,11 +122,12 @@ class RunWriter:
         """Channel of ``topic``; the schema is the type's full definition (or ``schema_data``)."""
         if topic in self.channels:
             return self.channels[topic]
-        if datatype not in self._schemas:
-            data = schema_data if schema_data is not None else full_definition(datatype).encode("utf-8")
-            self._schemas[datatype] = self._w.register_schema(datatype, "ros2msg", data)
-        cid = self._w.register_channel(topic, "cdr", self._schemas[datatype],
-                                       {"offered_qos_profiles": offered_qos_profiles})
+        with self._writing():
+            if datatype not in self._schemas:
+                data = schema_data if schema_data is not None else full_definition(datatype).encode("utf-8")
+                self._schemas[datatype] = self._w.register_schema(datatype, "ros2msg", data)
+            cid = self._w.register_channel(topic, "cdr", self._schemas[datatype],
+                                           {"offered_qos_profiles": offered_qos_profiles})
         self.channels[topic] = cid
         self.counts[topic] = 0
         self._seq[cid] = 0
@@ -112,13 +153,15 @@ class RunWriter:
     def _writing(self):
         """A failed write (a full disk, say) as an :class:`OutputError` naming the file."""
         try:
-            yield
+            with _HELD:
+                yield
         except OSError as exc:
             raise OutputError(f"cannot write ({exc.strerror or exc}); what reached the disk is recoverable "
                               f"with refmrac-recover", field=str(self.path)) from None
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
-        self._w.add_metadata(name, {k: str(v) for k, v in data.items()})
+        with self._writing():
+            self._w.add_metadata(name, {k: str(v) for k, v in data.items()})
 
     def close(self) -> None:
         """Write the summary and index, and close the file."""

@@ -164,3 +164,33 @@ def test_a_full_disk_is_one_line_naming_the_file_and_leaves_a_recoverable_log(tm
     w._fh.write = real_write
     log, _ = recover(path, tmp_path / "fixed.mcap")
     assert 50 < open_log(tmp_path / "fixed.mcap").counts[TOPIC] <= 100 and not log.complete
+
+
+def test_a_stop_signal_waits_for_the_record_being_written(tmp_path, monkeypatch):
+    """SIGINT half-way through a chunk (inside mcap's compression of it) is held until the chunk is
+    written, then raised: without that the chunk's data was lost while its index was kept.
+    """
+    import signal
+
+    import mcap.writer
+
+    from refmrac_ros.record import mcapio
+
+    w = RunWriter(tmp_path / "s.mcap", compression="zstd", chunk_size=1 << 20, flush_period=1e9)
+    w.add_channel(TOPIC, "std_msgs/msg/String", "", schema_data=b"string data\n")
+    for k in range(50):
+        w.add(TOPIC, k, b"m%03d" % k, k)
+    real = mcap.writer.zstandard.compress
+
+    def compress_interrupted(data, *a, **kw):
+        mcapio._HeldInterrupts.handler(signal.SIGINT, None)     # the signal lands inside the chunk's write
+        return real(data, *a, **kw)
+
+    monkeypatch.setattr(mcap.writer.zstandard, "compress", compress_interrupted)
+    w.flush_period = 0.0
+    with pytest.raises(KeyboardInterrupt):
+        w.maybe_flush()                                         # raised only once the chunk is out
+    monkeypatch.setattr(mcap.writer.zstandard, "compress", real)
+    w.close()
+    log = open_log(tmp_path / "s.mcap")
+    assert log.complete and log.counts == {TOPIC: 50}
