@@ -217,9 +217,6 @@ class Orchestrator:
             if self.peer is not None:
                 with contextlib.suppress(Exception):
                     self.peer.say("abort", why=str(exc))
-            # Best effort: on a full disk the summary cannot be written either, and the error says why.
-            with contextlib.suppress(OSError, RefmracError):
-                _write_summary(self.out, summary)
             raise
         finally:
             summary.resources = {c.name: c.usage() for c in self.children if c.alive()}
@@ -239,6 +236,10 @@ class Orchestrator:
             if interrupted and summary.interrupted:       # the part that ran, summarised in _await
                 _write_summary(self.out, summary)
                 self.partial = summary
+            if summary.error:
+                # Best effort: on a full disk the summary cannot be written either, and the error says why.
+                with contextlib.suppress(OSError, RefmracError):
+                    _write_summary(self.out, summary)
         _write_summary(self.out, summary)
         return summary
 
@@ -329,15 +330,13 @@ class Orchestrator:
             local = start_ns
         else:
             t0 = time.monotonic()
-            while peer.kind() not in ("go", "abort"):
+            while peer.kind() != "go":
                 self._poll(mon)
-                self._check_other_side(0)
+                self._check_other_side(0)        # its abort or loss: a named error
                 if time.monotonic() - t0 > OTHER_SIDE_TIMEOUT_S:
                     raise RunError(f"the other side ({', '.join(peer.other.get('roles', []))}) did not start the "
                                    f"run within {OTHER_SIDE_TIMEOUT_S:g} s")
             go = peer.other
-            if go["kind"] == "abort":
-                raise RunError(f"the other side did not start: {go.get('why', '?')}")
             # The starter measured this side's clock minus its own: the start on this clock.
             local = int(go["start_ns"]) + int(go["offset_ns"])
             offset, one_way, pings = -int(go["offset_ns"]), int(go["one_way_ns"]), 0

@@ -40,6 +40,8 @@ from refmrac_ros.record.mcapio import (
 from refmrac_ros.record.msgdef import MsgDefError, full_definition
 from refmrac_ros.record.qos import offered_qos_yaml
 from refmrac_ros.record.settings import recorder_settings
+from refmrac_ros.ros.cdr import leading_time_ns
+from refmrac_ros.ros.messages import set_stamp
 from refmrac_ros.ros.node import declare_params, run_node
 from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, SAMPLE_DEPTH
 from refmrac_ros.validators import run_id_of
@@ -172,15 +174,13 @@ class RecorderNode(Node):
             self.wall_spans[topic] = [wall, wall]
         else:
             span[1] = wall
-        stamped = self.header_types[topic] and len(data) >= 12
-        # A header (or a rosgraph_msgs/Clock) starts with builtin_interfaces/Time after the 4-byte CDR header.
-        stamp = (int.from_bytes(data[4:8], "little", signed=True) * 1_000_000_000
-                 + int.from_bytes(data[8:12], "little")) if len(data) >= 12 else 0
+        stamp = leading_time_ns(data)       # a Header's stamp, or a rosgraph_msgs/Clock's time
+        stamped = self.header_types[topic] and stamp is not None
         if self.sim:
-            if topic in self.clock_topics:
-                self.on_tick(topic, data)
+            if topic in self.clock_topics and stamp is not None:
+                self._tick(topic, stamp)
             log_time = self.sim_now
-            publish_time = stamp if stamped or topic in self.clock_topics else log_time
+            publish_time = stamp if stamp is not None and (stamped or topic in self.clock_topics) else log_time
         else:
             log_time = wall
             publish_time = stamp if stamped else (
@@ -196,12 +196,16 @@ class RecorderNode(Node):
             self.publish_status()
 
     def on_tick(self, topic: str, data: bytes) -> None:
-        """A clock topic's tick (a rosgraph_msgs/Clock: its time after the 4-byte CDR header) moves sim time."""
-        if len(data) >= 12:
-            tick = int.from_bytes(data[4:8], "little", signed=True) * 1_000_000_000 + int.from_bytes(data[8:12], "little")
-            if tick > self.ticks[topic]:
-                self.ticks[topic] = tick
-                self.sim_now = min(self.ticks.values())
+        """A tick of a clock topic that is followed but not recorded."""
+        tick = leading_time_ns(data)
+        if tick is not None:
+            self._tick(topic, tick)
+
+    def _tick(self, topic: str, tick: int) -> None:
+        """A clock topic's tick moves sim time: the slowest clock topic's newest tick."""
+        if tick > self.ticks[topic]:
+            self.ticks[topic] = tick
+            self.sim_now = min(self.ticks.values())
 
     def publish_status(self) -> None:
         st = DiagnosticStatus()
@@ -215,7 +219,7 @@ class RecorderNode(Node):
                      KeyValue(key="failure", value=self.failure)]
         arr = DiagnosticArray()
         if self.sim:      # every stamp of a sim-mode log is sim time, so that it replays by its stamps
-            arr.header.stamp.sec, arr.header.stamp.nanosec = divmod(self.sim_now, 1_000_000_000)
+            set_stamp(arr.header.stamp, self.sim_now)
         else:
             arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [st]

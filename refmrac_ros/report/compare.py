@@ -174,12 +174,12 @@ def plot_compare(out: Path, runs: list[Trajectory], title: str = "") -> list[Pat
     moved (``||theta(t) - theta(0)||``), ``rho(t)``, and the two estimates
     the runs share that move most (relative to their size).
     """
-    from refmrac_ros.report.plots import _pyplot, relative_motion, save_figure, wrap_title
+    from refmrac_ros.report.plots import _pyplot, relative_motion, save_figure
 
     plt = _pyplot()
     paths = []
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8.0, 6.5), sharex=True)
-    a1.set_title(wrap_title(title or "tracking error"))
+    a1.set_title(title or "tracking error")
     for tr in runs:
         a1.plot(tr.t, tr.e, lw=0.9, label=tr.label)
         a2.semilogy(tr.t, np.maximum(np.abs(tr.e), 1e-12), lw=0.7, label=tr.label)
@@ -195,7 +195,7 @@ def plot_compare(out: Path, runs: list[Trajectory], title: str = "") -> list[Pat
     picked = [shared[j] for j in np.argsort(-motion, kind="stable")[:2] if motion[j] > 0]
     fig, axes = plt.subplots(2, 2, figsize=(10.0, 6.5), sharex=True)
     axes = axes.reshape(-1)
-    fig.suptitle(wrap_title(title or "estimates", 100))
+    fig.suptitle(title or "estimates")
     for tr in runs:
         axes[0].plot(tr.t, np.linalg.norm(tr.theta - tr.theta[0], axis=1), lw=0.9, label=tr.label)
         axes[1].plot(tr.t, tr.rho, lw=0.9, label=tr.label)

@@ -10,10 +10,6 @@ from refmrac_ros.files import open_output
 
 #: How many estimates ``estimates.png`` draws one by one (the ones that move most); the rest as a norm.
 MOVING_ESTIMATES = 4
-#: Characters per title line: a title wider than the figure would be cut off at its edges.
-TITLE_CHARS = 80
-
-
 def _pyplot():
     import matplotlib
 
@@ -23,19 +19,6 @@ def _pyplot():
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def wrap_title(title: str, width: int = TITLE_CHARS) -> str:
-    """``title`` broken into lines of at most ``width`` characters (never clipped by the figure's edges)."""
-    import textwrap
-
-    return "\n".join(textwrap.wrap(title, width)) or title
-
-
-def _two_panels(plt, title: str):
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True)
-    a1.set_title(wrap_title(title))
-    return fig, a1, a2
 
 
 def fit_titles(fig) -> None:
@@ -120,7 +103,7 @@ def plot_tracking(path: Path, t, e, y, y_m, title: str, t_y=None, events: dict[s
     """
     plt = _pyplot()
     fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(7.5, 8.0), sharex=True, height_ratios=(1.0, 1.0, 1.2))
-    a1.set_title(wrap_title(title))
+    a1.set_title(title)
     a1.plot(t, e, lw=1.0)
     a1.set_ylabel("e(t) = y - y_m (rad)")
     e = np.asarray(e, dtype=float)
@@ -230,7 +213,7 @@ def plot_estimates(path: Path, t, theta, theta_names, u, u_m, title: str, t_u=No
     ax_u.set_ylabel("elevator input")
     for ax in axes[:-1]:
         ax.tick_params(labelsize=8)
-    fig.suptitle(wrap_title(title, 95))
+    fig.suptitle(title)
     return save_figure(plt, fig, axes, path)
 
 
@@ -242,7 +225,7 @@ def plot_formation(path: Path, t, y_m, y: dict, e: dict, theta: dict, title: str
     """
     plt = _pyplot()
     fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(7.5, 8.5), sharex=True)
-    a1.set_title(wrap_title(title))
+    a1.set_title(title)
     for name in y:
         a1.semilogy(t, np.maximum(np.abs(e[name]), 1e-12), lw=0.8, label=name)
         a2.plot(t, y[name], lw=0.9, label=name)

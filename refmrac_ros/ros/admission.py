@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 #: Wall mode: how far ahead of the node's clock a stamp may be (nodes of a run share one machine's clock).
 FUTURE_TOLERANCE_NS = 50_000_000
-#: Wall mode, clocks of other hosts: the samples whose ``stamp - now`` the offset is the median of.
+#: Wall mode, clocks of other hosts: how many samples' ``stamp - now`` the offset is estimated from.
 OFFSET_WINDOW = 64
 
 

@@ -30,7 +30,7 @@ from refmrac_ros.params import (
     run_id_of,
     steps_of,
 )
-from refmrac_ros.ros.messages import lost_of, period_ns, stamp_ns
+from refmrac_ros.ros.messages import lost_of, period_ns, set_stamp, stamp_ns
 from refmrac_ros.ros.node import declare_params, run_node  # noqa: F401  (run_node re-exported)
 from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, LATCHED_QOS, LOST_TOPIC, START_TOPIC, sample_topics
 
@@ -276,7 +276,7 @@ class SampleNode(Node):
         st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         arr = DiagnosticArray()
         if self.clock_mode == "sim":   # the node's sample time: every stamp of a sim-mode log is sim time
-            arr.header.stamp.sec, arr.header.stamp.nanosec = divmod(self.k * self.h_ns, 1_000_000_000)
+            set_stamp(arr.header.stamp, self.k * self.h_ns)
         else:
             arr.header.stamp = self.get_clock().now().to_msg()
         arr.status = [st]

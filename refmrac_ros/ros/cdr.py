@@ -118,6 +118,16 @@ class JointStateCodec:
         return stamp, tuple(pos[:self.size])
 
 
+def leading_time_ns(data: bytes) -> int | None:
+    """The ``builtin_interfaces/Time`` a serialized message starts with (a Header's stamp, a Clock's time),
+    in ns; None if the message is too short to hold one.
+    """
+    if len(data) < 4 + _STAMP.size:
+        return None
+    sec, nsec = _STAMP.unpack_from(data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
 def decode_joint_state(data: bytes) -> tuple[int, list[str], list[float]]:
     """General decoder: ``(stamp_ns, names, positions)`` of any serialized JointState."""
     stamp, _, names, pos = decode_joint_state_full(data)

@@ -86,9 +86,7 @@ class Peer:
         if d is None:
             return
         if d.get("kind") == "ping":
-            self._ping.publish(String(data=json.dumps({"run_id": self.me["run_id"], "side": self.me["side"],
-                                                       "kind": "pong", "to": d["side"], "seq": d["seq"],
-                                                       "t1": d["t1"], "t2": now, "t3": time.time_ns()})))
+            self._send_ping("pong", to=d["side"], seq=d["seq"], t1=d["t1"], t2=now, t3=time.time_ns())
         elif d.get("kind") == "pong" and d.get("to") == self.me["side"]:
             self.pongs.append((int(d["t1"]), int(d["t2"]), int(d["t3"]), now))
 
@@ -118,12 +116,15 @@ class Peer:
         return self.heard is not None and time.monotonic() - self.heard > LOST_AFTER_S
 
     # -- heartbeat and clock -----------------------------------------------------------------
+    def _send_ping(self, kind: str, **extra) -> None:
+        self._ping.publish(String(data=json.dumps({"run_id": self.me["run_id"], "side": self.me["side"],
+                                                   "kind": kind, **extra})))
+
     def beat(self) -> None:
         now = time.monotonic()
         if now - self._last_beat >= BEAT_S:
             self._last_beat = now
-            self._ping.publish(String(data=json.dumps({"run_id": self.me["run_id"], "side": self.me["side"],
-                                                       "kind": "beat"})))
+            self._send_ping("beat")
         if now - self._said_at >= REPEAT_S:
             # Said again now and then: a reader that matched without receiving the latched copy still hears it.
             self._said_at = now
@@ -136,8 +137,7 @@ class Peer:
         for _ in range(pings):
             self._seq += 1
             want = len(self.pongs) + 1
-            self._ping.publish(String(data=json.dumps({"run_id": self.me["run_id"], "side": self.me["side"],
-                                                       "kind": "ping", "seq": self._seq, "t1": time.time_ns()})))
+            self._send_ping("ping", seq=self._seq, t1=time.time_ns())
             t_sent = time.monotonic()
             while len(self.pongs) < want and time.monotonic() - t_sent < 0.5 and time.monotonic() < deadline:
                 spin(0.005)
