@@ -54,6 +54,9 @@ MAX_PARTICIPANTS = 32
 
 #: How long a side of a run split across hosts waits for the other side to come up (s).
 OTHER_SIDE_TIMEOUT_S = 120.0
+#: How long a side that stops a split run stays to be heard by the other side (s): its nodes may not
+#: have discovered this side's yet when this side saw theirs, or it would wait for them in vain.
+TELL_OTHER_SIDE_S = 10.0
 
 
 class Orchestrator:
@@ -214,9 +217,9 @@ class Orchestrator:
             raise
         except RunError as exc:
             summary.error = str(exc)
-            if self.peer is not None:
+            if self.peer is not None and monitor is not None:
                 with contextlib.suppress(Exception):
-                    self.peer.say("abort", why=str(exc))
+                    self._tell_other_side(monitor, "abort", why=str(exc))
             raise
         finally:
             summary.resources = {c.name: c.usage() for c in self.children if c.alive()}
@@ -315,7 +318,21 @@ class Orchestrator:
         why = self.peer.disagreement(self.every_role)
         if why:
             raise RunError(f"refusing to start: {why}")
+        self._check_other_side(0, lost=False)    # not yet beating while it starts its nodes
         return self.peer.other is not None
+
+    def _tell_other_side(self, mon: Monitor, kind: str, **extra) -> None:
+        """A split run's side that stops (``abort`` with why, or ``done``): say so, and stay until the other
+        side has heard it (it says abort or done too, or is lost), at most :data:`TELL_OTHER_SIDE_S`.
+        """
+        peer = self.peer
+        peer.say(kind, **extra)
+        if peer.other is None:
+            return                              # never heard from: nobody to tell
+        deadline = time.monotonic() + TELL_OTHER_SIDE_S
+        while time.monotonic() < deadline and peer.kind() not in ("abort", "done") and not peer.lost():
+            peer.beat()
+            mon.spin(0.05)
 
     def _start_split(self, mon: Monitor, summary: RunSummary) -> None:
         """Start both sides together: the side with the controller measures the other side's clock,
@@ -352,7 +369,8 @@ class Orchestrator:
         t0 = time.monotonic()
         # A split run's other side may be started a while later, by hand on another host.
         timeout = max(self.discovery_timeout, OTHER_SIDE_TIMEOUT_S) if self.split else self.discovery_timeout
-        while not (mon.discovered(self.node_names()) and self._other_side_ready()):
+        # The other side first: a disagreement or its abort is named even before every node is discovered.
+        while not (self._other_side_ready() and mon.discovered(self.node_names())):
             self._poll(mon)
             if time.monotonic() - t0 > timeout:
                 other = ""
@@ -412,10 +430,10 @@ class Orchestrator:
         self.after_done(mon)
         self._summarize(mon, summary)
         if self.peer is not None:
-            self.peer.say("done", samples=summary.samples)      # the other side stops its nodes
+            self._tell_other_side(mon, "done", samples=summary.samples)      # the other side stops its nodes
 
-    def _check_other_side(self, samples: int) -> None:
-        """A split run: the heartbeat, and the other side's loss or abort as a named error."""
+    def _check_other_side(self, samples: int, lost: bool = True) -> None:
+        """A split run: the heartbeat (with ``lost``), and the other side's loss or abort as a named error."""
         peer = self.peer
         if peer is None:
             return
@@ -423,7 +441,7 @@ class Orchestrator:
         who = f"the other side ({', '.join(other.get('roles', []))} on {other.get('host', '?')})"
         if other.get("kind") == "abort":
             raise RunError(f"{who} stopped the run at sample {samples}: {other.get('why', '?')}")
-        if peer.lost():
+        if lost and peer.lost():
             held = " (this side's controller held its output, adaptation frozen)" if self.starter else ""
             raise RunError(f"{who} was lost at sample {samples}: no word from it for "
                            f"{time.monotonic() - peer.heard:.1f} s{held}")
@@ -440,6 +458,12 @@ class Orchestrator:
                 last_print = time.monotonic()
                 self._print_progress(mon, samples, time.monotonic() - t_start)
         self._summarize(mon, summary)
+        # The answer the other side waits for before it leaves (else for TELL_OTHER_SIDE_S); a short spin
+        # lets it cross (resent if the link drops it).
+        self.peer.say("done", samples=summary.samples)
+        t_end = time.monotonic() + 0.3
+        while time.monotonic() < t_end:
+            mon.spin(0.05)
 
     def _summarize(self, mon: Monitor, summary: RunSummary) -> None:
         summary.published = self.published(mon)

@@ -9,8 +9,13 @@ the leader's model.
   that sample has arrived (the stamps carry the sample time).
 * ``wall``: ticks on its own timer half a period after the others and uses
   the newest samples; an input older than ``stale_periods`` periods is
-  stale (the output is held and adaptation frozen); a tick without a new
-  follower sample counts as missed.
+  stale (the output is held and adaptation frozen); a period without a new
+  follower sample is stepped on the held one (stale), and a follower sample
+  never used counts as missed.
+
+The event counters stop with the last step: samples that arrive after it
+are not used and not counted, so the last diagnostics sample and the final
+status agree.
 """
 
 from __future__ import annotations
@@ -155,6 +160,8 @@ class ControllerNode(SampleNode):
 
     # -- inputs -------------------------------------------------------------------
     def on_sample(self, key: str, data: bytes) -> None:
+        if self.done:
+            return          # after the last step: not used, not counted (see the module docstring)
         try:
             ts, values = self.codecs[key].decode(data)
         except ForeignSampleError as exc:
