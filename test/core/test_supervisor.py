@@ -54,7 +54,8 @@ def test_a_discarded_step_also_restores_the_least_squares_covariance():
         y_m, u_m, _ = leader.step()
         plant.advance(sup.step(plant.output(), y_m, u_m))
     assert not np.array_equal(sup.ctrl.P, sup.ctrl.P0)          # it has learnt something
-    sup.ctrl.P[:] *= 1e300          # u stays finite, but the step overflows theta (and P)
+    with np.errstate(over="ignore"):       # the overflow is the point: some entries become inf
+        sup.ctrl.P[:] *= 1e300      # u stays finite, but the step overflows theta (and P)
     P = sup.ctrl.P.copy()
     y_m, u_m, _ = leader.step()
     assert math.isfinite(sup.step(plant.output() + 1.0, y_m, u_m)) and sup.counters.nonfinite_u == 1
