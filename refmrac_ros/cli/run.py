@@ -330,7 +330,8 @@ class Orchestrator:
         if peer.other is None:
             return                              # never heard from: nobody to tell
         deadline = time.monotonic() + TELL_OTHER_SIDE_S
-        while time.monotonic() < deadline and peer.kind() not in ("abort", "done") and not peer.lost():
+        while (time.monotonic() < deadline and peer.kind() not in ("abort", "done") and not peer.lost()
+               and self.interrupted is None):      # Ctrl-C: leave now
             peer.beat()
             mon.spin(0.05)
 
