@@ -44,6 +44,8 @@ Figure 1: ``./scripts/bench sim``).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from refmrac_ros.core.lti import expm
@@ -226,3 +228,38 @@ def _regressor_map(ctx: dict, tau: float, derivative: bool) -> tuple[np.ndarray,
     # d omega / dt = Cw (A z + B s) + Dw ds/dt; held channels have zero slope inside a period.
     Sd_dot, Sa_dot = inputs((0.0, 1.0, tau), with_held=False)
     return Cw @ (A @ Za + B @ Sa) + Dw @ Sa_dot, Cw @ (A @ Zs + B @ Sd) + Dw @ Sd_dot
+
+
+def held_input_floor(k_p: float, slope: float, h: float, n_star: int) -> float:
+    """The least max ``|e(t)|`` over one period that *any* input held over the period leaves.
+
+    Inside a period the tracking error obeys ``P_m(d/dt) e = k_p (u_k - w(t))``
+    (``e = rho* W_m[u - theta*^T omega]``, eq. (4.8), ``rho* = k_p``, ``W_m = 1/P_m`` monic), with
+    ``u_k`` held and ``w = theta*^T omega`` smooth inside the period with slope ``slope``. In the time
+    ``s`` since the sample, the error's term of degree ``n* + 1`` is ``-k_p slope s^(n*+1) / (n*+1)!``
+    whatever ``u_k`` and the error's state at the sample; those set only the lower degrees. No
+    polynomial of degree ``m`` with leading coefficient ``c`` stays below ``2 |c| (h/4)^m`` in
+    magnitude on an interval of length ``h`` (Chebyshev), so, to leading order in ``h``,
+
+        max |e| >= 2 |k_p slope| (h/4)^(n*+1) / (n*+1)!
+
+    A floor of ``O(h^(n*+1))``: ``O(h^2)`` for ``n* = 1`` (docs/sampled_design.md, "Limits").
+
+    Parameters
+    ----------
+    k_p : float
+        High-frequency gain of the follower, ``c A^(n*-1) b``.
+    slope : float
+        Slope of the control that tracks exactly, ``d/dt theta*^T omega`` (units of ``u`` per s).
+    h : float
+        Sample period (s).
+    n_star : int
+        Relative degree of the follower.
+
+    Returns
+    -------
+    float
+        The bound, in the units of ``y``.
+    """
+    m = n_star + 1
+    return 2.0 * abs(k_p * slope) * (h / 4.0) ** m / math.factorial(m)

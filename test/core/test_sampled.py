@@ -9,6 +9,7 @@ table (``./scripts/bench sampled``) shows the measured values.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -23,7 +24,7 @@ from refmrac_ros.core.laws import GRADIENT, LEAST_SQUARES
 from refmrac_ros.core.lti import StateSpace, poly_from_roots
 from refmrac_ros.core.random_models import random_leader_follower
 from refmrac_ros.core.reference import Reference
-from refmrac_ros.core.sampled import check_rate
+from refmrac_ros.core.sampled import check_rate, held_input_floor
 from refmrac_ros.core.simulate import simulate
 from refmrac_ros.core.systems import Leader, Plant
 from refmrac_ros.errors import AssumptionError, ConfigError
@@ -97,6 +98,43 @@ def test_nominal_floor_at_10_hz(nominal_floors):
     for seed, (_plant, _leader, f) in nominal_floors.items():
         assert f["sampled", 10] * 15 <= f["continuous", 10], (seed, f)
         assert f["sampled", 10] < 5e-3, (seed, f)
+
+
+@pytest.mark.parametrize("m", [2, 3, 4])
+def test_the_held_input_floor_is_chebyshevs_least_maximum(m):
+    # Of the polynomials c s^m + (lower degrees) on [0, h], the shifted Chebyshev polynomial has the least
+    # max |.|, 2 |c| (h/4)^m; moving its lower coefficients only raises it (equioscillation).
+    h, c = 0.1, 3.0
+    s = np.linspace(0.0, h, 4001)
+    cheb = c * 2 * (h / 4) ** m * np.polynomial.chebyshev.Chebyshev.basis(m)(2 * s / h - 1)
+    assert np.polynomial.polynomial.polyfit(s, cheb, m)[m] == pytest.approx(c)
+    least = held_input_floor(k_p=-0.5, slope=-2 * c * math.factorial(m), h=h, n_star=m - 1)
+    assert np.max(np.abs(cheb)) == pytest.approx(least, rel=1e-6)
+    rng = np.random.default_rng(m)
+    for _ in range(200):
+        lower = np.polynomial.polynomial.polyval(s, rng.normal(0, 0.3 * least, m) / h ** np.arange(m))
+        assert np.max(np.abs(cheb + lower)) >= least * (1 - 1e-9)
+
+
+def test_no_held_input_beats_the_floor_of_n_star_1_and_the_sampled_design_comes_near_it():
+    """n* = 1: an O(h^2) floor is what any input held over each period leaves (held_input_floor)."""
+    seen = 0
+    for seed in SEEDS:
+        plant, leader = random_case(seed)
+        if plant.relative_degree != 1:
+            continue
+        seen += 1
+        k_p = plant.markov(0)
+        for rate in (10, 100):
+            r = closed_loop(plant, leader, "sampled", rate)
+            slope = float(np.max(np.abs(np.diff(np.asarray(r.u).ravel()[50 * rate:])))) * rate
+            bound = held_input_floor(k_p, slope, 1.0 / rate, 1) / float(np.max(np.abs(r.y_m)))
+            f = floor(r, 50.0)
+            # Measured 1.1x to 1.3x the bound behind the second-order leader (seed 8), 18x to 26x behind the
+            # first-order ones (seeds 2, 11: their y_m's slope jumps too); an O(h) floor would be 100x more.
+            assert 0.8 * bound <= f <= 30 * bound, (seed, rate, f, bound)
+            assert floor(closed_loop(plant, leader, "continuous", rate), 50.0) >= 0.8 * bound
+    assert seen >= 2
 
 
 def test_floor_falls_as_h_cubed_for_output_feedback_and_h_squared_for_state_feedback():
