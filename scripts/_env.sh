@@ -22,6 +22,9 @@ warm_stamp="$ROOT/refmrac_ros/core/__pycache__/.refmrac-warm"
 warm_want="$({ cat "$ROOT"/refmrac_ros/core/*.py; echo "$want"; } | sha256sum | cut -d' ' -f1)"
 if [ ! -f "$warm_stamp" ] || [ "$(cat "$warm_stamp")" != "$warm_want" ]; then
   echo "[setup] compiling the numba kernels (once, about a minute)" >&2
+  # numba checks only the defining file of a cached function, not the kernels inlined into it:
+  # a changed kernels.py would leave simulate's loop running the old step. Start from nothing.
+  find "$ROOT/refmrac_ros" -path '*/__pycache__/*' \( -name '*.nbi' -o -name '*.nbc' \) -delete
   "$VENV/bin/python" -m refmrac_ros.cli.warmup
   mkdir -p "$(dirname "$warm_stamp")" && echo "$warm_want" > "$warm_stamp"
 fi
