@@ -58,6 +58,11 @@ M_LAW, M_KBAR, M_RHO_IMPLICIT, M_RESET, M_FORGET, M_PMAX, M_KAPPA_MIN = range(7,
 #: default, always takes the full product.
 M_GAMMA_DIAGONAL = 14
 N_MODS = 15
+#: The sampled design (:mod:`refmrac_ros.core.sampled`): the bound on ``theta^T d`` (``d``: how its
+#: ``omega_hat`` depends on the ``u`` it sets, ``O(h)``; at ``theta*`` below 0.16 on every studied case at
+#: 10 Hz) above which :func:`controller_step` takes ``u_{k-1}`` for the coming ``u`` instead of dividing
+#: by ``1 - theta^T d``.
+MAX_U_COUPLING = 0.5
 
 
 @kernel
@@ -168,6 +173,7 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
         z[i] = tmp[i]
     nt = theta.shape[0]
     u = 0.0
+    du = 0.0
     tz = 0.0
     zz = 0.0
     for i in range(nt):
@@ -179,12 +185,22 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
             accz += Cz[i, j] * z[j]
         for q in range(nz[o_d + i], nz[o_d + i + 1]):
             j = nz[o_d + nt + 1 + q]
-            acc += Dw[i, j] * s_now[j]
+            acc += Dw[i, j] * s_now[j]          # s_now[0] = 0: the column of u adds nothing yet
+            if j == 0:
+                du += theta[i] * Dw[i, 0]
         omega[i] = acc
         zeta[i] = accz
         u += theta[i] * acc
         tz += theta[i] * accz
         zz += accz * accz
+    if du != 0.0:
+        # The sampled design's omega_hat depends on the u it sets (its prediction over the coming period
+        # holds u_k): u = theta^T (omega_0 + d u), solved exactly; d = O(h). Far from theta* (theta^T d
+        # above MAX_U_COUPLING) the last u stands in for the coming one. The continuous design has d = 0.
+        u_pred = u / (1.0 - du) if du < MAX_U_COUPLING else s_prev[0]
+        for i in range(nt):
+            omega[i] += Dw[i, 0] * u_pred
+        u = u_pred if du < MAX_U_COUPLING else u + du * u_pred
     wv = 0.0
     for j in range(N):
         wv += cv[j] * z[j]

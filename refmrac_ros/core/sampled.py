@@ -11,7 +11,7 @@ alternatives that were measured and rejected, and the limits are in
 Three changes against the continuous design (:func:`build_filter_bank`):
 
 1. **Filter states.**  Between samples the measured signals ``y, y_m, x,
-   x_m`` are interpolated by the parabola through the last three samples
+   x_m`` are interpolated by the cubic through the last four samples
    (not the straight line of the first-order hold), and the filters
    ``dz/dt = A z + B s(t)`` are integrated exactly under it.  The held
    signals ``u``, ``u_m`` stay exact zero-order holds.
@@ -23,8 +23,10 @@ Three changes against the continuous design (:func:`build_filter_bank`):
    (the mean by Simpson's rule, ``omega'`` the slope inside a period)
    evaluated on the regressor predicted over the coming period and
    reconstructed over the last one: measured signals follow their
-   parabola, ``u_m`` is held (as the leader holds it), and ``u`` is
-   extrapolated linearly from ``u_{k-1}, u_{k-2}``.  This weight makes the
+   cubic, ``u_m`` is held (as the leader holds it), and ``u`` is the
+   ``u_k`` being set.  ``omega_hat_k`` is affine in ``u_k``
+   (``omega_0 + d u_k``, ``d = O(h)``), so the kernel solves
+   ``u_k = theta^T omega_0 / (1 - theta^T d)`` exactly.  This weight makes the
    piecewise-constant ``u`` act through ``W_m`` like the continuous
    ``v(t)`` up to ``O(h^3)`` even though ``u`` and ``u_m`` make the slopes
    of the filtered signals jump at every sample (derivation (S1) in the
@@ -44,40 +46,60 @@ Figure 1: ``./scripts/bench sim``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
+from refmrac_ros.core.kernels import MAX_U_COUPLING  # noqa: F401  (re-exported: the kernel's bound on theta^T d)
 from refmrac_ros.core.lti import expm
 from refmrac_ros.errors import AssumptionError
 
 #: Sample period times the fastest filter pole above which the parabolic
 #: interpolation and prediction are no longer accurate (see :func:`check_rate`).
 MAX_H_POLE = 0.5
+#: Degree of the polynomial through the last samples of the measured signals (the cubic through
+#: four samples; the parabola, 2, left a floor 2 to 30 times higher at 10 Hz, docs/sampled_design.md).
+MEASURED_DEGREE = 3
 
 
-def polynomial_input_response(A: np.ndarray, B: np.ndarray, tau: float) -> tuple[np.ndarray, ...]:
-    """Exact response of ``dz/dt = A z + B w(t)`` to a quadratic input over ``tau``.
+def polynomial_input_response(A: np.ndarray, B: np.ndarray, tau: float,
+                              degree: int = 2) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Exact response of ``dz/dt = A z + B w(t)`` to a polynomial input over ``tau``.
 
-    With ``w(t) = w0 + w1 t + w2 t^2 / 2`` on ``[0, tau]``,
-    ``z(tau) = Phi z(0) + E0 w0 + E1 w1 + E2 w2``.
+    With ``w(t) = sum_j w_j t^j / j!`` (``j = 0 .. degree``) on ``[0, tau]``,
+    ``z(tau) = Phi z(0) + sum_j E_j w_j``, read off one matrix exponential of
+    the augmented generator (Van Loan).  ``tau < 0`` runs it backwards.
 
     Returns
     -------
-    Phi, E0, E1, E2 : ndarrays, shapes (N, N), (N, m), (N, m), (N, m)
+    Phi : ndarray, shape (N, N)
+    E : list of ``degree + 1`` ndarrays, shape (N, m)
     """
     N, m = B.shape
-    M = np.zeros((N + 3 * m, N + 3 * m))
+    K = degree + 1
+    M = np.zeros((N + K * m, N + K * m))
     M[:N, :N] = A
     M[:N, N:N + m] = B
-    M[N:N + m, N + m:N + 2 * m] = np.eye(m)
-    M[N + m:N + 2 * m, N + 2 * m:] = np.eye(m)
+    for j in range(K - 1):
+        M[N + j * m:N + (j + 1) * m, N + (j + 1) * m:N + (j + 2) * m] = np.eye(m)
     E = expm(M * tau)
-    return E[:N, :N], E[:N, N:N + m], E[:N, N + m:N + 2 * m], E[:N, N + 2 * m:]
+    return E[:N, :N], [E[:N, N + j * m:N + (j + 1) * m] for j in range(K)]
+
+
+def taylor_weights(nodes: np.ndarray | list[float], h: float) -> np.ndarray:
+    """Derivatives at ``t = 0`` of the polynomial through samples at ``t_i = nodes_i h``.
+
+    Returns ``W`` of shape (K, K) with ``w_j = sum_i W[j, i] s_i`` the ``j``-th
+    derivative of the interpolating polynomial of degree ``K - 1``.
+    """
+    t = np.asarray(nodes, dtype=float) * h
+    V = np.array([[ti ** j / math.factorial(j) for j in range(len(t))] for ti in t])
+    return np.linalg.inv(V)
 
 
 def check_rate(A: np.ndarray, h: float) -> None:
-    """Refuse a sample period too long for the parabolic interpolation of the filters.
+    """Refuse a sample period too long for the polynomial interpolation of the filters.
 
     The interpolation and the prediction assume the signals are smooth on
     the scale of ``h``; the filters' own poles set that scale.  Raises
@@ -90,6 +112,18 @@ def check_rate(A: np.ndarray, h: float) -> None:
         raise AssumptionError(
             "rate", f"design: sampled needs rate >= {need:.3g} Hz for filter poles up to {fastest:.3g} rad/s "
                     f"(h * |pole| <= {MAX_H_POLE}); raise the rate or choose slower P_m, Lambda, Lambda_e")
+
+
+@dataclasses.dataclass(frozen=True)
+class _Layout:
+    """Where the sample history sits in the augmented state (see :func:`sampled_matrices`)."""
+
+    N: int            # filter states
+    m: int            # measured channels
+    H: tuple          # H[i]: first index of s_{k-1-i}[measured], i = 0 .. MEASURED_DEGREE - 1
+    U1: int           # u_{k-1}
+    UM1: int          # u_m(k-1)
+    Na: int           # size of the augmented state
 
 
 def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarray, h: float,
@@ -109,51 +143,58 @@ def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarra
     held : list of int
         Channels held over each period (``u, v, u_m``); ``ch_u`` among them.
     ch_u : int
-        The control channel (extrapolated for the prediction).
+        The control channel (the value being set, held over the coming period).
     ch_um : int
         The leader's input channel (held by the leader; its last value is kept).
 
     Returns
     -------
     dict with ``Phi, G0, G1`` (update of the augmented state
-    ``[z, s_{k-1}[measured], s_{k-2}[measured], u_{k-1}, u_{k-2}, u_m(k-1)]``),
-    ``Cw, Dw`` (``omega_hat``) and ``N`` (the filter part's size).
+    ``[z, s_{k-1}[measured], ..., s_{k-p}[measured], u_{k-1}, u_m(k-1)]``, ``p = MEASURED_DEGREE``),
+    ``Cw, Dw`` (``omega_hat = Cw aug + Dw s``, affine in ``u_k`` through the column ``Dw[:, ch_u]``)
+    and ``N``, ``Na``.
     """
     check_rate(A, h)
     N, ns = B.shape
     m = len(measured)
-    H1, H2, U1, U2, UM1 = N, N + m, N + 2 * m, N + 2 * m + 1, N + 2 * m + 2
-    Na = N + 2 * m + 3
+    p = MEASURED_DEGREE
+    H = tuple(N + i * m for i in range(p))
+    lay = _Layout(N=N, m=m, H=H, U1=N + p * m, UM1=N + p * m + 1, Na=N + p * m + 2)
+    Na = lay.Na
     meas = np.asarray(measured, dtype=int)
     Phi = np.zeros((Na, Na))
     G0 = np.zeros((Na, ns))
     G1 = np.zeros((Na, ns))
 
-    # 1. Update over [t_{k-1}, t_k]: parabola through s_{k-2}, s_{k-1}, s_k (nodes -h, 0, h).
-    P, E0, E1, E2 = polynomial_input_response(A, B, h)
+    # 1. Update over [t_{k-1}, t_k] under the polynomial through s_{k-p}, ..., s_k
+    #    (nodes h, 0, -h, ..., -(p-1) h from t_{k-1}); s_k and s_{k-1} are the kernel's inputs,
+    #    older samples come from the history of the previous state (H[i] holds s_{k-2-i} then).
+    P, E = polynomial_input_response(A, B, h, p)
     Phi[:N, :N] = P
     for c in held:
-        G0[:N, c] = E0[:, c]
-    Em2 = -E1[:, meas] / (2 * h) + E2[:, meas] / h ** 2      # coefficient of s_{k-2}
-    Em1 = E0[:, meas] - 2 * E2[:, meas] / h ** 2             # of s_{k-1}
-    Ek = E1[:, meas] / (2 * h) + E2[:, meas] / h ** 2        # of s_k
-    Phi[:N, H1:H1 + m] = Em2          # H1 of the previous state holds s_{k-2}
-    G0[:N, meas] += Em1
-    G1[:N, meas] = Ek
-    # History: H1 <- s_{k-1}, H2 <- old H1 = s_{k-2}; U1 <- u_{k-1}, U2 <- old U1 = u_{k-2}.
-    G0[H1 + np.arange(m), meas] = 1.0
-    Phi[H2:H2 + m, H1:H1 + m] = np.eye(m)
-    G0[U1, ch_u] = 1.0
-    Phi[U2, U1] = 1.0
-    G0[UM1, ch_um] = 1.0
+        G0[:N, c] = E[0][:, c]
+    W = taylor_weights([1.0] + [-float(i) for i in range(p)], h)
+    for i in range(p + 1):
+        coef = sum(W[j, i] * E[j][:, meas] for j in range(p + 1))
+        if i == 0:
+            G1[:N, meas] = coef
+        elif i == 1:
+            G0[:N, meas] += coef
+        else:
+            Phi[:N, H[i - 2]:H[i - 2] + m] = coef
+    # History shifts: H[0] <- s_{k-1}, H[i] <- old H[i-1]; U1 <- u_{k-1}, UM1 <- u_m(k-1).
+    G0[H[0] + np.arange(m), meas] = 1.0
+    for i in range(1, p):
+        Phi[H[i]:H[i] + m, H[i - 1]:H[i - 1] + m] = np.eye(m)
+    G0[lay.U1, ch_u] = 1.0
+    G0[lay.UM1, ch_um] = 1.0
 
-    # 2. The regressor along the parabola through s_{k-2}, s_{k-1}, s_k (nodes -2h, -h, 0 from t_k),
-    # as a linear map of the state just updated; see _regressor_map.
+    # 2. omega_hat_k of (S1) as a linear map of the state just updated; see _regressor_map.
     ctx = dict(A=A, B=B, Cw=Cw, Dw=Dw, h=h, meas=meas, held=[c for c in held if c != ch_u], ch_u=ch_u,
-               ch_um=ch_um, N=N, Na=Na, H1=H1, H2=H2, U1=U1, U2=U2, UM1=UM1)
+               ch_um=ch_um, lay=lay, W=taylor_weights([-float(i) for i in range(p + 1)], h))
     Cw_hat = np.zeros((Cw.shape[0], Na))
     Dw_hat = np.zeros_like(Dw)
-    # Mean over the coming period (Simpson: exact for the parabola's cubic part of v).
+    # Mean over the coming period (Simpson: exact for the cubic part of v).
     for weight, tau in ((1.0 / 6, 0.0), (4.0 / 6, h / 2), (1.0 / 6, h)):
         Cm, Dm = _regressor_map(ctx, tau, derivative=False)
         Cw_hat += weight * Cm
@@ -163,51 +204,50 @@ def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarra
         Cm, Dm = _regressor_map(ctx, tau, derivative=True)
         Cw_hat += weight * Cm
         Dw_hat += weight * Dm
-    # The kernel zeroes s_now[u] and s_now[v] before computing u; no column may use them.
-    Dw_hat[:, ch_u] = 0.0
+    # Dw_hat[:, ch_u] = d: the kernel solves u_k = theta^T (omega_hat|_{u_k = 0} + d u_k) for u_k.
     return {"Phi": Phi, "G0": G0, "G1": G1, "Cw": Cw_hat, "Dw": Dw_hat, "N": N, "Na": Na}
 
 
 def _regressor_map(ctx: dict, tau: float, derivative: bool) -> tuple[np.ndarray, np.ndarray]:
     """``omega(t_k + tau)`` (or its time derivative) as ``C aug_k + D s_k``.
 
-    Measured channels follow the parabola through ``s_{k-2}, s_{k-1}, s_k``;
+    Measured channels follow the polynomial through ``s_{k-p}, ..., s_k``;
     for ``tau >= 0`` the held channels take their values over the coming
-    period (``u_hat = 2 u_{k-1} - u_{k-2}``, ``u_m(k)``), for ``tau < 0``
-    those of the last period (``u_{k-1}``, ``u_m(k-1)``).
+    period (``u_k`` itself, which the kernel solves for, and ``u_m(k)``),
+    for ``tau < 0`` those of the last period (``u_{k-1}``, ``u_m(k-1)``).
     """
-    A, B, Cw, Dw, h = ctx["A"], ctx["B"], ctx["Cw"], ctx["Dw"], ctx["h"]
-    meas, N, Na = ctx["meas"], ctx["N"], ctx["Na"]
-    H1, H2, U1, U2, UM1 = ctx["H1"], ctx["H2"], ctx["U1"], ctx["U2"], ctx["UM1"]
+    A, B, Cw, Dw = ctx["A"], ctx["B"], ctx["Cw"], ctx["Dw"]
+    meas, lay, W = ctx["meas"], ctx["lay"], ctx["W"]
+    N, Na, m, H = lay.N, lay.Na, lay.m, lay.H
     ch_u, ch_um = ctx["ch_u"], ctx["ch_um"]
     ns = B.shape[1]
-    m = len(meas)
-    # Parabola coefficients w0, w1, w2 (value, slope, curvature at t_k) per sample s_k, s_{k-1}, s_{k-2}.
-    w_now = (1.0, 3.0 / (2 * h), 1.0 / h ** 2)
-    w_h1 = (0.0, -4.0 / (2 * h), -2.0 / h ** 2)
-    w_h2 = (0.0, 1.0 / (2 * h), 1.0 / h ** 2)
-    P, E0, E1, E2 = polynomial_input_response(A, B, tau)
+    p = W.shape[0] - 1
+    P, E = polynomial_input_response(A, B, tau, p)
     # channel -> (weight of s_k, {aug index: weight})
     held_map: dict[int, tuple[float, dict[int, float]]] = {c: (1.0, {}) for c in ctx["held"]}
     if tau >= 0:
-        held_map[ch_u] = (0.0, {U1: 2.0, U2: -1.0})
+        held_map[ch_u] = (1.0, {})           # u_k itself: the kernel solves u_k = theta^T omega_hat(u_k)
     else:
-        held_map[ch_u] = (0.0, {U1: 1.0})
-        held_map[ch_um] = (0.0, {UM1: 1.0})
+        held_map[ch_u] = (0.0, {lay.U1: 1.0})
+        held_map[ch_um] = (0.0, {lay.UM1: 1.0})
 
-    def inputs(poly, with_held: bool) -> tuple[np.ndarray, np.ndarray]:
-        """``s(t_k + tau)`` (``poly`` = 1, tau, tau^2/2) or its slope (0, 1, tau) as ``Sd s_k + Sa aug_k``."""
+    def inputs(d: int) -> tuple[np.ndarray, np.ndarray]:
+        """The ``d``-th time derivative of ``s(t_k + tau)`` as ``Sd s_k + Sa aug_k`` (held: slope 0)."""
         Sd = np.zeros((ns, ns))
         Sa = np.zeros((ns, Na))
-        if with_held:
+        if d == 0:
             for c, (wk, aug) in held_map.items():
                 Sd[c, c] += wk
                 for j, wj in aug.items():
                     Sa[c, j] += wj
-        for i, c in enumerate(meas):
-            Sd[c, c] = sum(w_now[j] * poly[j] for j in range(3))
-            Sa[c, H1 + i] = sum(w_h1[j] * poly[j] for j in range(3))
-            Sa[c, H2 + i] = sum(w_h2[j] * poly[j] for j in range(3))
+        basis = [tau ** (j - d) / math.factorial(j - d) if j >= d else 0.0 for j in range(p + 1)]
+        for ii, c in enumerate(meas):
+            for i in range(p + 1):
+                val = sum(W[j, i] * basis[j] for j in range(p + 1))
+                if i == 0:
+                    Sd[c, c] = val
+                else:
+                    Sa[c, H[i - 1] + ii] = val
         return Sd, Sa
 
     # State z(t_k + tau) = Za aug_k + Zs s_k (Za includes P z_k).
@@ -215,18 +255,20 @@ def _regressor_map(ctx: dict, tau: float, derivative: bool) -> tuple[np.ndarray,
     Za = np.zeros((N, Na))
     Za[:, :N] = P
     for c, (wk, aug) in held_map.items():
-        Zs[:, c] += wk * E0[:, c]
+        Zs[:, c] += wk * E[0][:, c]
         for j, wj in aug.items():
-            Za[:, j] += wj * E0[:, c]
-    for j, Ej in enumerate((E0, E1, E2)):
-        Zs[:, meas] += w_now[j] * Ej[:, meas]
-        Za[:, H1:H1 + m] += w_h1[j] * Ej[:, meas]
-        Za[:, H2:H2 + m] += w_h2[j] * Ej[:, meas]
-    Sd, Sa = inputs((1.0, tau, tau * tau / 2), with_held=True)
+            Za[:, j] += wj * E[0][:, c]
+    for i in range(p + 1):
+        coef = sum(W[j, i] * E[j][:, meas] for j in range(p + 1))
+        if i == 0:
+            Zs[:, meas] += coef
+        else:
+            Za[:, H[i - 1]:H[i - 1] + m] += coef
+    Sd, Sa = inputs(0)
     if not derivative:
         return Cw @ Za + Dw @ Sa, Cw @ Zs + Dw @ Sd
     # d omega / dt = Cw (A z + B s) + Dw ds/dt; held channels have zero slope inside a period.
-    Sd_dot, Sa_dot = inputs((0.0, 1.0, tau), with_held=False)
+    Sd_dot, Sa_dot = inputs(1)
     return Cw @ (A @ Za + B @ Sa) + Dw @ Sa_dot, Cw @ (A @ Zs + B @ Sd) + Dw @ Sd_dot
 
 

@@ -24,7 +24,7 @@ from refmrac_ros.core.laws import GRADIENT, LEAST_SQUARES
 from refmrac_ros.core.lti import StateSpace, poly_from_roots
 from refmrac_ros.core.random_models import random_leader_follower
 from refmrac_ros.core.reference import Reference
-from refmrac_ros.core.sampled import check_rate, held_input_floor
+from refmrac_ros.core.sampled import MAX_U_COUPLING, check_rate, held_input_floor
 from refmrac_ros.core.simulate import simulate
 from refmrac_ros.core.systems import Leader, Plant
 from refmrac_ros.errors import AssumptionError, ConfigError
@@ -88,16 +88,23 @@ def test_nominal_floor_is_100_times_below_the_continuous_design_at_100_hz(nomina
     for seed, (plant, _leader, f) in nominal_floors.items():
         assert f["sampled", 100] * 100 <= f["continuous", 100], (seed, f)
         if plant.relative_degree >= 2:
-            # measured 3e-8 .. 3.9e-6 of max |y_m| for n* >= 2 (the issue's target is 1e-6; see the docs)
-            assert f["sampled", 100] < 1e-5, (seed, f)
+            # the issue's target; measured 9.5e-10 .. 8.6e-8 of max |y_m| for n* >= 2
+            assert f["sampled", 100] < 1e-6, (seed, f)
         else:
             assert f["sampled", 100] < 1e-4, (seed, f)      # n* = 1: O(h^2), measured <= 2.5e-5
 
 
 def test_nominal_floor_at_10_hz(nominal_floors):
-    for seed, (_plant, _leader, f) in nominal_floors.items():
-        assert f["sampled", 10] * 15 <= f["continuous", 10], (seed, f)
-        assert f["sampled", 10] < 5e-3, (seed, f)
+    for seed, (plant, _leader, f) in nominal_floors.items():
+        if plant.relative_degree >= 2:
+            # the issue's target 1e-4 (measured 2.5e-6 .. 7.3e-5) and 100x below the continuous design
+            # (measured 478x .. 10,000x)
+            assert f["sampled", 10] < 1e-4, (seed, f)
+            assert f["sampled", 10] * 100 <= f["continuous", 10], (seed, f)
+        else:
+            # n* = 1: O(h^2) whatever the held input (held_input_floor); measured 21x .. 58x
+            assert f["sampled", 10] * 15 <= f["continuous", 10], (seed, f)
+            assert f["sampled", 10] < 5e-3, (seed, f)
 
 
 @pytest.mark.parametrize("m", [2, 3, 4])
@@ -116,23 +123,25 @@ def test_the_held_input_floor_is_chebyshevs_least_maximum(m):
         assert np.max(np.abs(cheb + lower)) >= least * (1 - 1e-9)
 
 
-def test_no_held_input_beats_the_floor_of_n_star_1_and_the_sampled_design_comes_near_it():
-    """n* = 1: an O(h^2) floor is what any input held over each period leaves (held_input_floor)."""
+# n* = 1: measured 1.1x to 1.3x the bound behind the second-order leader (seed 8), 18x to 26x behind the
+# first-order ones (seeds 2, 11: their y_m's slope jumps too); an O(h) floor would be 100x more.
+# n* = 2: measured 2.4x to 15x (the parabola and the extrapolated u of the first design gave 50x to 260x).
+@pytest.mark.parametrize("n_star, most", [(1, 30.0), (2, 20.0)])
+def test_no_held_input_beats_the_floor_and_the_sampled_design_comes_near_it(n_star, most):
+    """An O(h^(n*+1)) floor is what any input held over each period leaves (held_input_floor)."""
     seen = 0
     for seed in SEEDS:
         plant, leader = random_case(seed)
-        if plant.relative_degree != 1:
+        if plant.relative_degree != n_star:
             continue
         seen += 1
-        k_p = plant.markov(0)
         for rate in (10, 100):
             r = closed_loop(plant, leader, "sampled", rate)
             slope = float(np.max(np.abs(np.diff(np.asarray(r.u).ravel()[50 * rate:])))) * rate
-            bound = held_input_floor(k_p, slope, 1.0 / rate, 1) / float(np.max(np.abs(r.y_m)))
+            bound = held_input_floor(plant.markov(n_star - 1), slope, 1.0 / rate, n_star)
+            bound /= float(np.max(np.abs(r.y_m)))
             f = floor(r, 50.0)
-            # Measured 1.1x to 1.3x the bound behind the second-order leader (seed 8), 18x to 26x behind the
-            # first-order ones (seeds 2, 11: their y_m's slope jumps too); an O(h) floor would be 100x more.
-            assert 0.8 * bound <= f <= 30 * bound, (seed, rate, f, bound)
+            assert 0.8 * bound <= f <= most * bound, (seed, rate, f, bound)
             assert floor(closed_loop(plant, leader, "continuous", rate), 50.0) >= 0.8 * bound
     assert seen >= 2
 
@@ -145,7 +154,7 @@ def test_floor_falls_as_h_cubed_for_output_feedback_and_h_squared_for_state_feed
     assert 70 < e["sf_xm", 100] / e["sf_xm", 1000] < 140       # x has relative degree 1: O(h^2)
     cont = floor(closed_loop(plant, UNLIKE, "continuous", 100, ref=SINE), 50.0)
     assert 5e-3 < cont < 2e-2                                  # the issue's 1.0e-3 rad of 0.097: O(h)
-    assert e["of_ym", 100] < 1e-6                              # 2.4e-7 measured
+    assert e["of_ym", 100] < 1e-7                              # 3.0e-8 measured
 
 
 def test_adaptive_floor_on_the_unlike_leader():
@@ -153,20 +162,23 @@ def test_adaptive_floor_on_the_unlike_leader():
     plant = aircraft()
     s = closed_loop(plant, UNLIKE, "sampled", 100, ref=SINE, T=600.0, adaptive=True, scale=1.1)
     c = closed_loop(plant, UNLIKE, "continuous", 100, ref=SINE, T=600.0, adaptive=True, scale=1.1)
-    assert floor(s, 540.0) < 1e-5               # 1.7e-6 measured
+    assert floor(s, 540.0) < 1e-6               # the issue's target 1e-5; 1.2e-7 measured
     assert floor(c, 540.0) > 3e-2               # 5.6e-2: the estimates are biased by the hold
     assert np.all(np.isfinite(s.theta))
 
 
 def test_least_squares_reaches_the_adaptive_floor_on_random_leaders(nominal_floors):
     """From 1.1 theta*, 600 s at 100 Hz, last 60 s: below 1e-5 of max |y_m| where the nominal floor allows
-    (the n* = 1 followers have an O(h^2) nominal floor), and within 1.5x of the nominal floor everywhere.
+    (the n* = 1 followers have an O(h^2) nominal floor), and within 1.5x of the nominal floor everywhere
+    (or 5e-8).
     """
     for seed in SEEDS:
         plant, leader, floors = nominal_floors[seed]
         r = closed_loop(plant, leader, "sampled", 100, T=600.0, adaptive=True, scale=1.1, law=LEAST_SQUARES)
         a, n = floor(r, 540.0), floors[("sampled", 100)]
-        assert a < 1.5 * n + 1e-9, (seed, a, n)
+        # + 5e-8: below it the adaptation transient still decays at 600 s (seed 9: 2.1e-8, 1.3e-8 at 1,200 s,
+        # nominal 1.1e-8), 200 times below the issue's 1e-5.
+        assert a < 1.5 * n + 5e-8, (seed, a, n)
         if n < 5e-6:
             assert a < 1e-5, (seed, a, n)
 
@@ -242,12 +254,51 @@ def test_sampled_bank_runs_the_same_kernel_with_a_few_history_states():
     cont = build_filter_bank("of_ym", 4, 4, [1, 2, 1], 0.01, [1, 6, 12, 8], [1, 6, 12, 8], "foh")
     samp = build_filter_bank("of_ym", 4, 4, [1, 2, 1], 0.01, [1, 6, 12, 8], [1, 6, 12, 8], "foh", design="sampled")
     n_hist = samp.Phi.shape[0] - cont.Phi.shape[0]
-    assert n_hist == 2 * 2 + 3                   # s_{k-1}, s_{k-2} of y, y_m; u_{k-1}, u_{k-2}, u_m(k-1)
+    assert n_hist == 3 * 2 + 2                   # s_{k-1}, s_{k-2}, s_{k-3} of y, y_m; u_{k-1}, u_m(k-1)
     assert samp.n_theta == cont.n_theta and samp.names == cont.names
     # zeta and W_m[u] are exact samples of the continuous filters in both designs
     assert np.array_equal(samp.Cz[:, :cont.Phi.shape[0]], cont.Cz)
     assert np.array_equal(samp.cv[:cont.Phi.shape[0]], cont.cv)
-    assert not samp.Dw[:, 0].any() and not samp.Dw[:, 1].any()   # u, v are unknown when u is computed
+    assert not samp.Dw[:, 1].any()              # v is unknown when u is computed
+    # omega_hat depends on the u_k it sets (held over the coming period) by O(h): the kernel solves for it
+    assert 0 < np.max(np.abs(samp.Dw[:, 0])) < 0.05 and not cont.Dw[:, 0].any()
+
+
+def _sampled_controller(theta_scale=1.0):
+    plant = aircraft()
+    P_m, Lam = poly_from_roots([-1.0, -1.0]), poly_from_roots([-2.0] * 3)
+    Lam_e = poly_from_roots([-2.0])
+    nd = nominal_design("of_ym", plant, UNLIKE, P_m, Lam, Lam_e)
+    return AdaptiveController(scheme="of_ym", n=4, n_m=2, P_m=P_m, rate=10, Gamma=1.0, gamma=1.0,
+                              sign_kp=int(np.sign(nd.rho)), theta0=theta_scale * nd.theta, rho0=nd.rho, Lambda=Lam,
+                              Lambda_e=Lam_e, hold="foh", adaptive=False, design="sampled")
+
+
+def test_the_control_solves_its_own_prediction():
+    """u_k = theta^T omega_hat(u_k): the prediction over the coming period holds the u it gives."""
+    c = _sampled_controller()
+    d = c.bank.Dw[:, 0]
+    assert 0.01 < abs(c.theta @ d) < 0.2              # O(h): -0.041 at 10 Hz
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        u = c.step(y=rng.normal(0, 0.1), y_m=rng.normal(0, 0.1), u_m=rng.normal(0, 1.0))
+        assert u == pytest.approx(c.theta @ c.omega, rel=1e-12, abs=1e-15)
+        assert c.s_prev[0] == u                       # and that u is what the filters see as held
+
+
+def test_far_from_theta_star_the_last_u_stands_in_for_the_coming_one():
+    """theta^T d >= MAX_U_COUPLING: no division by 1 - theta^T d near zero; omega_hat holds u_{k-1}."""
+    c = _sampled_controller()
+    du0 = float(c.theta @ c.bank.Dw[:, 0])
+    c.theta *= 0.9 / du0                              # theta^T d = 0.9, past MAX_U_COUPLING (0.5)
+    assert c.theta @ c.bank.Dw[:, 0] == pytest.approx(0.9) and MAX_U_COUPLING == 0.5
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        u_prev = c.s_prev[0]
+        u = c.step(y=rng.normal(0, 0.1), y_m=rng.normal(0, 0.1), u_m=rng.normal(0, 1.0))
+        assert np.isfinite(u)
+        omega_0 = c.omega - c.bank.Dw[:, 0] * u_prev
+        assert u == pytest.approx(c.theta @ omega_0 + 0.9 * u_prev, rel=1e-9, abs=1e-12)
 
 
 def test_rate_too_low_for_the_filters_is_a_one_line_error():
