@@ -17,7 +17,7 @@ import numpy as np
 
 from refmrac_ros.core import aircraft as _aircraft
 from refmrac_ros.core.assumptions import check_partial_sensors, check_plant, sign_of_kp
-from refmrac_ros.core.controller import DESIGNS, HOLDS, AdaptiveController, valid_rate
+from refmrac_ros.core.controller import DESIGNS, HOLDS, AdaptiveController, check_sampled_loop, valid_rate
 from refmrac_ros.core.design import NominalDesign, lqr_gain, nominal_design
 from refmrac_ros.core.disturbance import (
     InputDisturbance,
@@ -599,6 +599,8 @@ def scenario_from_dict(raw, *, leader_loop: bool = True) -> Scenario:
                   controller_design=ctrl_design, law=law, C_0=C_0, C_m0=C_m0)
     # gains, initial estimates and robust bounds, checked by the core
     sc._unused_controller = _guard("controller", sc.make_controller)
+    if ctrl_design == "sampled":     # the loop of the follower at theta*, at this rate
+        _guard("rate", check_sampled_loop, sc._unused_controller, plant, C_0)
     return sc
 
 

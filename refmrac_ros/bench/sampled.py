@@ -150,19 +150,23 @@ def adaptive_random_table(quick: bool) -> list[str]:
     """Adaptive floors on the random leaders: least squares (default settings) from ``1.1 theta*``."""
     seeds = range(6 if quick else 18)
     out = [f"### Adaptive, random leaders ({len(seeds)} cases): least squares from `1.1 theta*`", "",
-           "Sampled design, `law: least_squares` with the default settings (docs/adaptive_laws.md); worst of at / "
-           "between the samples over the last 60 s of 600 s, relative to max |y_m|, against the nominal "
-           "controller's (last 50 s of 100 s).", "",
-           "| rate | adaptive median | adaptive worst | below 1e-5 | nominal worst | worst adaptive / nominal |",
-           "|---|---|---|---|---|---|"]
+           "`law: least_squares` with the default settings (docs/adaptive_laws.md); worst of at / between the "
+           "samples over the last 60 s of 600 s, relative to max |y_m|, against the nominal sampled controller's "
+           "(last 50 s of 100 s) and the continuous design's with the same law and start (least ratio over the "
+           "cases, and over the `n* = 1` cases).", "",
+           "| rate | adaptive median | adaptive worst | below 1e-5 | nominal worst | worst adaptive / nominal | "
+           "continuous adaptive median | least continuous / sampled (`n* = 1`) |",
+           "|---|---|---|---|---|---|---|---|"]
     cases = [random_case(s) for s in seeds]
+    first = np.array([p.relative_degree == 1 for p, _ in cases])
     for rate in (10, 100):
         law = AdaptiveLaw("least_squares", P0_scale=prior_scale(DEFAULT_PRIOR, DEFAULT_NOISE, 1.0 / rate))
-        a = np.array([max(rel(run(p, lead, "sampled", rate, T=600.0, adaptive=True, scale=1.1, law=law), 540.0))
-                      for p, lead in cases])
+        a, c = (np.array([max(rel(run(p, lead, d, rate, T=600.0, adaptive=True, scale=1.1, law=law), 540.0))
+                          for p, lead in cases]) for d in ("sampled", "continuous"))
         n = np.array([max(rel(run(p, lead, "sampled", rate), 50)) for p, lead in cases])
         out.append(f"| {rate} Hz | {np.median(a):.1e} | {a.max():.1e} | {int(np.sum(a < 1e-5))}/{a.size} | "
-                   f"{n.max():.1e} | {np.max(a / n):.2f} |")
+                   f"{n.max():.1e} | {np.max(a / n):.2f} | {np.median(c):.1e} | {np.min(c / a):,.0f}x "
+                   f"({np.min((c / a)[first]):,.0f}x) |")
     return out
 
 

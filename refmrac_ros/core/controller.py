@@ -9,7 +9,7 @@ the design choices ``P_m``, ``Lambda``, ``Lambda_e``, ``Gamma``,
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -27,7 +27,7 @@ from refmrac_ros.core.lti import (
     zoh,
 )
 from refmrac_ros.core.robust import PAPER, RobustLaw
-from refmrac_ros.core.sampled import sampled_matrices
+from refmrac_ros.core.sampled import MEASURED_DEGREE, sampled_matrices
 from refmrac_ros.core.schemes import (
     check_scheme,
     is_baseline,
@@ -37,7 +37,7 @@ from refmrac_ros.core.schemes import (
     uses_partial_state,
     uses_state_feedback,
 )
-from refmrac_ros.errors import ConfigError, DimensionError
+from refmrac_ros.errors import AssumptionError, ConfigError, DimensionError
 from refmrac_ros.validators import MAX_RATE, choice, number
 
 #: Channel indices in the controller's signal vector (see :mod:`kernels`).
@@ -318,7 +318,11 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
 
     if design == "sampled":
         measured = [c for c in range(ns) if c not in (CH_U, CH_V, CH_UM) and (B[:, c].any() or Dw[:, c].any())]
-        m = sampled_matrices(A, B, Cw, Dw, h, measured, [CH_U, CH_V, CH_UM], CH_U, CH_UM)
+        # Every measured signal has a continuous slope: y, y_m behind n* >= 2 (x, x_m, y_0 jump in slope).
+        smooth = n_star >= 2 and not (uses_state_feedback(scheme) or uses_partial_state(scheme)
+                                      or uses_leader_state(scheme))
+        m = sampled_matrices(A, B, Cw, Dw, h, measured, [CH_U, CH_V, CH_UM], CH_U, CH_UM,
+                             MEASURED_DEGREE["smooth" if smooth else "slope_jumps"])
         pad = m["Na"] - N
         Cz_a = np.hstack([Cz, np.zeros((n_theta, pad))])
         cv_a = np.r_[cv, np.zeros(pad)]
@@ -583,6 +587,83 @@ class AdaptiveController:
                                     self.work)
         self.k += 1
         return u
+
+
+def sampled_loop_radius(ctrl: AdaptiveController, plant: StateSpace, C_0=None) -> float:
+    """Spectral radius of the follower's sampled closed loop under ``ctrl`` with its ``theta`` frozen.
+
+    The plant sampled under the held ``u``, the filter bank and the kernel's
+    step (the same code as every run) as one linear map of
+    ``[x, z, s_{k-1}]``, with the leader's signals zero: they only drive the
+    loop, so its stability is the follower's alone.  Below 1 the loop is
+    stable (Jacobian by unit vectors; the step is linear in its state).
+
+    Parameters
+    ----------
+    ctrl : AdaptiveController
+        Its scheme, rate, filters and ``theta``; it is not changed.
+    plant : StateSpace
+        The follower ``(A, b, c)``.
+    C_0 : ndarray, shape (n_0, n), optional
+        The partial-state sensors (``ps_*`` schemes).
+
+    Returns
+    -------
+    float
+    """
+    c = _frozen_at(ctrl, ctrl.rate)
+    n, Na, ns = plant.n, c.z.size, c.s_prev.size
+    Phi_p, Gam_p = zoh(plant.A, plant.b.reshape(-1, 1), 1.0 / c.rate)
+    C_0 = np.zeros((0, n)) if C_0 is None else np.atleast_2d(np.asarray(C_0, dtype=float))
+    o = 3 + c.n + c.n_m
+    J = np.zeros((n + Na + ns, n + Na + ns))
+    meas = np.zeros_like(c.meas)
+    for j in range(J.shape[0]):
+        X = np.zeros(J.shape[0])
+        X[j] = 1.0
+        x = X[:n]
+        c.z[:] = X[n:n + Na]
+        c.s_prev[:] = X[n + Na:]
+        meas[:] = 0.0
+        meas[1] = plant.c @ x
+        meas[3:3 + n] = x
+        meas[o:o + C_0.shape[0]] = C_0 @ x
+        u = c.step_raw(meas, adapt=False)
+        J[:n, j] = Phi_p @ x + Gam_p[:, 0] * u
+        J[n:n + Na, j] = c.z
+        J[n + Na:, j] = c.s_prev
+    return float(np.max(np.abs(np.linalg.eigvals(J))))
+
+
+def check_sampled_loop(ctrl: AdaptiveController, plant: StateSpace, C_0=None) -> None:
+    """Refuse a rate at which the sampled design's loop is unstable at ``ctrl.theta`` (its ``theta*``).
+
+    :func:`sampled_loop_radius` >= 1 raises :class:`AssumptionError` naming
+    the radius and the least stable rate found (up to 20 times higher).
+    """
+    radius = sampled_loop_radius(ctrl, plant, C_0)
+    if radius < 1.0:
+        return
+    need = None
+    for k in range(1, 15):
+        rate = ctrl.rate * 1.25 ** k
+        if rate > MAX_RATE:
+            break
+        try:
+            stable = sampled_loop_radius(_frozen_at(ctrl, rate), plant, C_0) < 1.0
+        except AssumptionError:
+            continue
+        if stable:
+            need = rate
+            break
+    where = f"rate >= {need:.3g} Hz" if need is not None else "a higher rate"
+    raise AssumptionError("rate", f"design: sampled at {ctrl.rate:g} Hz makes this follower's loop unstable (spectral "
+                                  f"radius {radius:.4g} at theta*); use {where} or design: continuous")
+
+
+def _frozen_at(ctrl: AdaptiveController, rate: float) -> AdaptiveController:
+    """A new controller like ``ctrl`` at ``rate``, from ``ctrl``'s present estimates, adaptation off."""
+    return replace(ctrl, rate=rate, theta0=ctrl.theta.copy(), rho0=float(ctrl.rho[0]), adaptive=False)
 
 
 def nominal_closed_loop(scheme: str, plant: StateSpace, leader: StateSpace, theta: np.ndarray, P_m,

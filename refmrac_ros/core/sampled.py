@@ -58,9 +58,13 @@ from refmrac_ros.errors import AssumptionError
 #: Sample period times the fastest filter pole above which the parabolic
 #: interpolation and prediction are no longer accurate (see :func:`check_rate`).
 MAX_H_POLE = 0.5
-#: Degree of the polynomial through the last samples of the measured signals (the cubic through
-#: four samples; the parabola, 2, left a floor 2 to 30 times higher at 10 Hz, docs/sampled_design.md).
-MEASURED_DEGREE = 3
+#: Degree of the polynomial through the last samples of the measured signals, by whether they all
+#: have a continuous slope: the cubic through four samples for ``y`` and ``y_m`` behind a follower of
+#: ``n* >= 2`` (the parabola left a floor 2 to 30 times higher at 10 Hz); the parabola where a slope
+#: jumps at every sample (``y`` for ``n* = 1``; ``x``, ``x_m``, ``y_0`` always): there a higher degree
+#: gains nothing (the floor is O(h^2)) and the cubic made the loop unstable below 10 Hz in one
+#: random case of 150 (docs/sampled_design.md).
+MEASURED_DEGREE = {"smooth": 3, "slope_jumps": 2}
 
 
 def polynomial_input_response(A: np.ndarray, B: np.ndarray, tau: float,
@@ -120,14 +124,14 @@ class _Layout:
 
     N: int            # filter states
     m: int            # measured channels
-    H: tuple          # H[i]: first index of s_{k-1-i}[measured], i = 0 .. MEASURED_DEGREE - 1
+    H: tuple          # H[i]: first index of s_{k-1-i}[measured], i = 0 .. degree - 1
     U1: int           # u_{k-1}
     UM1: int          # u_m(k-1)
     Na: int           # size of the augmented state
 
 
 def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarray, h: float,
-                     measured: list[int], held: list[int], ch_u: int, ch_um: int) -> dict:
+                     measured: list[int], held: list[int], ch_u: int, ch_um: int, degree: int = 3) -> dict:
     """Discrete filter bank of the sampled design (see the module docstring).
 
     Parameters
@@ -146,18 +150,21 @@ def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarra
         The control channel (the value being set, held over the coming period).
     ch_um : int
         The leader's input channel (held by the leader; its last value is kept).
+    degree : int
+        Degree of the polynomial through the last ``degree + 1`` samples of the measured channels
+        (:data:`MEASURED_DEGREE`).
 
     Returns
     -------
     dict with ``Phi, G0, G1`` (update of the augmented state
-    ``[z, s_{k-1}[measured], ..., s_{k-p}[measured], u_{k-1}, u_m(k-1)]``, ``p = MEASURED_DEGREE``),
+    ``[z, s_{k-1}[measured], ..., s_{k-p}[measured], u_{k-1}, u_m(k-1)]``, ``p = degree``),
     ``Cw, Dw`` (``omega_hat = Cw aug + Dw s``, affine in ``u_k`` through the column ``Dw[:, ch_u]``)
     and ``N``, ``Na``.
     """
     check_rate(A, h)
     N, ns = B.shape
     m = len(measured)
-    p = MEASURED_DEGREE
+    p = int(degree)
     H = tuple(N + i * m for i in range(p))
     lay = _Layout(N=N, m=m, H=H, U1=N + p * m, UM1=N + p * m + 1, Na=N + p * m + 2)
     Na = lay.Na

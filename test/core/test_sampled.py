@@ -18,7 +18,7 @@ from helpers import refmrac_run
 
 from refmrac_ros.config import load_scenario, scenario_from_dict
 from refmrac_ros.core.aircraft import aircraft
-from refmrac_ros.core.controller import AdaptiveController, build_filter_bank
+from refmrac_ros.core.controller import AdaptiveController, build_filter_bank, sampled_loop_radius
 from refmrac_ros.core.design import nominal_design
 from refmrac_ros.core.laws import GRADIENT, LEAST_SQUARES
 from refmrac_ros.core.lti import StateSpace, poly_from_roots
@@ -318,6 +318,40 @@ def test_rate_too_low_for_the_filters_is_a_one_line_error():
     with pytest.raises(ConfigError) as exc:
         scenario_from_dict(raw)
     assert str(exc.value).startswith("controller.design:")
+
+
+def test_a_rate_at_which_the_followers_sampled_loop_is_unstable_is_refused():
+    """The loop check at theta* (spectral radius of the follower's sampled closed loop) against a run."""
+    raw = yaml.safe_load(open("test/corpus/configs/design_sampled_loop_unstable.yaml"))
+    with pytest.raises(AssumptionError) as exc:
+        scenario_from_dict(raw)
+    msg = str(exc.value)
+    assert exc.value.field == "rate" and "\n" not in msg
+    assert "spectral radius 1.03" in msg and "rate >= 6.25 Hz or design: continuous" in msg
+    raw["controller"]["design"] = "continuous"
+    cont = scenario_from_dict(raw)
+    assert sampled_loop_radius(cont.make_controller(), cont.plant) < 0.85
+    bounded = simulate(cont.make_leader(), cont.make_plant(), cont.make_controller(), cont.steps)
+    # What the check prevents: the same scenario run with the check bypassed diverges.
+    samp = dataclasses.replace(cont, controller_design="sampled")
+    assert sampled_loop_radius(samp.make_controller(), samp.plant) > 1.0
+    r = simulate(samp.make_leader(), samp.make_plant(), samp.make_controller(), samp.steps)
+    assert r.max_abs_e(50.0) > 100 * bounded.max_abs_e(50.0)
+    raw["controller"]["design"], raw["rate"] = "sampled", 6.25
+    ok = scenario_from_dict(raw)
+    assert sampled_loop_radius(ok.make_controller(), ok.plant) < 1.0
+    r = simulate(ok.make_leader(), ok.make_plant(), ok.make_controller(), ok.steps)
+    assert r.max_abs_e(50.0) < bounded.max_abs_e(50.0)
+
+
+def test_the_loop_radius_is_the_kernels_own_linear_map():
+    """Below 1 and near exp(-h a) of the slowest closed-loop pole of the continuous loop (Lambda Z_p P_m)."""
+    sc = load_scenario("config/unlike_leader.yaml")
+    for rate in (20.0, 100.0):
+        c = dataclasses.replace(sc, rate=rate).make_controller()
+        radius = sampled_loop_radius(c, sc.plant)
+        slowest = np.max(np.exp(np.roots(np.polymul(np.polymul(sc.Lambda, sc.plant.transfer_function().Z), sc.P_m)).real / rate))
+        assert radius == pytest.approx(slowest, abs=5e-3), rate
 
 
 def test_every_shipped_scenario_is_valid_with_the_sampled_design():
