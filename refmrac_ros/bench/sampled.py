@@ -15,7 +15,7 @@ import numpy as np
 
 from refmrac_ros.config import load_scenario
 from refmrac_ros.core.aircraft import aircraft
-from refmrac_ros.core.controller import AdaptiveController
+from refmrac_ros.core.controller import AdaptiveController, sampled_loop_radius
 from refmrac_ros.core.design import nominal_design
 from refmrac_ros.core.laws import DEFAULT_NOISE, DEFAULT_PRIOR, GRADIENT, AdaptiveLaw, prior_scale
 from refmrac_ros.core.lti import StateSpace, poly_from_roots, zoh
@@ -37,8 +37,9 @@ def random_case(seed: int):
     return random_leader_follower(rng, aircraft() if seed % 3 == 0 else None)
 
 
-def run(plant, leader, design, rate, *, ref=TWO_SINES, T=100.0, adaptive=False, scale=1.0, gain=500.0,
-        theta=None, law=GRADIENT):
+def controller(plant, leader, design, rate, *, adaptive=False, scale=1.0, gain=500.0, theta=None, law=GRADIENT):
+    """The study's controller: ``of_ym`` (``of_xm`` behind a first-order leader), ``P_m = (s + 1)^{n*}``,
+    ``Lambda``, ``Lambda_e`` with roots at -2, from ``scale theta*`` (or ``theta(theta*)``)."""
     scheme = "of_ym" if leader.n >= 2 else "of_xm"
     ns = plant.relative_degree
     P_m = poly_from_roots([-1.0] * ns)
@@ -46,9 +47,14 @@ def run(plant, leader, design, rate, *, ref=TWO_SINES, T=100.0, adaptive=False, 
     Lam_e = poly_from_roots([-2.0] * (leader.n - 1)) if leader.n >= 2 else None
     nd = nominal_design(scheme, plant, leader, P_m, Lam, Lam_e)
     th = scale * nd.theta if theta is None else theta(nd.theta)
-    c = AdaptiveController(scheme=scheme, n=plant.n, n_m=leader.n, P_m=P_m, rate=rate, Gamma=gain, gamma=gain,
-                           sign_kp=int(np.sign(nd.rho)), theta0=th, rho0=scale * nd.rho, Lambda=Lam, Lambda_e=Lam_e,
-                           hold="foh", adaptive=adaptive, design=design, law=law)
+    return AdaptiveController(scheme=scheme, n=plant.n, n_m=leader.n, P_m=P_m, rate=rate, Gamma=gain, gamma=gain,
+                              sign_kp=int(np.sign(nd.rho)), theta0=th, rho0=scale * nd.rho, Lambda=Lam,
+                              Lambda_e=Lam_e, hold="foh", adaptive=adaptive, design=design, law=law)
+
+
+def run(plant, leader, design, rate, *, ref=TWO_SINES, T=100.0, adaptive=False, scale=1.0, gain=500.0,
+        theta=None, law=GRADIENT):
+    c = controller(plant, leader, design, rate, adaptive=adaptive, scale=scale, gain=gain, theta=theta, law=law)
     return simulate(Leader(leader, np.zeros(leader.n), ref, 1 / rate), Plant(plant, 1 / rate), c, int(T * rate),
                     between=10)
 
@@ -97,11 +103,18 @@ def floor_table(quick: bool) -> list[str]:
         s = np.array([max(rel(run(p, lead, "sampled", rate), 50)) for p, lead in cases])
         out.append(f"| {rate} Hz | {np.median(c):.1e} | {c.max():.1e} | {np.median(s):.1e} | {s.max():.1e} | "
                    f"{np.min(c / s):.0f}x |")
-    by_ns = {}
-    for (p, lead) in cases:
-        by_ns.setdefault(p.relative_degree, []).append(max(rel(run(p, lead, "sampled", 100), 50)))
-    out += ["", "Sampled design at 100 Hz by the follower's relative degree: " +
-            "; ".join(f"`n* = {k}`: worst {max(v):.1e} ({len(v)} cases)" for k, v in sorted(by_ns.items())) + "."]
+    parts = []
+    for rate in (10, 100):
+        by_ns: dict[int, list[tuple[float, float]]] = {}
+        for (p, lead) in cases:
+            fs = max(rel(run(p, lead, "sampled", rate), 50))
+            fc = max(rel(run(p, lead, "continuous", rate), 50))
+            by_ns.setdefault(p.relative_degree, []).append((fs, fc / fs))
+        parts.append(f"{rate} Hz: " + "; ".join(
+            f"`n* = {k}` worst {max(f for f, _ in v):.1e}, least ratio {min(q for _, q in v):,.0f}x ({len(v)})"
+            for k, v in sorted(by_ns.items())))
+    out += ["", "Sampled design by the follower's relative degree (worst floor relative to max |y_m|, least ratio "
+            "continuous / sampled, number of cases): " + "; ".join(parts) + "."]
     return out
 
 
@@ -139,10 +152,45 @@ def held_floor_table(quick: bool) -> list[str]:
             others.setdefault(plant.relative_degree, []).append(fs / b)
         if plant.relative_degree == 1 or name == "example":
             out.append(f"| {name} | {plant.relative_degree} | " + " | ".join(cells) + " |")
-    rest = "; ".join(f"`n* = {ns}`: {min(r):,.0f} to {max(r):,.0f} times the bound ({len(r) // 2} "
+    rest = "; ".join(f"`n* = {ns}`: {_x(min(r))} to {_x(max(r))} times the bound ({len(r) // 2} "
                      f"case{'s' if len(r) > 2 else ''})"
                      for ns, r in sorted(others.items()) if ns > 1)
     out += ["", f"The sampled design's floor for the other cases, at both rates: {rest}."]
+    return out
+
+
+def _x(v: float) -> str:
+    """A ratio to two significant figures (``1.3``, ``42``, ``2,182``)."""
+    return f"{v:.1f}" if v < 10 else f"{v:,.0f}"
+
+
+def low_rate_table(quick: bool) -> list[str]:
+    """Loop stability at coarse rates on random followers and leaders: both designs at theta*."""
+    count = 50 if quick else 150
+    out = [f"### Coarse rates: the follower's loop at `theta*` ({count} random cases)", "",
+           "Random followers (the aircraft every third case) and leaders unlike them, as above; nominal `theta*`. "
+           "\"unstable\": spectral radius of the sampled closed loop >= 1 (`sampled_loop_radius`, the kernel's step "
+           "as a linear map), which the sampled design's rate check refuses; runs of 100 s confirm it (max |e| "
+           "over the last 50 s above 10 max |y_m|, or not finite).", "",
+           "| rate | continuous unstable | sampled unstable | sampled runs that diverge | of them refused by the check |",
+           "|---|---|---|---|---|"]
+    cases = []
+    for seed in range(count):
+        rng = np.random.default_rng(5000 + seed)
+        cases.append(random_leader_follower(rng, aircraft() if seed % 3 == 0 else None))
+    for rate in (5, 6, 8, 10, 20):
+        unstable = {"continuous": 0, "sampled": 0}
+        diverged = refused = 0
+        for plant, lead in cases:
+            for d in unstable:
+                radius = sampled_loop_radius(controller(plant, lead, d, rate), plant)
+                unstable[d] += int(radius >= 1.0)
+            r = run(plant, lead, "sampled", rate)
+            e = max(rel(r, 50))
+            if not (np.isfinite(e) and e < 10.0):
+                diverged += 1
+                refused += int(sampled_loop_radius(controller(plant, lead, "sampled", rate), plant) >= 1.0)
+        out.append(f"| {rate} Hz | {unstable['continuous']} | {unstable['sampled']} | {diverged} | {refused} |")
     return out
 
 
@@ -231,6 +279,7 @@ def main(argv=None) -> int:
     print("\n".join([""] + held_floor_table(args.quick)), flush=True)
     print("\n".join([""] + adaptive_random_table(args.quick)), flush=True)
     print("\n".join(["", "## Robustness", ""] + robustness_table(args.quick)), flush=True)
+    print("\n".join([""] + low_rate_table(args.quick)), flush=True)
     print(f"\n({time.perf_counter() - t0:.0f} s)")
     return 0
 
