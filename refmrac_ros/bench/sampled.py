@@ -38,8 +38,10 @@ def random_case(seed: int):
 
 
 def controller(plant, leader, design, rate, *, adaptive=False, scale=1.0, gain=500.0, theta=None, law=GRADIENT):
-    """The study's controller: ``of_ym`` (``of_xm`` behind a first-order leader), ``P_m = (s + 1)^{n*}``,
-    ``Lambda``, ``Lambda_e`` with roots at -2, from ``scale theta*`` (or ``theta(theta*)``)."""
+    """The study's controller: ``of_ym`` (``of_xm`` behind a first-order leader), ``P_m = (s + 1)^{n*}``.
+
+    ``Lambda``, ``Lambda_e`` with roots at -2, from ``scale theta*`` (or ``theta(theta*)``).
+    """
     scheme = "of_ym" if leader.n >= 2 else "of_xm"
     ns = plant.relative_degree
     P_m = poly_from_roots([-1.0] * ns)
