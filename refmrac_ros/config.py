@@ -599,8 +599,13 @@ def scenario_from_dict(raw, *, leader_loop: bool = True) -> Scenario:
                   controller_design=ctrl_design, law=law, C_0=C_0, C_m0=C_m0)
     # gains, initial estimates and robust bounds, checked by the core
     sc._unused_controller = _guard("controller", sc.make_controller)
-    if ctrl_design == "sampled":     # the loop of the follower at theta*, at this rate
+    if ctrl_design == "sampled":     # the loop of the follower at theta*, at this rate, and after each change
         _guard("rate", check_sampled_loop, sc._unused_controller, plant, C_0)
+        for i, ch in enumerate(changes):
+            after = _guard(f"plant.changes[{i}]", nominal_design, scheme, ch.model, leader, P_m, Lambda, Lambda_e,
+                           C_0, C_m0)
+            _guard("rate", check_sampled_loop, sc._unused_controller, ch.model, C_0,
+                   f"the follower's loop after plant.changes[{i}]", after.theta)
     return sc
 
 

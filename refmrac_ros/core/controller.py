@@ -589,7 +589,7 @@ class AdaptiveController:
         return u
 
 
-def sampled_loop_radius(ctrl: AdaptiveController, plant: StateSpace, C_0=None) -> float:
+def sampled_loop_radius(ctrl: AdaptiveController, plant: StateSpace, C_0=None, theta=None) -> float:
     """Spectral radius of the follower's sampled closed loop under ``ctrl`` with its ``theta`` frozen.
 
     The plant sampled under the held ``u``, the filter bank and the kernel's
@@ -606,12 +606,14 @@ def sampled_loop_radius(ctrl: AdaptiveController, plant: StateSpace, C_0=None) -
         The follower ``(A, b, c)``.
     C_0 : ndarray, shape (n_0, n), optional
         The partial-state sensors (``ps_*`` schemes).
+    theta : ndarray, shape (n_theta,), optional
+        The estimate to freeze (default ``ctrl.theta``).
 
     Returns
     -------
     float
     """
-    c = _frozen_at(ctrl, ctrl.rate)
+    c = _frozen_at(ctrl, ctrl.rate, theta)
     n, Na, ns = plant.n, c.z.size, c.s_prev.size
     Phi_p, Gam_p = zoh(plant.A, plant.b.reshape(-1, 1), 1.0 / c.rate)
     C_0 = np.zeros((0, n)) if C_0 is None else np.atleast_2d(np.asarray(C_0, dtype=float))
@@ -635,13 +637,15 @@ def sampled_loop_radius(ctrl: AdaptiveController, plant: StateSpace, C_0=None) -
     return float(np.max(np.abs(np.linalg.eigvals(J))))
 
 
-def check_sampled_loop(ctrl: AdaptiveController, plant: StateSpace, C_0=None) -> None:
+def check_sampled_loop(ctrl: AdaptiveController, plant: StateSpace, C_0=None,
+                       which: str = "this follower's loop", theta=None) -> None:
     """Refuse a rate at which the sampled design's loop is unstable at ``ctrl.theta`` (its ``theta*``).
 
     :func:`sampled_loop_radius` >= 1 raises :class:`AssumptionError` naming
-    the radius and the least stable rate found (up to 20 times higher).
+    the radius and the least stable rate found (up to 20 times higher);
+    ``which`` names the loop in the message, ``theta`` (default ``ctrl.theta``) the estimate.
     """
-    radius = sampled_loop_radius(ctrl, plant, C_0)
+    radius = sampled_loop_radius(ctrl, plant, C_0, theta)
     if radius < 1.0:
         return
     need = None
@@ -650,20 +654,26 @@ def check_sampled_loop(ctrl: AdaptiveController, plant: StateSpace, C_0=None) ->
         if rate > MAX_RATE:
             break
         try:
-            stable = sampled_loop_radius(_frozen_at(ctrl, rate), plant, C_0) < 1.0
+            stable = sampled_loop_radius(_frozen_at(ctrl, rate, theta), plant, C_0) < 1.0
         except AssumptionError:
             continue
         if stable:
             need = rate
             break
     where = f"rate >= {need:.3g} Hz" if need is not None else "a higher rate"
-    raise AssumptionError("rate", f"design: sampled at {ctrl.rate:g} Hz makes this follower's loop unstable (spectral "
+    raise AssumptionError("rate", f"design: sampled at {ctrl.rate:g} Hz makes {which} unstable (spectral "
                                   f"radius {radius:.4g} at theta*); use {where} or design: continuous")
 
 
-def _frozen_at(ctrl: AdaptiveController, rate: float) -> AdaptiveController:
-    """A new controller like ``ctrl`` at ``rate``, from ``ctrl``'s present estimates, adaptation off."""
-    return replace(ctrl, rate=rate, theta0=ctrl.theta.copy(), rho0=float(ctrl.rho[0]), adaptive=False)
+def _frozen_at(ctrl: AdaptiveController, rate: float, theta=None) -> AdaptiveController:
+    """A new controller like ``ctrl`` at ``rate``, from ``theta`` (default its present estimate), not adapting.
+
+    The robust modifications are dropped: they act on the adaptation only, and a ``theta`` from another
+    plant may lie outside their bounds.
+    """
+    theta = ctrl.theta if theta is None else theta
+    return replace(ctrl, rate=rate, theta0=np.array(theta, dtype=float), rho0=float(ctrl.rho[0]), adaptive=False,
+                   robust=PAPER)
 
 
 def nominal_closed_loop(scheme: str, plant: StateSpace, leader: StateSpace, theta: np.ndarray, P_m,

@@ -344,6 +344,19 @@ def test_a_rate_at_which_the_followers_sampled_loop_is_unstable_is_refused():
     assert r.max_abs_e(50.0) < bounded.max_abs_e(50.0)
 
 
+def test_the_loop_check_covers_every_plant_of_the_run():
+    """A change to that follower (plant.changes) is checked with its own theta*, and named."""
+    bad = yaml.safe_load(open("test/corpus/configs/design_sampled_loop_unstable.yaml"))
+    raw = yaml.safe_load(open("test/corpus/configs/design_sampled_loop_unstable.yaml"))
+    raw["plant"]["c"] = [1.68, 4.28, 3.6, 1.0]        # zeros -1, -1.2, -1.4: radius 0.94 at 5 Hz
+    sc = scenario_from_dict(raw)
+    assert sampled_loop_radius(sc.make_controller(), sc.plant) < 1.0
+    raw["plant"]["changes"] = [{"at": 10.0, "c": bad["plant"]["c"]}]
+    with pytest.raises(AssumptionError) as exc:
+        scenario_from_dict(raw)
+    assert exc.value.field == "rate" and "after plant.changes[0] unstable (spectral radius 1.03" in str(exc.value)
+
+
 def test_the_loop_radius_is_the_kernels_own_linear_map():
     """Below 1 and near exp(-h a) of the slowest closed-loop pole of the continuous loop (Lambda Z_p P_m)."""
     sc = load_scenario("config/unlike_leader.yaml")

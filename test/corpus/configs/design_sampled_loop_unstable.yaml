@@ -1,7 +1,8 @@
 # expect: rate | design: sampled at 5 Hz makes this follower's loop unstable
-# A follower of relative degree 1 with a high gain, k_p Z(s)/P(s): poles -1.44, -1.03, -0.92, -0.31,
-# zeros -2.66, -2.28 +- 0.58j, k_p = 4.03. Its loop under the sampled design at theta* has spectral
-# radius 1.033 at 5 Hz (0.82 with the continuous design); stable from 6.25 Hz.
+# A follower of relative degree 1, k_p Z(s)/P(s): poles -1.44, -1.03, -0.92, -0.31, zeros -2.66,
+# -2.28 +- 0.58j (as fast as the filters; at theta* they are poles of the loop, Lambda Z_p P_m),
+# k_p = 4.03. Its loop under the sampled design at theta* has spectral radius 1.033 at 5 Hz (0.82
+# with the continuous design); stable from 6.25 Hz.
 name: sampled_loop_unstable
 description: "The sampled design's rate check on the follower's own loop"
 scheme: of_ym
