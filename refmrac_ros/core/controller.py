@@ -104,20 +104,22 @@ class FilterBank:
 def sparsity(Phi, G0, G1, Cw, Dw, Cz) -> np.ndarray:
     """Nonzero pattern of a filter bank, row by row, for :func:`kernels.controller_step`.
 
-    Four row-compressed patterns packed into one int64 array: the columns of
-    ``Phi``, of ``G0`` or ``G1``, of ``Cw`` or ``Cz``, and of ``Dw``.  The
-    first 4 entries are the offsets of the four patterns; each pattern is
+    Five row-compressed patterns packed into one int64 array: the columns of
+    ``Phi``, of ``G0`` or ``G1``, of ``Cw``, of ``Cz`` and of ``Dw``.  The
+    first 5 entries are the offsets of the five patterns; each pattern is
     ``rows + 1`` pointers followed by the column indices, ascending (the
     kernel then adds the same nonzero terms in the same order as a dense
-    product, so results are bit for bit those of the dense step).
+    product, so results are bit for bit those of the dense step).  ``Cw``
+    and ``Cz`` have patterns of their own: the sampled design's ``Cw`` is
+    four times denser than ``Cz``, and a shared pattern multiplied the zeros.
     """
     parts = []
-    for rows in ((Phi != 0), (G0 != 0) | (G1 != 0), (Cw != 0) | (Cz != 0), (Dw != 0)):
+    for rows in ((Phi != 0), (G0 != 0) | (G1 != 0), (Cw != 0), (Cz != 0), (Dw != 0)):
         ptr = np.zeros(rows.shape[0] + 1, dtype=np.int64)
         ptr[1:] = np.cumsum(rows.sum(axis=1))
         idx = np.nonzero(rows)[1].astype(np.int64)  # row-major, so row by row, columns ascending
         parts.append(np.concatenate([ptr, idx]))
-    offsets = np.cumsum([4] + [p.size for p in parts[:-1]]).astype(np.int64)
+    offsets = np.cumsum([5] + [p.size for p in parts[:-1]]).astype(np.int64)
     return np.concatenate([offsets] + parts)
 
 

@@ -122,7 +122,7 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
     Phi, G0, G1 : exact discretisation of the filter bank (G1 = 0 for ZOH).
     Cw, Dw, Cz, cv : output maps to ``omega``, ``zeta`` and ``W_m[theta^T omega]``.
     nz : ndarray of int64
-        Nonzero pattern of ``Phi``, ``G0|G1``, ``Cw|Cz``, ``Dw``
+        Nonzero patterns of ``Phi``, ``G0|G1``, ``Cw``, ``Cz``, ``Dw``
         (:func:`refmrac_ros.core.controller.sparsity`); only those terms are
         added, in the order of the dense products, so the result is the same.
     Gam : ndarray, shape (n_theta, n_theta)
@@ -158,7 +158,7 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
     s_now[0] = 0.0
     s_now[1] = 0.0
     N = z.shape[0]
-    o_phi, o_g, o_c, o_d = nz[0], nz[1], nz[2], nz[3]
+    o_phi, o_g, o_w, o_z, o_d = nz[0], nz[1], nz[2], nz[3], nz[4]
     tmp = work
     for i in range(N):
         acc = 0.0
@@ -179,9 +179,11 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
     for i in range(nt):
         acc = 0.0
         accz = 0.0
-        for q in range(nz[o_c + i], nz[o_c + i + 1]):
-            j = nz[o_c + nt + 1 + q]
+        for q in range(nz[o_w + i], nz[o_w + i + 1]):
+            j = nz[o_w + nt + 1 + q]
             acc += Cw[i, j] * z[j]
+        for q in range(nz[o_z + i], nz[o_z + i + 1]):
+            j = nz[o_z + nt + 1 + q]
             accz += Cz[i, j] * z[j]
         for q in range(nz[o_d + i], nz[o_d + i + 1]):
             j = nz[o_d + nt + 1 + q]
