@@ -38,10 +38,12 @@ Three changes against the continuous design (:func:`build_filter_bank`):
    error form of Sections 3-5) holds for whatever ``u`` is applied.  The hold error no longer
    biases the estimates.
 
-Everything is a linear map of the filter-bank state, so the sampled design
-is a :class:`FilterBank` of the same kernel (a few more states for the
-sample history, about a fifth slower than the continuous design on
-Figure 1: ``./scripts/bench sim``).
+Everything is a linear map of the filter-bank state (with ``u_k`` solved
+from the one affine equation), so the sampled design is a :class:`FilterBank`
+of the same kernel: a few more states for the sample history, denser
+regressor maps, 10 to 30 % slower than the continuous design on Figure 1
+(``./scripts/bench sim``).  :func:`refmrac_ros.core.controller.check_sampled_loop`
+refuses a rate at which the follower's loop under it is unstable.
 """
 
 from __future__ import annotations
