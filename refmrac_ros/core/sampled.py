@@ -64,8 +64,8 @@ MAX_H_POLE = 0.5
 #: have a continuous slope: the cubic through four samples for ``y`` and ``y_m`` behind a follower of
 #: ``n* >= 2`` (the parabola left a floor 2 to 30 times higher at 10 Hz); the parabola where a slope
 #: jumps at every sample (``y`` for ``n* = 1``; ``x``, ``x_m``, ``y_0`` always): there a higher degree
-#: gains nothing (the floor is O(h^2)) and the cubic made the loop unstable below 10 Hz in one
-#: random case of 150 (docs/sampled_design.md).
+#: gains nothing (the floor is O(h^2)) and with the cubic two random loops of 150 diverged at 5 Hz,
+#: one up to 8 Hz (docs/sampled_design.md).
 MEASURED_DEGREE = {"smooth": 3, "slope_jumps": 2}
 
 
