@@ -184,14 +184,13 @@ def low_rate_table(quick: bool) -> list[str]:
         unstable = {"continuous": 0, "sampled": 0}
         diverged = refused = 0
         for plant, lead in cases:
+            radius = {d: sampled_loop_radius(controller(plant, lead, d, rate), plant) for d in unstable}
             for d in unstable:
-                radius = sampled_loop_radius(controller(plant, lead, d, rate), plant)
-                unstable[d] += int(radius >= 1.0)
-            r = run(plant, lead, "sampled", rate)
-            e = max(rel(r, 50))
+                unstable[d] += int(radius[d] >= 1.0)
+            e = max(rel(run(plant, lead, "sampled", rate), 50))
             if not (np.isfinite(e) and e < 10.0):
                 diverged += 1
-                refused += int(sampled_loop_radius(controller(plant, lead, "sampled", rate), plant) >= 1.0)
+                refused += int(radius["sampled"] >= 1.0)
         out.append(f"| {rate} Hz | {unstable['continuous']} | {unstable['sampled']} | {diverged} | {refused} |")
     return out
 

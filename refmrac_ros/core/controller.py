@@ -618,21 +618,16 @@ def sampled_loop_radius(ctrl: AdaptiveController, plant: StateSpace, C_0=None, t
     c = _frozen_at(ctrl, ctrl.rate, theta)
     n, Na, ns = plant.n, c.z.size, c.s_prev.size
     Phi_p, Gam_p = zoh(plant.A, plant.b.reshape(-1, 1), 1.0 / c.rate)
-    C_0 = np.zeros((0, n)) if C_0 is None else np.atleast_2d(np.asarray(C_0, dtype=float))
-    o = 3 + c.n + c.n_m
+    C_0 = None if C_0 is None else np.atleast_2d(np.asarray(C_0, dtype=float))
     J = np.zeros((n + Na + ns, n + Na + ns))
-    meas = np.zeros_like(c.meas)
     for j in range(J.shape[0]):
         X = np.zeros(J.shape[0])
         X[j] = 1.0
         x = X[:n]
         c.z[:] = X[n:n + Na]
         c.s_prev[:] = X[n + Na:]
-        meas[:] = 0.0
-        meas[1] = plant.c @ x
-        meas[3:3 + n] = x
-        meas[o:o + C_0.shape[0]] = C_0 @ x
-        u = c.step_raw(meas, adapt=False)
+        # leader signals (u_m, y_m, x_m, y_m0) stay zero: c.meas starts at zero and they are never given
+        u = c.step(float(plant.c @ x), 0.0, 0.0, x=x, y_0=None if C_0 is None else C_0 @ x, adapt=False)
         J[:n, j] = Phi_p @ x + Gam_p[:, 0] * u
         J[n:n + Na, j] = c.z
         J[n + Na:, j] = c.s_prev
