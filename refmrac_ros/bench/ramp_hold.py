@@ -45,7 +45,8 @@ GL_W = np.array([5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0])
 
 def ramp_run(plant: StateSpace, leader: StateSpace, rate: float, *, ref: Reference = TWO_SINES, T: float = 100.0,
              p: int = 3, ramp: bool = True, adaptive: bool = False, scale: float = 1.0,
-             law: AdaptiveLaw | None = None, t_from: float = 50.0, between: int = 10) -> float:
+             law: AdaptiveLaw | None = None, t_from: float = 50.0, between: int = 10, gain: float = 500.0,
+             scheme: str | None = None) -> float:
     """Worst ``|y - y_m|`` after ``t_from`` (at the samples and at ``between - 1`` instants inside
     every period), relative to max ``|y_m|``, of the study's controller (:func:`controller`) with a
     ramp hold on ``u`` (``ramp=False``: the held ``u_k`` from the mean alone, for comparison).
@@ -53,7 +54,7 @@ def ramp_run(plant: StateSpace, leader: StateSpace, rate: float, *, ref: Referen
     ``p`` is the degree of the polynomial through the last samples of the measured signals.
     """
     kw = {"law": law} if law is not None else {}
-    c = controller(plant, leader, "continuous", rate, adaptive=adaptive, scale=scale, **kw)
+    c = controller(plant, leader, "continuous", rate, adaptive=adaptive, scale=scale, gain=gain, scheme=scheme, **kw)
     bank = c.bank
     A, B, Cw, Dw, Cz, cv = bank.A, bank.B, bank.Cw, bank.Dw, bank.Cz, bank.cv
     theta, rho = c.theta, c.rho
@@ -195,6 +196,40 @@ def adaptive_table(quick: bool) -> list[str]:
     return out
 
 
+def schemes_table(quick: bool) -> list[str]:
+    """The four schemes on the example and on an ``n* = 1`` case: nominal floors, held against the ramp."""
+    cases = [c for c in _cases(quick) if c[0] in ("example", "random 5")]
+    out = ["### The four schemes", "",
+           "Nominal `theta*`, as above; the example (the aircraft, `n* = 2`, behind the issue's second-order leader) "
+           "and random 5 (`n* = 1`, third-order leader).", "",
+           "| case | scheme | rate | continuous | held | ramp 3 |", "|---|---|---|---|---|---|"]
+    for name, plant, lead, ref in cases:
+        for scheme in ("sf_xm", "sf_ym", "of_xm", "of_ym"):
+            for rate in (10, 100):
+                fc = max(rel(run(plant, lead, "continuous", rate, ref=ref, scheme=scheme), 50))
+                fs = max(rel(run(plant, lead, "sampled", rate, ref=ref, scheme=scheme), 50))
+                r3 = ramp_run(plant, lead, rate, ref=ref, p=3, scheme=scheme)
+                out.append(f"| {name} | {scheme} | {rate} Hz | {_f(fc)} | {_f(fs)} | {_f(r3)} |")
+    return out
+
+
+def start_table(quick: bool) -> list[str]:
+    """From ``0.9 theta*`` and ``1.1 theta*`` with the gradient law: bounded, and against the held design."""
+    T = 100.0 if quick else 300.0
+    cases = [c for c in _cases(quick) if c[0] in ("example", "random 5")]
+    out = ["### Off `theta*` at the start", "",
+           f"The gradient law, `Gamma = gamma = 500`, from `scale theta*`; worst of at / between the samples over the "
+           f"last 60 s of {T:.0f} s, relative to max |y_m| (the adaptation transient, for both holds).", "",
+           "| case | rate | scale | held | ramp 3 |", "|---|---|---|---|---|"]
+    for name, plant, lead, ref in cases:
+        for rate in (20, 50, 100):
+            for scale in (0.9, 1.1):
+                fs = max(rel(run(plant, lead, "sampled", rate, ref=ref, T=T, adaptive=True, scale=scale), T - 60))
+                r3 = ramp_run(plant, lead, rate, ref=ref, p=3, T=T, adaptive=True, scale=scale, t_from=T - 60)
+                out.append(f"| {name} | {rate} Hz | {scale} | {_f(fs)} | {_f(r3)} |")
+    return out
+
+
 def coarse_table(quick: bool) -> list[str]:
     """Is the ramp's loop bounded at coarse rates? Nominal, the ``n* = 1`` cases."""
     rates = (5, 6, 8) if not quick else (5,)
@@ -210,7 +245,7 @@ def coarse_table(quick: bool) -> list[str]:
 
 
 def main(argv=None) -> int:
-    return study_main("ramp", __doc__, [nominal_table, adaptive_table, coarse_table], argv,
+    return study_main("ramp", __doc__, [nominal_table, schemes_table, adaptive_table, start_table, coarse_table], argv,
                       quick_help="fewer cases, shorter adaptive runs")
 
 

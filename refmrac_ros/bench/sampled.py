@@ -35,12 +35,12 @@ def random_case(seed: int):
     return random_leader_follower(rng, aircraft() if seed % 3 == 0 else None)
 
 
-def controller(plant, leader, design, rate, *, adaptive=False, scale=1.0, gain=500.0, theta=None, law=GRADIENT):
-    """The study's controller: ``of_ym`` (``of_xm`` behind a first-order leader), ``P_m = (s + 1)^{n*}``.
-
-    ``Lambda``, ``Lambda_e`` with roots at -2, from ``scale theta*`` (or ``theta(theta*)``).
+def controller(plant, leader, design, rate, *, adaptive=False, scale=1.0, gain=500.0, theta=None, law=GRADIENT,
+               scheme=None):
+    """The study's controller: ``of_ym`` (``of_xm`` behind a first-order leader) unless ``scheme`` is given,
+    ``P_m = (s + 1)^{n*}``, ``Lambda``, ``Lambda_e`` with roots at -2, from ``scale theta*`` (or ``theta(theta*)``).
     """
-    scheme = "of_ym" if leader.n >= 2 else "of_xm"
+    scheme = scheme or ("of_ym" if leader.n >= 2 else "of_xm")
     ns = plant.relative_degree
     P_m = poly_from_roots([-1.0] * ns)
     Lam = poly_from_roots([-2.0] * (plant.n - 1))
@@ -53,8 +53,9 @@ def controller(plant, leader, design, rate, *, adaptive=False, scale=1.0, gain=5
 
 
 def run(plant, leader, design, rate, *, ref=TWO_SINES, T=100.0, adaptive=False, scale=1.0, gain=500.0,
-        theta=None, law=GRADIENT):
-    c = controller(plant, leader, design, rate, adaptive=adaptive, scale=scale, gain=gain, theta=theta, law=law)
+        theta=None, law=GRADIENT, scheme=None):
+    c = controller(plant, leader, design, rate, adaptive=adaptive, scale=scale, gain=gain, theta=theta, law=law,
+                   scheme=scheme)
     return simulate(Leader(leader, np.zeros(leader.n), ref, 1 / rate), Plant(plant, 1 / rate), c, int(T * rate),
                     between=10)
 
