@@ -1,6 +1,7 @@
 """Scenario configs and reference-input descriptions."""
 
 import copy
+import math
 import re
 from pathlib import Path
 
@@ -198,12 +199,33 @@ def test_overrides_revalidate():
     assert sc.raw == before and sc.rate == 100.0      # the original scenario is left as it was
 
 
+def _assert_same_to_rounding(a, b, where: str) -> None:
+    """``a == b`` with floats compared to a relative 1e-9 (structure, keys, strings and integers exactly)."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and a.keys() == b.keys(), where
+        for k in a:
+            _assert_same_to_rounding(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _assert_same_to_rounding(x, y, f"{where}[{i}]")
+    elif isinstance(a, float) and not isinstance(a, bool):
+        assert isinstance(b, float) and math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-300), (where, a, b)
+    else:
+        assert type(a) is type(b) and a == b, (where, a, b)
+
+
 @pytest.mark.parametrize("fig", ["fig1", "fig2", "fig3", "fig4", "damage", "partial_fig1"])
 def test_shipped_params_files_are_generated_from_the_scenarios(fig):
     from refmrac_ros.cli.params import render
 
-    assert Path(f"config/{fig}.params.yaml").read_text() == render(f"config/{fig}.yaml", "wall")
-    params = yaml.safe_load(Path(f"config/{fig}.params.yaml").read_text())
+    shipped, fresh = Path(f"config/{fig}.params.yaml").read_text(), render(f"config/{fig}.yaml", "wall")
+    # Same comments and keys, numbers equal to rounding: the designs' linear algebra (OpenBLAS) rounds
+    # the last digits differently on different CPUs (the files were written on one with AVX-512).
+    assert [ln for ln in shipped.splitlines() if ln.startswith("#")] == \
+        [ln for ln in fresh.splitlines() if ln.startswith("#")]
+    _assert_same_to_rounding(yaml.safe_load(shipped), yaml.safe_load(fresh), fig)
+    params = yaml.safe_load(shipped)
     assert set(params) == {"leader", "follower", "controller"}
     assert all("ros__parameters" in v for v in params.values())
 
