@@ -117,7 +117,10 @@ def main(argv: list[str] | None = None) -> int:
     def _stop(signum, frame):        # SIGTERM as Ctrl-C: keep the finished rows
         raise KeyboardInterrupt
 
+    # SIGINT explicitly too: a sweep started from a script with `&` or `nohup` inherits SIGINT ignored, and
+    # Python then never raises KeyboardInterrupt, so `kill -INT` did nothing (refmrac-run sets both as well).
     old_term = signal.signal(signal.SIGTERM, _stop)
+    old_int = signal.signal(signal.SIGINT, _stop)
     try:
         for rows in engine.run(spec, chunks(todo, engine.workers)):
             table.add(rows)
@@ -127,6 +130,7 @@ def main(argv: list[str] | None = None) -> int:
         interrupted = True
     finally:
         signal.signal(signal.SIGTERM, old_term)
+        signal.signal(signal.SIGINT, old_int)
         engine.close()
         bar.close()
         merged = table.merge()

@@ -2,6 +2,7 @@
 
 import json
 import os
+import shlex
 import signal
 import subprocess
 import sys
@@ -113,8 +114,13 @@ def test_ctrl_c_keeps_the_finished_rows_and_resume_completes_the_table(tmp_path)
     raw = dict(SWEEP_40, name="long", runs=250, set={"duration": 2.0})      # 500 runs of 2 s: 5 parts
     f = _write(tmp_path, raw)
     exe = tool("which", "refmrac-sweep").stdout.strip() or "refmrac-sweep"
-    p = subprocess.Popen([exe, str(f), "--workers", "2", "--out", str(tmp_path / "cut"), "--no-plots", "--quiet"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # Started as a script's `cmd &` starts it, with SIGINT ignored on entry (`trap '' INT`): the sweep must
+    # still stop on it. (It did not: Python raises no KeyboardInterrupt for a signal ignored at start-up;
+    # found when a suite started with `nohup ... &` failed here.)
+    cmd = " ".join(shlex.quote(a) for a in [exe, str(f), "--workers", "2", "--out", str(tmp_path / "cut"),
+                                            "--no-plots", "--quiet"])
+    p = subprocess.Popen(["sh", "-c", f"trap '' INT; exec {cmd}"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True)
     parts = tmp_path / "cut" / "parts"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and len(list(parts.glob("part-*.parquet"))) < 2:
