@@ -46,12 +46,13 @@ GL_W = np.array([5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0])
 def ramp_run(plant: StateSpace, leader: StateSpace, rate: float, *, ref: Reference = TWO_SINES, T: float = 100.0,
              p: int = 3, ramp: bool = True, adaptive: bool = False, scale: float = 1.0,
              law: AdaptiveLaw | None = None, t_from: float = 50.0, between: int = 10, gain: float = 500.0,
-             scheme: str | None = None) -> float:
+             scheme: str | None = None, jumps: list[float] | None = None) -> float:
     """Worst ``|y - y_m|`` after ``t_from`` (at the samples and at ``between - 1`` instants inside
     every period), relative to max ``|y_m|``, of the study's controller (:func:`controller`) with a
     ramp hold on ``u`` (``ramp=False``: the held ``u_k`` from the mean alone, for comparison).
 
-    ``p`` is the degree of the polynomial through the last samples of the measured signals.
+    ``p`` is the degree of the polynomial through the last samples of the measured signals.  ``jumps``, if
+    given, receives ``|u_k - (u_{k-1} + sigma_{k-1} h)|`` after ``t_from``: how far the ramp jumps at each sample.
     """
     kw = {"law": law} if law is not None else {}
     c = controller(plant, leader, "continuous", rate, adaptive=adaptive, scale=scale, gain=gain, scheme=scheme, **kw)
@@ -135,6 +136,8 @@ def ramp_run(plant: StateSpace, leader: StateSpace, rate: float, *, ref: Referen
         y_m_max = max(y_m_max, abs(y_m))
         if not np.isfinite(worst[k]) or worst[k] > 1e6:
             return math.inf
+        if jumps is not None and k > 0 and k >= t_from * rate:
+            jumps.append(abs(u_k - (u_prev + sig_prev * h)))
         x = P_p @ x + E_p[0][:, 0] * u_k + E_p[1][:, 0] * sig
         lead.advance(u_m)
         u_prev, sig_prev, um_prev = u_k, sig, u_m
@@ -202,14 +205,16 @@ def schemes_table(quick: bool) -> list[str]:
     out = ["### The four schemes", "",
            "Nominal `theta*`, as above; the example (the aircraft, `n* = 2`, behind the issue's second-order leader) "
            "and random 5 (`n* = 1`, third-order leader).", "",
-           "| case | scheme | rate | continuous | held | ramp 3 |", "|---|---|---|---|---|---|"]
+           "| case | scheme | rate | continuous | held | ramp 3 | largest jump of the ramp at a sample |",
+           "|---|---|---|---|---|---|---|"]
     for name, plant, lead, ref in cases:
         for scheme in ("sf_xm", "sf_ym", "of_xm", "of_ym"):
             for rate in (10, 100):
                 fc = max(rel(run(plant, lead, "continuous", rate, ref=ref, scheme=scheme), 50))
                 fs = max(rel(run(plant, lead, "sampled", rate, ref=ref, scheme=scheme), 50))
-                r3 = ramp_run(plant, lead, rate, ref=ref, p=3, scheme=scheme)
-                out.append(f"| {name} | {scheme} | {rate} Hz | {_f(fc)} | {_f(fs)} | {_f(r3)} |")
+                jumps: list[float] = []
+                r3 = ramp_run(plant, lead, rate, ref=ref, p=3, scheme=scheme, jumps=jumps)
+                out.append(f"| {name} | {scheme} | {rate} Hz | {_f(fc)} | {_f(fs)} | {_f(r3)} | {max(jumps):.1e} |")
     return out
 
 
