@@ -209,7 +209,7 @@ def _assert_same_to_rounding(a, b, where: str) -> None:
         assert isinstance(b, list) and len(a) == len(b), where
         for i, (x, y) in enumerate(zip(a, b, strict=True)):
             _assert_same_to_rounding(x, y, f"{where}[{i}]")
-    elif isinstance(a, float) and not isinstance(a, bool):
+    elif isinstance(a, float):
         assert isinstance(b, float) and math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-300), (where, a, b)
     else:
         assert type(a) is type(b) and a == b, (where, a, b)

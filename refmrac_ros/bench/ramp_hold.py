@@ -28,7 +28,7 @@ import math
 import numpy as np
 
 from refmrac_ros.bench import study_main
-from refmrac_ros.bench.sampled import SINE, TWO_SINES, UNLIKE, controller, random_case, rel, run
+from refmrac_ros.bench.sampled import SINE, TWO_SINES, UNLIKE, controller, random_case, rel, run, study_scheme
 from refmrac_ros.core import kernels
 from refmrac_ros.core.aircraft import aircraft
 from refmrac_ros.core.controller import CH_U, CH_UM, CH_V
@@ -75,6 +75,7 @@ def ramp_run(plant: StateSpace, leader: StateSpace, rate: float, *, ref: Referen
     om_u = np.array([Cw @ (E[0] @ held) + Dw @ held for _, E in at_q])
     om_s = np.array([Cw @ (E[1] @ held) + Dw @ held * t for (_, E), t in zip(at_q, tq, strict=True)])
     basis = [np.array([t ** j / math.factorial(j) for j in range(K)]) for t in tq]   # the inputs at tau_q
+    mom = wq * (tq - h / 2.0)                           # first-moment weights over the period
     b = plant.b.reshape(-1, 1)
     P_p, E_p = polynomial_input_response(plant.A, b, h, 1)
     inside_p = [polynomial_input_response(plant.A, b, j * h / between, 1) for j in range(1, between)]
@@ -117,7 +118,6 @@ def ramp_run(plant: StateSpace, leader: StateSpace, rate: float, *, ref: Referen
         v0, vu, vs = om0 @ theta, om_u @ theta, om_s @ theta
         mean0, mean_u, mean_s = wq @ v0 / h, wq @ vu / h, wq @ vs / h
         if ramp:
-            mom = wq * (tq - h / 2.0)
             M = np.array([[1.0 - mean_u, h / 2.0 - mean_s], [-(mom @ vu), h ** 3 / 12.0 - mom @ vs]])
             u_k, sig = np.linalg.solve(M, np.array([mean0, mom @ v0]))
         else:
@@ -164,7 +164,7 @@ def nominal_table(quick: bool) -> list[str]:
            "|---|---|---|---|---|---|---|---|---|"]
     summary: dict[tuple[int, int], list[tuple[float, float, float]]] = {}
     for name, plant, lead, ref in _cases(quick):
-        scheme = "of_ym" if lead.n >= 2 else "of_xm"
+        scheme = study_scheme(lead)
         for rate in (10, 100):
             fc = max(rel(run(plant, lead, "continuous", rate, ref=ref), 50))
             fs = max(rel(run(plant, lead, "sampled", rate, ref=ref), 50))

@@ -35,12 +35,17 @@ def random_case(seed: int):
     return random_leader_follower(rng, aircraft() if seed % 3 == 0 else None)
 
 
+def study_scheme(leader) -> str:
+    """The study's scheme behind ``leader``: ``of_ym``, or ``of_xm`` behind a first-order leader (no ``Lambda_e``)."""
+    return "of_ym" if leader.n >= 2 else "of_xm"
+
+
 def controller(plant, leader, design, rate, *, adaptive=False, scale=1.0, gain=500.0, theta=None, law=GRADIENT,
                scheme=None):
     """The study's controller: ``of_ym`` (``of_xm`` behind a first-order leader) unless ``scheme`` is given,
     ``P_m = (s + 1)^{n*}``, ``Lambda``, ``Lambda_e`` with roots at -2, from ``scale theta*`` (or ``theta(theta*)``).
     """
-    scheme = scheme or ("of_ym" if leader.n >= 2 else "of_xm")
+    scheme = scheme or study_scheme(leader)
     ns = plant.relative_degree
     P_m = poly_from_roots([-1.0] * ns)
     Lam = poly_from_roots([-2.0] * (plant.n - 1))

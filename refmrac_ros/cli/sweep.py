@@ -117,10 +117,9 @@ def main(argv: list[str] | None = None) -> int:
     def _stop(signum, frame):        # SIGTERM as Ctrl-C: keep the finished rows
         raise KeyboardInterrupt
 
-    # SIGINT explicitly too: a sweep started from a script with `&` or `nohup` inherits SIGINT ignored, and
-    # Python then never raises KeyboardInterrupt, so `kill -INT` did nothing (refmrac-run sets both as well).
-    old_term = signal.signal(signal.SIGTERM, _stop)
-    old_int = signal.signal(signal.SIGINT, _stop)
+    # SIGINT explicitly too, as refmrac-run does: a sweep started from a script with `&` or `nohup` inherits
+    # SIGINT ignored, and Python then never raises KeyboardInterrupt, so `kill -INT` did nothing.
+    old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         for rows in engine.run(spec, chunks(todo, engine.workers)):
             table.add(rows)
@@ -129,8 +128,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        signal.signal(signal.SIGTERM, old_term)
-        signal.signal(signal.SIGINT, old_int)
+        for s, handler in old.items():
+            signal.signal(s, handler)
         engine.close()
         bar.close()
         merged = table.merge()
