@@ -17,7 +17,7 @@ import numpy as np
 
 from refmrac_ros.core import aircraft as _aircraft
 from refmrac_ros.core.assumptions import check_partial_sensors, check_plant, sign_of_kp
-from refmrac_ros.core.controller import DESIGNS, HOLDS, AdaptiveController, check_sampled_loop, valid_rate
+from refmrac_ros.core.controller import DESIGNS, HOLDS, U_HOLDS, AdaptiveController, check_sampled_loop, valid_rate
 from refmrac_ros.core.design import NominalDesign, lqr_gain, nominal_design
 from refmrac_ros.core.disturbance import (
     InputDisturbance,
@@ -80,7 +80,7 @@ _LEADER = dict(_MODEL, k_1m=True, reference=True, noise=False, C_m0=False)
 MODEL_STATES = {"aircraft": ["u", "w", "q", "theta"]}
 _CTRL = {"P_m": True, "Lambda": False, "Lambda_e": False, "Gamma": True, "gamma": True,
          "sign_kp": True, "theta0": True, "rho0": True, "hold": False, "diff_tau": False, "adaptive": False,
-         "robust": False, "design": False, "law": False}
+         "robust": False, "design": False, "law": False, "u_hold": False}
 _ROBUST = {"projection": False, "sigma": False, "dead_zone": False}
 #: The keys of each section of a scenario (True: required), for tools that edit scenarios (sweeps).
 SECTION_KEYS = {"": _TOP, "plant": _PLANT, "leader": _LEADER, "controller": _CTRL}
@@ -201,6 +201,9 @@ class Scenario(_Timed):
     controller_design: str = "continuous"
     #: ``controller.law``: the paper's gradient law (default) or least squares.
     law: AdaptiveLaw = GRADIENT
+    #: ``controller.u_hold``: ``zoh`` (``u`` held) or ``ramp`` (the sampled design's ramp hold; the follower
+    #: applies the slope sent with each ``u``).
+    u_hold: str = "zoh"
     #: Partial-state sensors: ``y_0 = C_0 x`` (n_0, n) of the ``ps_*`` schemes, ``y_m0 = C_m0 x_m`` (n_m0, n_m)
     #: of ``ps_ym0``; None for the other schemes.
     C_0: np.ndarray | None = None
@@ -212,7 +215,8 @@ class Scenario(_Timed):
         return Leader(self.leader, self.k_1m, self.reference, self.h, self.leader_x0, self.leader_noise, self.C_m0)
 
     def make_plant(self) -> Plant:
-        return Plant(self.plant, self.h, self.plant_x0, self.changes, self.noise, self.make_disturbance(), self.C_0)
+        return Plant(self.plant, self.h, self.plant_x0, self.changes, self.noise, self.make_disturbance(), self.C_0,
+                     self.u_hold)
 
     @property
     def n_0(self) -> int:
@@ -245,7 +249,8 @@ class Scenario(_Timed):
                                   rate=self.rate, Gamma=self.Gamma, gamma=self.gamma, sign_kp=self.sign_kp,
                                   theta0=self.theta0, rho0=self.rho0, Lambda=self.Lambda, Lambda_e=self.Lambda_e,
                                   hold=self.hold, robust=self.robust, diff_tau=self.diff_tau, adaptive=self.adaptive,
-                                  design=self.controller_design, law=self.law, n_0=self.n_0, n_m0=self.n_m0)
+                                  design=self.controller_design, law=self.law, n_0=self.n_0, n_m0=self.n_m0,
+                                  u_hold=self.u_hold)
 
     def with_overrides(self, *, rate: float | None = None, duration: float | None = None,
                        scheme: str | None = None) -> Scenario:
@@ -573,6 +578,9 @@ def scenario_from_dict(raw, *, leader_loop: bool = True) -> Scenario:
         raise ConfigError("controller.diff_tau", "only the of_mrac baseline has a differentiator")
     adaptive = boolean(c.get("adaptive", True), "controller.adaptive")
     ctrl_design = choice(c.get("design", "continuous"), "controller.design", DESIGNS)
+    u_hold = choice(c.get("u_hold", "zoh"), "controller.u_hold", U_HOLDS)
+    if u_hold == "ramp" and ctrl_design != "sampled":
+        raise ConfigError("controller.u_hold", "u_hold: ramp needs design: sampled (add controller.design: sampled)")
     robust = _robust(c.get("robust", {}))
     noise = parse_noise(p["noise"], "plant.noise") if "noise" in p else MeasurementNoise()
     # Least squares takes the declared measurement noise as its default noise level.
@@ -596,7 +604,7 @@ def scenario_from_dict(raw, *, leader_loop: bool = True) -> Scenario:
                   gamma=gamma, sign_kp=sign, theta0=np.asarray(theta0, float), rho0=float(rho0), hold=hold,
                   description=desc, raw=raw, design=design, robust=robust, diff_tau=diff_tau, adaptive=adaptive,
                   changes=changes, noise=noise, disturbance_desc=dist_desc, leader_noise=leader_noise,
-                  controller_design=ctrl_design, law=law, C_0=C_0, C_m0=C_m0)
+                  controller_design=ctrl_design, law=law, C_0=C_0, C_m0=C_m0, u_hold=u_hold)
     # gains, initial estimates and robust bounds, checked by the core
     sc._unused_controller = _guard("controller", sc.make_controller)
     if ctrl_design == "sampled":     # the loop of the follower at theta*, at this rate, and after each change
@@ -753,6 +761,11 @@ def formation_from_dict(raw) -> Formation:
                 raise ConfigError(f"{where}.scheme", f"{schemes[name]} needs the state x of {whom!r}, a "
                                                      f"partial-state follower (its signals carry y_0 before x); "
                                                      f"use a y_m scheme behind it")
+            pred_pair = next(m.pair for m in members if m.name == whom)
+            if pred_pair.u_hold == "ramp":
+                raise ConfigError(f"followers[{j}].controller.u_hold",
+                                  f"ramp: the u of {whom!r} is the leader input u_m of {name!r}, which the sampled "
+                                  f"design takes as held; use u_hold: ramp only on followers no one tracks")
             pred = check_keys(g["plant"], f"followers[{j}].plant", _PLANT)
             n_pred = _model(pred, f"followers[{j}].plant").n
             leader_raw = {k: pred[k] for k in ("model", "A", "b", "c", "x0", "states") if k in pred}

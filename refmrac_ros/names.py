@@ -45,3 +45,10 @@ def follower_channels(n: int, with_state: bool, n_0: int = 0) -> list[str]:
     schemes), and ``x.0 .. x.(n-1)`` when it publishes its state.
     """
     return ["y"] + [f"y_0.{i}" for i in range(n_0)] + ([f"x.{i}" for i in range(n)] if with_state else [])
+
+
+def u_channels(u_hold: str = "zoh") -> list[str]:
+    """Channels of ``<follower_ns>/u``: ``u``, and with the ramp hold ``u_slope``, the slope (units of ``u`` per s)
+    over the period: the follower applies ``u + u_slope (t - t_k)`` (docs/sampled_design.md, "The ramp hold").
+    """
+    return ["u", "u_slope"] if u_hold == "ramp" else ["u"]

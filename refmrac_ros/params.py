@@ -21,7 +21,7 @@ from refmrac_ros.config import Scenario, parse_changes
 from refmrac_ros.core.controller import AdaptiveController, valid_rate
 from refmrac_ros.core.disturbance import MeasurementNoise, parse_input_disturbance, parse_seed
 from refmrac_ros.core.laws import LAWS, AdaptiveLaw
-from refmrac_ros.core.lti import StateSpace
+from refmrac_ros.core.lti import U_HOLDS, StateSpace
 from refmrac_ros.core.partial_state import check_sensors
 from refmrac_ros.core.reference import parse_reference
 from refmrac_ros.core.robust import RobustLaw
@@ -110,7 +110,13 @@ def follower_params(sc: Scenario) -> dict:
             "x0": _flat(sc.plant_x0), "publish_state": uses_state_feedback(sc.scheme), "use_sim_time": False,
             "clock_every": 1, "noise_std": float(sc.noise.std), "noise_seed": int(sc.noise.seed),
             "input_disturbance": json.dumps(sc.disturbance_desc) if sc.disturbance_desc is not None else "",
-            "changes": json.dumps(changes) if changes else "", **_sensor_params(sc.C_0, "C_0", "n_0")}
+            "changes": json.dumps(changes) if changes else "", **_sensor_params(sc.C_0, "C_0", "n_0"),
+            **_u_hold_params(sc)}
+
+
+def _u_hold_params(sc: Scenario) -> dict:
+    """``u_hold`` for the controller and the follower alike, given only when it is not the default ``zoh``."""
+    return {"u_hold": sc.u_hold} if sc.u_hold != "zoh" else {}
 
 
 def controller_params(sc: Scenario) -> dict:
@@ -131,6 +137,7 @@ def controller_params(sc: Scenario) -> dict:
         p["n_0"] = sc.n_0
     if sc.n_m0:
         p["n_m0"] = sc.n_m0
+    p.update(_u_hold_params(sc))
     return p
 
 
@@ -288,7 +295,8 @@ def build_plant(p: dict) -> Plant:
     C_0 = _sensors_of(p, "C_0", "n_0", model.n)
     if C_0 is not None:
         check_sensors(model, C_0, "C_0")
-    return Plant(model, 1.0 / rate, _vec(p, "x0", model.n), changes, _noise(p), dist, C_0)
+    return Plant(model, 1.0 / rate, _vec(p, "x0", model.n), changes, _noise(p), dist, C_0,
+                 choice(p.get("u_hold", "zoh"), "u_hold", U_HOLDS))
 
 
 def _noise(p: dict) -> MeasurementNoise:
@@ -351,7 +359,7 @@ def build_controller(p: dict) -> AdaptiveController:
                                   gamma=_get(p, "gamma"), sign_kp=_get(p, "sign_kp"), theta0=theta0, rho0=rho0,
                                   Lambda=Lam, Lambda_e=Lam_e, hold=p.get("hold", "foh"), robust=robust,
                                   diff_tau=diff_tau, adaptive=adaptive, design=p.get("design", "continuous"),
-                                  law=law, n_0=n_0, n_m0=n_m0)
+                                  law=law, n_0=n_0, n_m0=n_m0, u_hold=p.get("u_hold", "zoh"))
     except RefmracError as exc:
         # Node parameters are flat: a core path such as "plant.A" names the parameter "plant".
         raise exc.at(exc.field.split(".")[0] or "controller") from None

@@ -65,6 +65,8 @@ def controller_params():
     ("gamma", 0.0, ConfigError, "gamma", "positive"),
     ("hold", "cubic", ConfigError, "hold", "must be one of"),
     ("design", "discrete", ConfigError, "design", "must be one of"),
+    ("u_hold", "foh", ConfigError, "u_hold", "must be one of"),
+    ("u_hold", "ramp", ConfigError, "u_hold", "needs design: sampled"),
     ("scheme", "pid", ConfigError, "scheme", "must be one of"),
     ("theta0", [1.0, 2.0], DimensionError, "theta0", "n_theta"),
     ("Lambda", [1.0, -1.0, 1.0, 1.0], ConfigError, "Lambda", "stable"),

@@ -41,7 +41,7 @@ def study_scheme(leader) -> str:
 
 
 def controller(plant, leader, design, rate, *, adaptive=False, scale=1.0, gain=500.0, theta=None, law=GRADIENT,
-               scheme=None):
+               scheme=None, u_hold="zoh"):
     """The study's controller: ``of_ym`` (``of_xm`` behind a first-order leader) unless ``scheme`` is given,
     ``P_m = (s + 1)^{n*}``, ``Lambda``, ``Lambda_e`` with roots at -2, from ``scale theta*`` (or ``theta(theta*)``).
     """
@@ -54,15 +54,16 @@ def controller(plant, leader, design, rate, *, adaptive=False, scale=1.0, gain=5
     th = scale * nd.theta if theta is None else theta(nd.theta)
     return AdaptiveController(scheme=scheme, n=plant.n, n_m=leader.n, P_m=P_m, rate=rate, Gamma=gain, gamma=gain,
                               sign_kp=int(np.sign(nd.rho)), theta0=th, rho0=scale * nd.rho, Lambda=Lam,
-                              Lambda_e=Lam_e, hold="foh", adaptive=adaptive, design=design, law=law)
+                              Lambda_e=Lam_e, hold="foh", adaptive=adaptive, design=design, law=law, u_hold=u_hold)
 
 
 def run(plant, leader, design, rate, *, ref=TWO_SINES, T=100.0, adaptive=False, scale=1.0, gain=500.0,
-        theta=None, law=GRADIENT, scheme=None):
+        theta=None, law=GRADIENT, scheme=None, u_hold="zoh"):
+    """The study's closed loop (:func:`controller`) over ``T`` s, with the error at 9 instants inside every period."""
     c = controller(plant, leader, design, rate, adaptive=adaptive, scale=scale, gain=gain, theta=theta, law=law,
-                   scheme=scheme)
-    return simulate(Leader(leader, np.zeros(leader.n), ref, 1 / rate), Plant(plant, 1 / rate), c, int(T * rate),
-                    between=10)
+                   scheme=scheme, u_hold=u_hold)
+    return simulate(Leader(leader, np.zeros(leader.n), ref, 1 / rate), Plant(plant, 1 / rate, u_hold=u_hold), c,
+                    int(T * rate), between=10)
 
 
 def rel(r, t_from: float) -> tuple[float, float]:

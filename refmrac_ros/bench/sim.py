@@ -26,8 +26,9 @@ def main(argv=None) -> int:
     base = load_scenario(args.config)
     least_squares = scenario_from_dict(dict(base.raw, controller=dict(base.raw["controller"],
                                                                       law="least_squares"))).law
-    for design, law in itertools.product(("continuous", "sampled"), (base.law, least_squares)):
-        sc = dataclasses.replace(base, controller_design=design, law=law)
+    designs = (("continuous", "zoh"), ("sampled", "zoh"), ("sampled", "ramp"))
+    for (design, u_hold), law in itertools.product(designs, (base.law, least_squares)):
+        sc = dataclasses.replace(base, controller_design=design, law=law, u_hold=u_hold)
         simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), 10)  # compile or load the cache
         loop_rates, total_rates = [], []
         for _ in range(args.repeat):
@@ -37,7 +38,8 @@ def main(argv=None) -> int:
             total = time.perf_counter() - t0
             loop_rates.append(r.steps / r.wall_time)
             total_rates.append(r.steps / total)
-        print(f"offline simulator, scenario {sc.name} ({sc.scheme}, {design} design, {law.kind} law, "
+        hold = ", ramp hold" if u_hold == "ramp" else ""
+        print(f"offline simulator, scenario {sc.name} ({sc.scheme}, {design} design{hold}, {law.kind} law, "
               f"{c.n_theta} parameters, {c.bank.Phi.shape[0]} filter states), {sc.steps} steps, one core, {args.repeat} runs")
         print(f"  closed loop only         median {statistics.median(loop_rates):>12,.0f} steps/s  "
               f"(best {max(loop_rates):,.0f})")

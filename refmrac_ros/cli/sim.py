@@ -48,6 +48,7 @@ def summarize(sc, r: SimResult) -> dict:
                        "input_disturbance": sc.disturbance_desc, "changes_at_s": [c.at for c in sc.changes]},
         "steps_per_s": r.steps / r.wall_time if r.wall_time > 0 else None,
         "design": sc.controller_design,
+        "u_hold": sc.u_hold,
         "law": sc.law.as_dict(),
         "between": _between(r),
     }
@@ -96,7 +97,8 @@ def write_outputs(out: Path, sc, r: SimResult) -> dict:
     with open_output(out / "trajectories.npz", "wb", replace=True) as fh:
         np.savez_compressed(fh, t=r.t, y=r.y, y_m=r.y_m, u=r.u, u_m=r.u_m, e=r.e,
                             epsilon=r.epsilon, theta=r.theta, rho=r.rho, theta_names=np.array(r.theta_names),
-                            y_meas=r.y_meas, y_m_meas=r.y_m_meas, d=r.d)
+                            y_meas=r.y_meas, y_m_meas=r.y_m_meas, d=r.d,
+                            **({"u_slope": r.u_slope} if r.u_slope is not None else {}))
     title = f"{sc.name}: {sc.description or sc.scheme}"
     plot_tracking(out / "tracking.png", r.t, r.e, r.y, r.y_m, title,
                   events={"plant change": [ch.at for ch in sc.changes]})

@@ -51,7 +51,9 @@ def warm(config_dir: Path = CONFIG_DIR, steps: int = 20) -> int:
 
 
 def warm_unlike_leaders(steps: int = 20) -> int:
-    """A few steps behind random leaders of order 1 (``of_xm``) and 2 (``of_ym``), both designs and both laws."""
+    """A few steps behind random leaders of order 1 (``of_xm``) and 2 (``of_ym``), both designs (the sampled one with
+    both holds on ``u``) and both laws.
+    """
     import numpy as np
 
     from refmrac_ros.core.controller import AdaptiveController
@@ -71,12 +73,14 @@ def warm_unlike_leaders(steps: int = 20) -> int:
         P_m, Lam = poly_from_roots([-1.0]), poly_from_roots([-2.0] * (plant.n - 1))
         Lam_e = poly_from_roots([-2.0] * (n_m - 1)) if n_m >= 2 else None
         nd = nominal_design(scheme, plant, leader, P_m, Lam, Lam_e)
-        for design in ("continuous", "sampled"):
+        for design, u_hold in (("continuous", "zoh"), ("sampled", "zoh"), ("sampled", "ramp")):
             for law in (GRADIENT, LEAST_SQUARES):
                 c = AdaptiveController(scheme=scheme, n=plant.n, n_m=n_m, P_m=P_m, rate=100.0, Gamma=5.0, gamma=5.0,
                                        sign_kp=int(np.sign(nd.rho)), theta0=nd.theta, rho0=nd.rho, Lambda=Lam,
-                                       Lambda_e=Lam_e, hold="foh", design=design, law=law)
-                simulate(Leader(leader, np.zeros(n_m), ref, 0.01), Plant(plant, 0.01), c, steps, between=10)
+                                       Lambda_e=Lam_e, hold="foh", design=design, law=law, u_hold=u_hold)
+                p = Plant(plant, 0.01, u_hold=u_hold)
+                p.warm_up()
+                simulate(Leader(leader, np.zeros(n_m), ref, 0.01), p, c, steps, between=10)
                 n += 1
     return n
 

@@ -17,6 +17,7 @@ from refmrac_ros.core import kernels
 from refmrac_ros.core.assumptions import check_stable_poly, sign_of_kp
 from refmrac_ros.core.laws import GRADIENT, AdaptiveLaw
 from refmrac_ros.core.lti import (
+    U_HOLDS,
     StateSpace,
     a_vector_poly,
     companion,
@@ -24,6 +25,7 @@ from refmrac_ros.core.lti import (
     memo_by_value,
     output_row,
     poly_from_roots,
+    ramp,
     zoh,
 )
 from refmrac_ros.core.robust import PAPER, RobustLaw
@@ -97,8 +99,15 @@ class FilterBank:
 
     @property
     def n_theta(self) -> int:
-        """Number of parameters ``n_theta`` (rows of ``Cw``)."""
-        return self.Cw.shape[0]
+        """Number of parameters ``n_theta`` (rows of ``Cz``)."""
+        return self.Cz.shape[0]
+
+    @property
+    def ramp(self) -> bool:
+        """True for the ramp hold on ``u``: ``Cw``, ``Dw`` then have the moment rows too, and ``delta_k``
+        is the last filter state (:func:`refmrac_ros.core.sampled.ramp_maps`).
+        """
+        return self.Cw.shape[0] > self.Cz.shape[0]
 
 
 def sparsity(Phi, G0, G1, Cw, Dw, Cz) -> np.ndarray:
@@ -193,7 +202,7 @@ def regressor_layout(scheme: str, n: int, n_m: int, n_0: int = 0, n_m0: int = 0)
 @memo_by_value()
 def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None, Lambda_e=None,
                       hold: str = "zoh", diff_tau: float | None = None, design: str = "continuous",
-                      n_0: int = 0, n_m0: int = 0) -> FilterBank:
+                      n_0: int = 0, n_m0: int = 0, u_hold: str = "zoh") -> FilterBank:
     """Filter bank of ``scheme`` for sample period ``h`` (s).
 
     Parameters
@@ -222,8 +231,13 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
         ``Lambda`` then has degree ``n - n_0``) and, for ``ps_ym0``, of
         ``y_m0 = C_m0 x_m`` (``1 <= n_m0 < n_m``; ``Lambda_e`` of degree
         ``n_m - n_m0``).  0 for the other schemes.
+    u_hold : {"zoh", "ramp"}
+        The hold on ``u``; ``ramp`` (``design: sampled`` only) sets a slope with every ``u_k``.
     """
     choice(design, "design", DESIGNS)
+    choice(u_hold, "u_hold", U_HOLDS)
+    if u_hold == "ramp" and design != "sampled":
+        raise ConfigError("u_hold", "u_hold: ramp needs design: sampled (the continuous design holds u)")
     choice(hold, "hold", HOLDS)
     if not (np.isfinite(h) and h > 0):
         raise ConfigError("rate", "sample period must be positive and finite")
@@ -323,8 +337,12 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
         # Every measured signal has a continuous slope: y, y_m behind n* >= 2 (x, x_m, y_0 jump in slope).
         smooth = n_star >= 2 and not (uses_state_feedback(scheme) or uses_partial_state(scheme)
                                       or uses_leader_state(scheme))
-        m = sampled_matrices(A, B, Cw, Dw, h, measured, [CH_U, CH_V, CH_UM], CH_U, CH_UM,
-                             MEASURED_DEGREE["smooth" if smooth else "slope_jumps"])
+        ramp = u_hold == "ramp"
+        # The ramp: the cubic for every measured signal (a held u_k gives y's slope jumps for n* = 1, the ramp
+        # only O(h^3) ones; docs/sampled_design.md, "The ramp hold").
+        degree = MEASURED_DEGREE["smooth" if smooth or ramp else "slope_jumps"]
+        m = sampled_matrices(A, B, Cw, Dw, h, measured, [CH_U, CH_V, CH_UM], CH_U, CH_UM, degree,
+                             ramp=ramp, ch_v=CH_V)
         pad = m["Na"] - N
         Cz_a = np.hstack([Cz, np.zeros((n_theta, pad))])
         cv_a = np.r_[cv, np.zeros(pad)]
@@ -397,6 +415,8 @@ class AdaptiveController:
         False gives the fixed controller ``u = theta(0)^T omega`` (the laws never run).
     design : {"continuous", "sampled"}
         Sampled-data implementation (see :func:`build_filter_bank`).
+    u_hold : {"zoh", "ramp"}
+        The hold on ``u`` (``ramp``: :attr:`slope` goes with each ``u``; ``design: sampled`` only).
     law : AdaptiveLaw
         Gradient (the paper's, default) or least squares, and the step (:mod:`refmrac_ros.core.laws`).
     n_0, n_m0 : int
@@ -424,13 +444,14 @@ class AdaptiveController:
     law: AdaptiveLaw = GRADIENT
     n_0: int = 0
     n_m0: int = 0
+    u_hold: str = "zoh"
 
     def __post_init__(self) -> None:
         self.rate = valid_rate(self.rate)
         self.h = 1.0 / self.rate
         self.bank = build_filter_bank(self.scheme, self.n, self.n_m, self.P_m, self.h,
                                       self.Lambda, self.Lambda_e, self.hold, self.diff_tau, self.design,
-                                      self.n_0, self.n_m0)
+                                      self.n_0, self.n_m0, self.u_hold)
         if self.diff_tau is not None and self.diff_tau < 0.5 * self.h:
             # the differentiator's pole must be resolved by the sampling
             raise ConfigError("diff_tau", f"must be at least half a sample period ({0.5 * self.h:g} s), "
@@ -485,6 +506,14 @@ class AdaptiveController:
                                 self.bank.Cw, self.bank.Dw, self.bank.Cz, self.bank.cv, self.bank.nz, self.Gam,
                                 self.P.copy(), self.P0, float(self.gamma), float(self.sign_kp), self.h, 1, self.mods, self.omega.copy(),
                                 self.zeta.copy(), self.diag.copy(), 0, 0.0, self.work)
+
+    @property
+    def slope(self) -> float:
+        """The slope (units of ``u`` per s) to apply with the last ``u``: ``u(t) = u_k + slope (t - t_k)``.
+
+        0 for the zero-order hold; the ramp hold keeps its rise ``delta_k = slope h`` as the last filter state.
+        """
+        return float(self.z[-1]) / self.h if self.bank.ramp else 0.0
 
     @property
     def theta_names(self) -> list[str]:
@@ -594,7 +623,7 @@ class AdaptiveController:
 def sampled_loop_radius(ctrl: AdaptiveController, plant: StateSpace, C_0=None, theta=None) -> float:
     """Spectral radius of the follower's sampled closed loop under ``ctrl`` with its ``theta`` frozen.
 
-    The plant sampled under the held ``u``, the filter bank and the kernel's
+    The plant sampled under the held ``u`` (or the ramp), the filter bank and the kernel's
     step (the same code as every run) as one linear map of
     ``[x, z, s_{k-1}]``, with the leader's signals zero: they only drive the
     loop, so its stability is the follower's alone.  Below 1 the loop is
@@ -617,7 +646,11 @@ def sampled_loop_radius(ctrl: AdaptiveController, plant: StateSpace, C_0=None, t
     """
     c = _frozen_at(ctrl, ctrl.rate, theta)
     n, Na, ns = plant.n, c.z.size, c.s_prev.size
-    Phi_p, Gam_p = zoh(plant.A, plant.b.reshape(-1, 1), 1.0 / c.rate)
+    if c.bank.ramp:       # the plant under the ramp it is sent: its rise delta_k is the last filter state
+        Phi_p, Gam_p, Gam1_p = ramp(plant.A, plant.b.reshape(-1, 1), 1.0 / c.rate)
+    else:
+        Phi_p, Gam_p = zoh(plant.A, plant.b.reshape(-1, 1), 1.0 / c.rate)
+        Gam1_p = np.zeros_like(Gam_p)
     C_0 = None if C_0 is None else np.atleast_2d(np.asarray(C_0, dtype=float))
     J = np.zeros((n + Na + ns, n + Na + ns))
     for j in range(J.shape[0]):
@@ -628,7 +661,7 @@ def sampled_loop_radius(ctrl: AdaptiveController, plant: StateSpace, C_0=None, t
         c.s_prev[:] = X[n + Na:]
         # leader signals (u_m, y_m, x_m, y_m0) stay zero: c.meas starts at zero and they are never given
         u = c.step(float(plant.c @ x), 0.0, 0.0, x=x, y_0=None if C_0 is None else C_0 @ x, adapt=False)
-        J[:n, j] = Phi_p @ x + Gam_p[:, 0] * u
+        J[:n, j] = Phi_p @ x + Gam_p[:, 0] * u + Gam1_p[:, 0] * (c.z[-1] if c.bank.ramp else 0.0)
         J[n:n + Na, j] = c.z
         J[n + Na:, j] = c.s_prev
     return float(np.max(np.abs(np.linalg.eigvals(J))))

@@ -159,6 +159,6 @@ def simulate_formation(leader: Leader, followers: list[Follower], steps: int) ->
             seen[n] = (y_i, u_i, x_i, f.plant.output(), None)
             y[n][k], u[n][k], e[n][k] = f.plant.output(), u_i, f.plant.output() - y_ref_true
         for n in order:
-            by_name[n].plant.advance(seen[n][1])
+            by_name[n].plant.advance(seen[n][1], by_name[n].controller.slope)
         y_m_out[k], u_m_out[k] = y_true_m, u_m
     return FormationResult(t, y_m_out, u_m_out, y, u, e, theta, {f.name: f.tracks for f in followers}, order, rho)

@@ -91,6 +91,19 @@ def lti_advance(x, Phi, Gam, u, tmp):
 
 
 @kernel
+def lti_advance_ramp(x, Phi, Gam, Gam1, u, delta, tmp):
+    """Exact step under the ramp ``u + delta (t - t_k) / h``: ``x <- Phi x + Gamma u + Gamma_1 delta`` (in place)."""
+    n = x.shape[0]
+    for i in range(n):
+        acc = Gam[i] * u + Gam1[i] * delta
+        for j in range(n):
+            acc += Phi[i, j] * x[j]
+        tmp[i] = acc
+    for i in range(n):
+        x[i] = tmp[i]
+
+
+@kernel
 def leader_input(x_m, k_1m, v_m):
     """Leader's own loop ``u_m = k_1m^T x_m + v_m`` (eq. (6.5))."""
     return lti_output(x_m, k_1m) + v_m
@@ -172,30 +185,28 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
     for i in range(N):
         z[i] = tmp[i]
     nt = theta.shape[0]
+    nw = Cw.shape[0]                   # n_theta, or 2 n_theta for the ramp hold (mean rows, then moment rows)
     u = 0.0
     du = 0.0
+    dr = 0.0
     tz = 0.0
     zz = 0.0
     for i in range(nt):
-        acc = 0.0
+        acc, cu, cr = _regressor_row(Cw, Dw, nz, o_w, o_d, i, z, s_now, theta[i])
+        du += cu
+        dr += cr
         accz = 0.0
-        for q in range(nz[o_w + i], nz[o_w + i + 1]):
-            j = nz[o_w + nt + 1 + q]
-            acc += Cw[i, j] * z[j]
         for q in range(nz[o_z + i], nz[o_z + i + 1]):
             j = nz[o_z + nt + 1 + q]
             accz += Cz[i, j] * z[j]
-        for q in range(nz[o_d + i], nz[o_d + i + 1]):
-            j = nz[o_d + nt + 1 + q]
-            acc += Dw[i, j] * s_now[j]          # s_now[0] = 0: the column of u adds nothing yet
-            if j == 0:
-                du += theta[i] * Dw[i, 0]
         omega[i] = acc
         zeta[i] = accz
         u += theta[i] * acc
         tz += theta[i] * accz
         zz += accz * accz
-    if du != 0.0:
+    if nw > nt:
+        u = _ramp_solve(z, s_prev, s_now, theta, Cw, Dw, nz, o_w, o_d, u, du, dr, omega)
+    elif du != 0.0:
         # The sampled design's omega_hat depends on the u it sets (its prediction over the coming period
         # holds u_k): u = theta^T (omega_0 + d u), solved exactly; d = O(h). Far from theta* (theta^T d
         # above MAX_U_COUPLING) the last u stands in for the coming one. The continuous design has d = 0.
@@ -216,6 +227,8 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
     diag[D_M2] = m2
     applied = u_safe if override else u
     finite = np.isfinite(u)
+    if nw > nt and (override or not finite):
+        z[N - 1] = 0.0                 # a safe or held value is applied without a ramp
     diag[D_U] = applied
     diag[D_V] = u
     diag[D_WV] = wv
@@ -226,6 +239,79 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
     for i in range(s_now.shape[0]):
         s_prev[i] = s_now[i]
     return u
+
+
+@kernel
+def _regressor_row(Cw, Dw, nz, o_w, o_d, r, z, s_now, theta_i):
+    """Row ``r`` of ``Cw z + Dw s`` (nonzeros only), and ``theta_i`` times its coefficients of ``u`` and of the ramp's rise.
+
+    The columns of ``u`` and ``v`` in ``Dw`` are the sampled design's coefficients of the ``u_k`` (and, with the
+    ramp hold, the ``delta_k``) being set; ``s_now[0] = s_now[1] = 0`` while the step predicts, so they add nothing
+    to the row.  The continuous design has neither column.
+    """
+    nw = Cw.shape[0]
+    acc = 0.0
+    cu = 0.0
+    cr = 0.0
+    for q in range(nz[o_w + r], nz[o_w + r + 1]):
+        j = nz[o_w + nw + 1 + q]
+        acc += Cw[r, j] * z[j]
+    for q in range(nz[o_d + r], nz[o_d + r + 1]):
+        j = nz[o_d + nw + 1 + q]
+        acc += Dw[r, j] * s_now[j]
+        if j == 0:
+            cu = theta_i * Dw[r, 0]
+        elif j == 1:
+            cr = theta_i * Dw[r, 1]
+    return acc, cu, cr
+
+
+#: The ramp hold: the least determinant of its 2 x 2 solve (1 at ``theta*`` up to ``O(h)``) below which
+#: :func:`_ramp_solve` continues the last ramp's end value, held, instead of solving.
+MIN_RAMP_DET = 0.5
+
+
+@kernel
+def _ramp_solve(z, s_prev, s_now, theta, Cw, Dw, nz, o_w, o_d, mean0, du, dr, omega):
+    """``(u_k, delta_k)`` of the ramp hold ``u(t) = u_k + delta_k (t - t_k) / h`` (:func:`~refmrac_ros.core.sampled.ramp_maps`).
+
+    The mean and the scaled first moment of ``v = theta^T omega`` predicted over the coming period are
+    affine in ``(u_k, delta_k)``; the ramp matches both::
+
+        (1 - theta^T d_u) u_k + (1/2 - theta^T d_r) delta_k = theta^T omega_bar_0
+        -theta^T e_u u_k + (1 - theta^T e_r) delta_k = theta^T omega_1_0
+
+    ``mean0``, ``du``, ``dr``: the first row's terms, from the mean rows of ``Cw``, ``Dw``.  ``delta_k``
+    is written to ``z[-1]`` (which holds ``delta_{k-1}`` until then), ``omega`` gets the mean regressor
+    at the solution, and ``u_k`` is returned.  Far from ``theta*`` (``theta^T d_u`` above
+    :data:`MAX_U_COUPLING` or the determinant below :data:`MIN_RAMP_DET`) the last ramp's end value is
+    held.
+    """
+    nt = theta.shape[0]
+    Cw.shape[0]
+    R = z.shape[0] - 1
+    mom = 0.0
+    mu = 0.0
+    mr = 0.0
+    for i in range(nt):
+        acc, cu, cr = _regressor_row(Cw, Dw, nz, o_w, o_d, nt + i, z, s_now, theta[i])
+        mu += cu
+        mr += cr
+        mom += theta[i] * acc
+    a11 = 1.0 - du
+    a12 = 0.5 - dr
+    a22 = 1.0 - mr
+    det = a11 * a22 + a12 * mu
+    if du < MAX_U_COUPLING and det > MIN_RAMP_DET:
+        u_k = (mean0 * a22 - a12 * mom) / det
+        delta = (a11 * mom + mu * mean0) / det
+    else:
+        u_k = s_prev[0] + z[R]
+        delta = 0.0
+    for i in range(nt):
+        omega[i] += Dw[i, 0] * u_k + Dw[i, 1] * delta
+    z[R] = delta
+    return u_k
 
 
 @kernel

@@ -130,10 +130,12 @@ class _Layout:
     U1: int           # u_{k-1}
     UM1: int          # u_m(k-1)
     Na: int           # size of the augmented state
+    R: int = -1       # the ramp's rise delta_{k-1} (ramp hold only; -1: none)
 
 
 def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarray, h: float,
-                     measured: list[int], held: list[int], ch_u: int, ch_um: int, degree: int = 3) -> dict:
+                     measured: list[int], held: list[int], ch_u: int, ch_um: int, degree: int = 3,
+                     ramp: bool = False, ch_v: int | None = None) -> dict:
     """Discrete filter bank of the sampled design (see the module docstring).
 
     Parameters
@@ -155,20 +157,27 @@ def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarra
     degree : int
         Degree of the polynomial through the last ``degree + 1`` samples of the measured channels
         (:data:`MEASURED_DEGREE`).
+    ramp : bool
+        The ramp hold ``u(t) = u_k + delta_k (t - t_k) / h`` (:func:`ramp_maps`); ``ch_v``, the channel
+        of ``v``, then ramps with ``u``.
 
     Returns
     -------
     dict with ``Phi, G0, G1`` (update of the augmented state
-    ``[z, s_{k-1}[measured], ..., s_{k-p}[measured], u_{k-1}, u_m(k-1)]``, ``p = degree``),
-    ``Cw, Dw`` (``omega_hat = Cw aug + Dw s``, affine in ``u_k`` through the column ``Dw[:, ch_u]``)
-    and ``N``, ``Na``.
+    ``[z, s_{k-1}[measured], ..., s_{k-p}[measured], u_{k-1}, u_m(k-1)]``, ``p = degree``, and with the
+    ramp ``delta_{k-1}`` last, at index ``R``), ``Cw, Dw`` (``omega_hat = Cw aug + Dw s``, affine in
+    ``u_k`` through the column ``Dw[:, ch_u]``; with the ramp, :func:`ramp_maps`) and ``N``, ``Na``,
+    ``R`` (-1 without the ramp).
     """
     check_rate(A, h)
+    if ramp and ch_v is None:
+        raise ValueError("the ramp hold needs the channel of v (it ramps with u)")
     N, ns = B.shape
     m = len(measured)
     p = int(degree)
     H = tuple(N + i * m for i in range(p))
-    lay = _Layout(N=N, m=m, H=H, U1=N + p * m, UM1=N + p * m + 1, Na=N + p * m + 2)
+    Na0 = N + p * m + 2
+    lay = _Layout(N=N, m=m, H=H, U1=N + p * m, UM1=N + p * m + 1, Na=Na0 + (1 if ramp else 0), R=Na0 if ramp else -1)
     Na = lay.Na
     meas = np.asarray(measured, dtype=int)
     Phi = np.zeros((Na, Na))
@@ -197,10 +206,19 @@ def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarra
         Phi[H[i]:H[i] + m, H[i - 1]:H[i - 1] + m] = np.eye(m)
     G0[lay.U1, ch_u] = 1.0
     G0[lay.UM1, ch_um] = 1.0
+    ramped = [ch_u] if ch_v is None else [ch_u, ch_v]
+    if ramp:
+        # The last period's ramp: slope delta_{k-1} / h on u and v (E[1]: the response to a unit slope).
+        # Row R carries delta_{k-1} over the update; the kernel then overwrites it with delta_k.
+        Phi[:N, lay.R] = E[1][:, ramped].sum(axis=1) / h
+        Phi[lay.R, lay.R] = 1.0
 
     # 2. omega_hat_k of (S1) as a linear map of the state just updated; see _regressor_map.
     ctx = dict(A=A, B=B, Cw=Cw, Dw=Dw, h=h, meas=meas, held=[c for c in held if c != ch_u], ch_u=ch_u,
                ch_um=ch_um, lay=lay, W=taylor_weights([-float(i) for i in range(p + 1)], h))
+    if ramp:
+        Cw_r, Dw_r = ramp_maps(ctx, ramped)
+        return {"Phi": Phi, "G0": G0, "G1": G1, "Cw": Cw_r, "Dw": Dw_r, "N": N, "Na": Na, "R": lay.R}
     Cw_hat = np.zeros((Cw.shape[0], Na))
     Dw_hat = np.zeros_like(Dw)
     # Mean over the coming period (Simpson: exact for the cubic part of v).
@@ -214,7 +232,57 @@ def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarra
         Cw_hat += weight * Cm
         Dw_hat += weight * Dm
     # Dw_hat[:, ch_u] = d: the kernel solves u_k = theta^T (omega_hat|_{u_k = 0} + d u_k) for u_k.
-    return {"Phi": Phi, "G0": G0, "G1": G1, "Cw": Cw_hat, "Dw": Dw_hat, "N": N, "Na": Na}
+    return {"Phi": Phi, "G0": G0, "G1": G1, "Cw": Cw_hat, "Dw": Dw_hat, "N": N, "Na": Na, "R": -1}
+
+
+#: 3-point Gauss-Legendre nodes and weights on [-1, 1]: exact for polynomials of degree 5.
+GAUSS_X = (-math.sqrt(3.0 / 5.0), 0.0, math.sqrt(3.0 / 5.0))
+GAUSS_W = (5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0)
+
+
+def ramp_maps(ctx: dict, ramped: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """The ramp hold's regressor maps: the mean and the first moment of ``omega`` over the coming period.
+
+    With ``u(t) = u_k + delta_k (t - t_k) / h`` on ``[t_k, t_k + h)``, ``omega(t_k + tau)`` is affine in
+    the state, ``u_k`` and ``delta_k``.  The kernel sets ``(u_k, delta_k)`` so that the ramp has the mean
+    and the first moment of ``v = theta^T omega`` predicted over the period (docs/sampled_design.md,
+    "The ramp hold"):
+
+        u_k + delta_k / 2 = theta^T omega_bar,      delta_k = theta^T omega_1,
+
+    ``omega_bar = (1/h) int_0^h omega`` and ``omega_1 = (12/h^2) int_0^h (tau - h/2) omega`` (a ramp's
+    own first moment, scaled so that it is its rise ``delta``), both by 3-point Gauss-Legendre (exact for
+    the quintic).  Rows ``0 .. n_theta - 1`` of the returned ``Cw``, ``Dw`` are ``omega_bar`` and rows
+    ``n_theta .. 2 n_theta - 1`` are ``omega_1``, as ``Cw aug + Dw s`` with the columns of ``u`` and
+    ``v`` in ``Dw`` the coefficients of ``u_k`` and of ``delta_k`` (``v`` itself never enters ``omega``;
+    the kernel keeps ``s[v] = 0`` while it predicts).
+
+    Returns
+    -------
+    Cw : ndarray, shape (2 n_theta, Na)
+    Dw : ndarray, shape (2 n_theta, n_s)
+    """
+    A, B, Cw, Dw, h, lay = ctx["A"], ctx["B"], ctx["Cw"], ctx["Dw"], ctx["h"], ctx["lay"]
+    _ch_u, ch_v = ctx["ch_u"], ramped[-1]
+    nt = Cw.shape[0]
+    Cw_r = np.zeros((2 * nt, lay.Na))
+    Dw_r = np.zeros((2 * nt, Dw.shape[1]))
+    unit = np.zeros(B.shape[1])
+    unit[ramped] = 1.0
+    for x, w in zip(GAUSS_X, GAUSS_W, strict=True):
+        tau = h * (x + 1.0) / 2.0
+        Cm, Dm = _regressor_map(ctx, tau, derivative=False)       # u held at u_k: Dm[:, ch_u] is its weight
+        _, E = polynomial_input_response(A, B, tau, 1)
+        rise = (Cw @ (E[1] @ unit) + Dw @ unit * tau) / h        # per unit delta_k: slope delta_k / h
+        Dm = Dm.copy()
+        Dm[:, ch_v] = rise
+        wm = w / 2.0                                            # weight of the mean (weights sum to 1)
+        w1 = 12.0 * (w * h / 2.0) * (tau - h / 2.0) / h ** 2    # the ramp's own moment is delta h^2 / 12
+        Cw_r[:nt] += wm * Cm
+        Dw_r[:nt] += wm * Dm
+        Cw_r[nt:] += w1 * Cm
+        Dw_r[nt:] += w1 * Dm
+    return Cw_r, Dw_r
 
 
 def _regressor_map(ctx: dict, tau: float, derivative: bool) -> tuple[np.ndarray, np.ndarray]:

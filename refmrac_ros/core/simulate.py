@@ -8,8 +8,9 @@ The loop is compiled, and every sample calls the same step functions
    when the scenario has measurement noise;
 3. the controller computes ``u`` from these samples and adapts;
 4. leader and follower hold their inputs over one period (the follower's
-   input is ``u + d`` under an input disturbance; a scheduled plant change
-   switches the follower's model at its sample).
+   input is ``u + d`` under an input disturbance, and with the ramp hold
+   ``u + d + slope (t - t_k)``; a scheduled plant change switches the
+   follower's model at its sample).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import numpy as np
 from refmrac_ros.core import kernels
 from refmrac_ros.core.controller import AdaptiveController
 from refmrac_ros.core.kernels import kernel
-from refmrac_ros.core.lti import zoh
+from refmrac_ros.core.lti import ramp, zoh
 from refmrac_ros.core.systems import Leader, Plant
 
 
@@ -50,6 +51,8 @@ class SimResult:
         continuous responses of both aircraft under their held inputs).
     between : int
         ``M`` (0: the error between samples was not computed).
+    u_slope : (N,) or None
+        The ramp hold: the slope applied with each ``u`` (units of ``u`` per s; None for the held ``u``).
     """
 
     t: np.ndarray
@@ -71,6 +74,7 @@ class SimResult:
     y_m_meas: np.ndarray | None = None
     e_between: np.ndarray | None = None
     between: int = 0
+    u_slope: np.ndarray | None = None
 
     @property
     def steps(self) -> int:
@@ -120,11 +124,24 @@ def _output_after(x, Phi, Gam, c, u):
     return acc_y
 
 
+@kernel
+def _output_after_ramp(x, Phi, Gam, Gam1, c, u, delta):
+    """:func:`_output_after` under the ramp: ``c (Phi x + Gamma u + Gamma_1 delta)``."""
+    acc_y = 0.0
+    for i in range(x.shape[0]):
+        acc = Gam[i] * u + Gam1[i] * delta
+        for j in range(x.shape[0]):
+            acc += Phi[i, j] * x[j]
+        acc_y += c[i] * acc
+    return acc_y
+
+
 @kernel(inline=False)
 def _loop(N, vm, ny, nym, du, cond, xp, Php, Gp, cp, xm, Phm, Gm, cm, k1m, n, n_m, C0, Cm0,
           meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz, cv, nz, Gam, P, P0, gam, sgn, h, adapt, mods,
-          omega, zeta, diag, work, out, th_out, Phb, Gpb, Phmb, Gmb):
+          omega, zeta, diag, work, out, th_out, Phb, Gpb, Phmb, Gmb, ramp, Gp1, Gpb1):
     M = Phb.shape[0]
+    R = z.shape[0] - 1
     for k in range(N):
         y_m = kernels.lti_output(xm, cm)
         u_m = kernels.leader_input(xm, k1m, vm[k])
@@ -160,12 +177,24 @@ def _loop(N, vm, ny, nym, du, cond, xp, Php, Gp, cp, xm, Phm, Gm, cm, k1m, n, n_
         out[k, 10] = meas[2]
         ua = u + du[k] if cond else u
         worst = 0.0
-        for j in range(M):
-            ej = abs(_output_after(xp, Phb[j], Gpb[j], cp, ua) - _output_after(xm, Phmb[j], Gmb[j], cm, u_m))
-            if ej > worst:
-                worst = ej
+        if ramp:
+            delta = z[R]                     # the ramp's rise over this period, set by the step
+            out[k, 12] = delta / h
+            for j in range(M):
+                ej = abs(_output_after_ramp(xp, Phb[j], Gpb[j], Gpb1[j], cp, ua, delta)
+                         - _output_after(xm, Phmb[j], Gmb[j], cm, u_m))
+                if ej > worst:
+                    worst = ej
+        else:
+            for j in range(M):
+                ej = abs(_output_after(xp, Phb[j], Gpb[j], cp, ua) - _output_after(xm, Phmb[j], Gmb[j], cm, u_m))
+                if ej > worst:
+                    worst = ej
         out[k, 11] = worst
-        kernels.lti_advance(xp, Php, Gp, ua, work)
+        if ramp:
+            kernels.lti_advance_ramp(xp, Php, Gp, Gp1, ua, z[R], work)
+        else:
+            kernels.lti_advance(xp, Php, Gp, ua, work)
         kernels.lti_advance(xm, Phm, Gm, u_m, work)
 
 
@@ -177,6 +206,20 @@ def _between_maps(model, h: float, M: int) -> tuple[np.ndarray, np.ndarray]:
     maps = [zoh(model.A, model.b.reshape(-1, 1), j * h / M) for j in range(1, M)]
     return (np.ascontiguousarray(np.array([P for P, _ in maps])),
             np.ascontiguousarray(np.array([G[:, 0] for _, G in maps])))
+
+
+def _between_ramp_maps(model, h: float, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_between_maps` under the ramp: ``Phi``, ``Gamma`` and ``Gamma_1`` per unit rise ``delta`` over ``h``
+    at ``tau = j h / M`` (the input has risen by ``delta tau / h`` there).
+    """
+    n = model.n
+    if M <= 1:
+        return np.zeros((0, n, n)), np.zeros((0, n)), np.zeros((0, n))
+    taus = [j * h / M for j in range(1, M)]
+    maps = [ramp(model.A, model.b.reshape(-1, 1), tau) for tau in taus]
+    return (np.ascontiguousarray(np.array([P for P, _, _ in maps])),
+            np.ascontiguousarray(np.array([G[:, 0] for _, G, _ in maps])),
+            np.ascontiguousarray(np.array([G1[:, 0] * tau / h for (_, _, G1), tau in zip(maps, taus, strict=True)])))
 
 
 def partial_sensors(plant: Plant, leader: Leader, controller: AdaptiveController) -> tuple[np.ndarray, np.ndarray]:
@@ -208,6 +251,8 @@ def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps
     """
     if between < 0 or between == 1:
         raise ValueError("between must be 0 or at least 2 points per period")
+    if controller.bank.ramp != plant.ramp:
+        raise ValueError(f"the controller's u_hold is {controller.u_hold} but the plant's is {plant.u_hold}")
     h = controller.h
     if not (np.isclose(leader.h, h, rtol=1e-12) and np.isclose(plant.h, h, rtol=1e-12)):
         raise ValueError("leader, plant and controller must share one sample period")
@@ -218,7 +263,7 @@ def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps
     nym = leader.noise.sequence(leader.k, steps)
     du = plant.disturbance.sequence(h, k0, steps)
     cond = plant.noise.active or plant.disturbance.active or leader.noise.active
-    out = np.zeros((steps, 12))
+    out = np.zeros((steps, 13))
     Phmb, Gmb = _between_maps(leader.model, h, between)
     th = np.zeros((steps, controller.n_theta))
     b = controller.bank
@@ -233,11 +278,15 @@ def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps
     for a, e in zip(bounds[:-1], bounds[1:], strict=False):
         plant.k = k0 + a
         plant.sync_model()
-        Phb, Gpb = _between_maps(plant.segments[plant.current_segment][4], h, between)
+        model = plant.segments[plant.current_segment][4]
+        if plant.ramp:
+            Phb, Gpb, Gpb1 = _between_ramp_maps(model, h, between)
+        else:
+            (Phb, Gpb), Gpb1 = _between_maps(model, h, between), np.zeros((0, plant.x.size))
         _loop(e - a, vm[a:e], ny[a:e], nym[a:e], du[a:e], cond, plant.x, plant.Phi, plant.Gam, plant.c, leader.x,
               leader.Phi, leader.Gam, leader.c, leader.k_1m, c.n, c.n_m, C0, Cm0, c.meas, c.z, c.s_prev, c.s_now, c.theta,
               c.rho, b.Phi, b.G0, b.G1, b.Cw, b.Dw, b.Cz, b.cv, b.nz, c.Gam, c.P, c.P0, float(c.gamma), float(c.sign_kp), h, adapt,
-              c.mods, c.omega, c.zeta, c.diag, work, out[a:e], th[a:e], Phb, Gpb, Phmb, Gmb)
+              c.mods, c.omega, c.zeta, c.diag, work, out[a:e], th[a:e], Phb, Gpb, Phmb, Gmb, plant.ramp, plant.Gam1, Gpb1)
     wall = time.perf_counter() - start
     plant.k = k0 + steps
     plant.sync_model()
@@ -245,4 +294,4 @@ def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps
     c.k += steps
     return SimResult(t, out[:, 0], out[:, 1], out[:, 2], out[:, 3], vm, out[:, 4], out[:, 5], out[:, 6],
                      out[:, 8], th, out[:, 7], list(b.names), wall, out[:, 9], du, out[:, 10],
-                     out[:, 11] if between else None, between)
+                     out[:, 11] if between else None, between, out[:, 12] if plant.ramp else None)

@@ -1,7 +1,9 @@
 """Leader and follower systems stepped once per sample.
 
 Both integrate their models exactly under a zero-order hold of their input
-(the leader's ``u_m`` is held by its own sampled LQR loop, eq. (6.5)).
+(the leader's ``u_m`` is held by its own sampled LQR loop, eq. (6.5)); the
+follower, with ``u_hold="ramp"``, under the ramp ``u_k + slope (t - t_k)``
+that the sampled design's ramp hold sends with each ``u_k``.
 """
 
 from __future__ import annotations
@@ -10,9 +12,10 @@ import numpy as np
 
 from refmrac_ros.core import kernels
 from refmrac_ros.core.disturbance import InputDisturbance, MeasurementNoise
-from refmrac_ros.core.lti import StateSpace
+from refmrac_ros.core.lti import U_HOLDS, StateSpace, ramp
 from refmrac_ros.core.reference import Reference
 from refmrac_ros.errors import DimensionError
+from refmrac_ros.validators import choice
 
 
 def _initial_state(x0, n: int, name: str) -> np.ndarray:
@@ -43,24 +46,29 @@ class Plant:
         ``d(t)`` added to the input over each period.
     C_0 : array_like, shape (n_0, n), optional
         Partial-state sensors ``y_0 = C_0 x`` (:meth:`partial_state`; Section 5); none by default.
+    u_hold : {"zoh", "ramp"}
+        How ``u`` acts over each period: held (the default), or the ramp ``u + slope (t - t_k)``
+        (:meth:`advance` then takes the slope).
     """
 
     def __init__(self, model: StateSpace, h: float, x0=None, changes=(), noise: MeasurementNoise | None = None,
-                 disturbance: InputDisturbance | None = None, C_0=None) -> None:
+                 disturbance: InputDisturbance | None = None, C_0=None, u_hold: str = "zoh") -> None:
         self.model = model
         self.h = h
+        self.u_hold = choice(u_hold, "u_hold", U_HOLDS)
+        self.ramp = self.u_hold == "ramp"
         self.x = _initial_state(x0, model.n, "plant.x0")
         self.C_0 = _sensors(C_0, model.n, "plant.C_0")
         self._tmp = np.empty(model.n)       # the step kernel's scratch
         self.k = 0
-        self.segments = [(0,) + self._discrete(model)]   # (first sample, Phi, Gamma, c, model)
+        self.segments = [(0,) + self._discrete(model)]   # (first sample, Phi, Gamma, c, model, Gamma_1)
         for ch in changes:
             k_at = ch.index(h)
             if k_at <= self.segments[-1][0]:
                 raise DimensionError("plant.changes", f"change at {ch.at:g} s falls on the same sample as the one before")
             self.segments.append((k_at,) + self._discrete(ch.model))
         self._seg = 0
-        _, self.Phi, self.Gam, self.c, _ = self.segments[0]
+        _, self.Phi, self.Gam, self.c, _, self.Gam1 = self.segments[0]
         self.noise = noise or MeasurementNoise()
         self.disturbance = disturbance or InputDisturbance()
         # Fixed for the plant's life: decided once, not per sample.
@@ -70,8 +78,14 @@ class Plant:
         self._n = self._d = np.zeros(0)
 
     def _discrete(self, model: StateSpace) -> tuple:
-        Phi, G = model.discretize(self.h)
-        return Phi, np.ascontiguousarray(G[:, 0]), np.ascontiguousarray(model.c), model
+        """``(Phi, Gamma, c, model, Gamma_1)``: ``Gamma_1`` the response to a rise of 1 over the period (zero: ZOH)."""
+        if self.ramp:
+            Phi, G, G1 = ramp(model.A, model.b.reshape(-1, 1), self.h)
+        else:
+            Phi, G = model.discretize(self.h)
+            G1 = np.zeros_like(G)
+        return (Phi, np.ascontiguousarray(G[:, 0]), np.ascontiguousarray(model.c), model,
+                np.ascontiguousarray(G1[:, 0]))
 
     @property
     def current_segment(self) -> int:
@@ -82,7 +96,7 @@ class Plant:
         """Switch to the model in force at sample ``k``."""
         while self._seg + 1 < len(self.segments) and self.k >= self.segments[self._seg + 1][0]:
             self._seg += 1
-            _, self.Phi, self.Gam, self.c, _ = self.segments[self._seg]
+            _, self.Phi, self.Gam, self.c, _, self.Gam1 = self.segments[self._seg]
 
     def _conditions(self) -> tuple[float, float]:
         """``(n_k, d_k)`` of this sample, computed in chunks of :data:`CHUNK` samples."""
@@ -122,15 +136,26 @@ class Plant:
         """Compile (or load) the step kernels, and draw the first noise chunk, without changing the state."""
         kernels.lti_output(self.x, self.c)
         kernels.lti_advance(self.x.copy(), self.Phi, self.Gam, 0.0, self._tmp)
+        if self.ramp:
+            kernels.lti_advance_ramp(self.x.copy(), self.Phi, self.Gam, self.Gam1, 0.0, 0.0, self._tmp)
         if self._noisy or self._disturbed:
             self._conditions()
 
-    def advance(self, u: float) -> None:
-        """Hold ``u`` (plus the input disturbance) over one period and move to the next sample."""
+    def advance(self, u: float, slope: float = 0.0) -> None:
+        """Apply ``u`` (plus the input disturbance) over one period and move to the next sample.
+
+        ``slope`` (units of ``u`` per s): with ``u_hold="ramp"`` the input is ``u + slope (t - t_k)``;
+        a held plant takes only 0.
+        """
         u = float(u)
         if self._disturbed:
             u = u + self._conditions()[1]
-        kernels.lti_advance(self.x, self.Phi, self.Gam, u, self._tmp)
+        if self.ramp:
+            kernels.lti_advance_ramp(self.x, self.Phi, self.Gam, self.Gam1, u, float(slope) * self.h, self._tmp)
+        else:
+            if slope != 0.0:
+                raise ValueError("a plant with u_hold zoh holds u: it cannot apply a slope")
+            kernels.lti_advance(self.x, self.Phi, self.Gam, u, self._tmp)
         self.k += 1
         if len(self.segments) > 1:
             self.sync_model()

@@ -31,6 +31,7 @@ from sensor_msgs.msg import JointState
 
 from refmrac_ros.core import kernels
 from refmrac_ros.core.supervisor import SupervisedController
+from refmrac_ros.names import u_channels
 from refmrac_ros.params import build_controller, controller_node_settings, namespace_of
 from refmrac_ros.ros.admission import StampGate
 from refmrac_ros.ros.base import SampleNode, run_node
@@ -69,6 +70,8 @@ class ControllerNode(SampleNode):
         "rho0": (float, "rho(0), with the sign of k_p"),
         "hold": ("foh", "hold of sampled signals in the filters: foh | zoh (continuous design)"),
         "design": ("continuous", "continuous (the paper's design) | sampled (hold-compensated, docs/sampled_design.md)"),
+        "u_hold": ("zoh", "hold on u: zoh | ramp (design: sampled; u_slope is published with u, and the follower "
+                          "must have u_hold: ramp too)"),
         "law": ("gradient", "adaptive law: gradient (the paper's) | least_squares (docs/adaptive_laws.md)"),
         "P0_scale": (0.0, "least_squares: P(0) = P0_scale diag(theta0^2, rho0^2); 0 = use P0"),
         "P0": ([0.0], "least_squares: P(0) = diag(P0), n_theta + 1 doubles (theta, then rho)"),
@@ -148,7 +151,8 @@ class ControllerNode(SampleNode):
             self.sample_subscription(JointState, t[key], lambda data, key=key: self.on_sample(key, data), SAMPLE_QOS)
         self.pub_u = self.sample_publisher(JointState, t["u"], SAMPLE_QOS)
         self.pub_d = self.sample_publisher(JointState, t["diagnostics"], SAMPLE_QOS)
-        self.codec_u = JointStateCodec(["u"], rid)
+        self.codec_u = JointStateCodec(u_channels(ctrl.u_hold), rid)
+        self.ramp = ctrl.bank.ramp
         self.codec_d = JointStateCodec(DIAG_HEAD + ctrl.theta_names, rid)
         self._warned: dict[str, float] = {}
         self.ring = np.zeros(max(1, int(round(win * self.rate))))
@@ -225,7 +229,7 @@ class ControllerNode(SampleNode):
         if abs(e) > self.max_e:
             self.max_e = abs(e)
         self.e_last = e
-        self.pub_u.publish(self.codec_u.encode(t_ns, (u,)))
+        self.pub_u.publish(self.codec_u.encode(t_ns, (u, c.slope) if self.ramp else (u,)))
         self.published += 1
         cnt = self.sup.counters
         head = (e, c.epsilon, c.xi, c.m2, c.rho[0], u, c.diag[kernels.D_V], self.k + 1, self.missed, self.lost,

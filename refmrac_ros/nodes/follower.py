@@ -2,7 +2,12 @@
 
 Publishes ``y`` (and ``x`` when ``publish_state``) once per sample, as the
 channels of one ``JointState`` on ``<follower_ns>/signals``, and holds
-the last ``u`` received over each period.  In ``sim`` mode it is the source
+the last ``u`` received over each period.  With ``u_hold: ramp`` (the
+sampled design's ramp hold) ``u`` comes with its slope, ``u_slope``, and the
+follower applies ``u + u_slope (t - t_k)`` instead; a ``u`` whose channels
+are the other hold's ends the node with a one-line error naming ``u_hold``
+(holding ``u`` against a controller that ramps it, or the reverse, would
+track with the wrong input).  In ``sim`` mode it is the source
 of sim time: after applying ``u_k`` it publishes ``y_{k+1}`` and ``/clock``.
 With ``record_window`` > 0 (``refmrac-run`` sets it when it records a sim-mode
 run) it also waits whenever it is that many samples ahead of the recorder,
@@ -26,9 +31,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
+from refmrac_ros.errors import ConfigError
+from refmrac_ros.names import u_channels
 from refmrac_ros.params import build_plant, follower_clock_every, follower_record_window, topic_of
 from refmrac_ros.ros.base import MODEL_PARAMS, SampleNode, run_node
-from refmrac_ros.ros.cdr import CdrError, ForeignSampleError, JointStateCodec
+from refmrac_ros.ros.cdr import CdrError, ForeignSampleError, JointStateCodec, decode_joint_state
 from refmrac_ros.ros.messages import run_statuses, set_stamp
 from refmrac_ros.ros.topics import (
     CLOCK_QOS,
@@ -55,6 +62,8 @@ class FollowerNode(SampleNode):
         "input_disturbance": ("", "d(t) added to u: YAML/JSON description (constant, sine, step, noise, sum); '' = none"),
         "changes": ("", "scheduled plant changes: YAML/JSON list of {at, A, b, c, b_scale}; '' = none"),
         "record_window": (0, "sim mode: wait while this many samples ahead of the recorder's count; 0 = never wait"),
+        "u_hold": ("zoh", "how u acts over each period: zoh (held) | ramp (u + u_slope (t - t_k); the controller's "
+                          "u_hold: ramp, design: sampled)"),
     }
     PHASE = 0.0
 
@@ -73,10 +82,12 @@ class FollowerNode(SampleNode):
             self.truth_codec = JointStateCodec(TRUTH_CHANNELS, self.run_id)
         self.truth_published = 0
         self.clock_published = 0
-        self.u_codec = JointStateCodec(["u"], self.run_id)
+        self.u_codec = JointStateCodec(u_channels(self.plant.u_hold), self.run_id)
+        self.other_u = u_channels("zoh" if self.plant.ramp else "ramp")
         self.foreign = 0
         self.sample_subscription(JointState, t["u"], self.on_u, SAMPLE_QOS)
         self.u_last = 0.0
+        self.slope_last = 0.0          # the ramp hold's slope sent with u_last (0 for the zero-order hold)
         self.published = 0
         self.u_received = 0
         self.u_rejected = 0
@@ -113,36 +124,52 @@ class FollowerNode(SampleNode):
         self.publish_sample(0)
         self.publish_clock(0)
 
-    def _decode_u(self, data: bytes) -> tuple[int, float | None]:
+    def _decode_u(self, data: bytes) -> tuple[int, tuple[float, float] | None]:
+        """``(stamp, (u, slope))`` of a ``u`` message, or ``(stamp or -1, None)`` when it is not used."""
         try:
-            t_ns, (u,) = self.u_codec.decode(data)
+            t_ns, values = self.u_codec.decode(data)
         except ForeignSampleError as exc:
             self.foreign += 1
             self.get_logger().warn(f"{self.topics['u']}: {exc}, not used", throttle_duration_sec=5.0)
             return -1, None
         except CdrError as exc:
+            self._check_hold(data)
             self.u_rejected += 1
             self.get_logger().warn(f"{self.topics['u']}: {exc}", throttle_duration_sec=5.0)
             return -1, None
-        if not abs(u) <= 1e9:  # NaN or absurd: keep holding the last u
+        u = values[0]
+        slope = values[1] if self.plant.ramp else 0.0
+        if not (abs(u) <= 1e9 and abs(slope) <= 1e12):  # NaN or absurd: keep holding the last u
             self.u_rejected += 1
-            self.get_logger().warn(f"{self.topics['u']}: u = {u!r} rejected, holding {self.u_last}",
+            self.get_logger().warn(f"{self.topics['u']}: u = {u!r}, slope {slope!r} rejected, holding {self.u_last}",
                                    throttle_duration_sec=5.0)
             return t_ns, None
-        return t_ns, u
+        return t_ns, (u, slope)
+
+    def _check_hold(self, data: bytes) -> None:
+        """Refuse the run when ``u`` carries the other hold's channels (the controller's ``u_hold`` differs)."""
+        try:
+            names = decode_joint_state(data)[1]
+        except CdrError:
+            return
+        if names == self.other_u:
+            has = "carries a slope (the controller's u_hold: ramp)" if not self.plant.ramp else \
+                "carries no slope (the controller's u_hold: zoh)"
+            raise ConfigError("u_hold", f"is {self.plant.u_hold} but {self.topics['u']} {has}; start this follower "
+                                        f"with -p u_hold:={'zoh' if self.plant.ramp else 'ramp'}")
 
     def on_u(self, data: bytes) -> None:
         t_ns, u = self._decode_u(data)
         self.u_received += 1
         if self.clock_mode == "wall":
             if u is not None:
-                self.u_last = u
+                self.u_last, self.slope_last = u
             return
         # sim: u for sample k completes this sample; advance and publish k+1.
         if not self.started or self.done or round(t_ns / self.h_ns) != self.k:
             return
         if u is not None:
-            self.u_last = u
+            self.u_last, self.slope_last = u
         if self.record_window and self.k - self.recorded >= self.record_window:
             self.waiting = True            # stepped by on_status once the recorder has caught up
             self.recorder_waits += 1
@@ -165,7 +192,7 @@ class FollowerNode(SampleNode):
 
     def _advance_sim(self) -> None:
         """Apply the held ``u`` over sample ``k``, then publish sample ``k + 1`` (and ``/clock``)."""
-        self.plant.advance(self.u_last)
+        self.plant.advance(self.u_last, self.slope_last)
         self.k += 1
         t_ns = self.k * self.h_ns
         if self.steps and self.k >= self.steps:
@@ -178,7 +205,7 @@ class FollowerNode(SampleNode):
 
     def tick(self, now_ns: int) -> None:
         if self.k > 0:
-            self.plant.advance(self.u_last)  # ZOH of the newest u over the last period
+            self.plant.advance(self.u_last, self.slope_last)  # the newest u (and slope) over the last period
         self.publish_sample(now_ns)
         self.k += 1
         if self.steps and self.k >= self.steps:

@@ -1,23 +1,35 @@
-"""The ramp-hold study (``scripts/bench ramp``, docs/sampled_design.md "A ramp hold").
+"""The ramp hold on ``u`` (``controller.u_hold: ramp``; docs/sampled_design.md, "The ramp hold").
 
-The study's prototype is what the docs' claim rests on: for a follower of
-relative degree 1 a ramp on ``u`` goes below the floor that *every* held input
-leaves.  These tests keep that claim true of the code that measures it.
+For a follower of relative degree 1 no input *held* over each period gets below the ``O(h^2)``
+floor of ``held_input_floor``; the ramp ``u_k + slope (t - t_k)`` does.  These tests check the
+kernel against an independent dense reference, the claim on leaders unlike the follower, the
+plant's exact ramp response, the loop check under the ramp, and the configuration's refusals.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+import ramp_reference  # test/core/ramp_reference.py (pytest puts the test's folder on sys.path)
+import yaml
+from scipy.integrate import solve_ivp
 
-from refmrac_ros.bench.ramp_hold import ramp_run
-from refmrac_ros.bench.sampled import held_floor, random_case, rel, run
+from refmrac_ros.bench.ramp_hold import largest_jump, ramp_run
+from refmrac_ros.bench.sampled import SINE, TWO_SINES, UNLIKE, controller, held_floor, random_case, rel, run
+from refmrac_ros.config import formation_from_dict, scenario_from_dict
+from refmrac_ros.core.aircraft import aircraft
+from refmrac_ros.core.controller import check_sampled_loop, sampled_loop_radius
+from refmrac_ros.core.laws import DEFAULT_NOISE, DEFAULT_PRIOR, AdaptiveLaw, prior_scale
+from refmrac_ros.core.lti import ramp
+from refmrac_ros.core.simulate import simulate
+from refmrac_ros.core.systems import Leader, Plant
+from refmrac_ros.errors import AssumptionError, ConfigError
 
 
 @pytest.fixture(scope="module")
 def first_order_case():
-    """Bench case 5: a random follower of ``n* = 1`` behind a third-order leader, its sampled run at 10 Hz
-    and the held-input floor there (relative to max |y_m|).
+    """Bench case 5: a random follower of ``n* = 1`` behind a third-order leader, its held sampled run at
+    10 Hz and the held-input floor there (relative to max |y_m|).
     """
     plant, leader = random_case(5)
     assert plant.relative_degree == 1 and leader.n >= 2
@@ -25,14 +37,143 @@ def first_order_case():
     return plant, leader, held, held_floor(plant, held, 10) / float(np.max(np.abs(held.y_m)))
 
 
+@pytest.mark.parametrize("case, rate, scheme", [(5, 10, None), (7, 100, None), ("example", 10, "sf_ym"),
+                                                ("example", 10, "of_xm"), (4, 10, None)])
+def test_the_kernel_is_the_dense_reference(case, rate, scheme):
+    """The compiled step (sparse, pre-multiplied maps) and the per-sample dense reference agree to rounding,
+    at and between the samples, in output feedback, state feedback and behind a first-order leader (random 4).
+    """
+    plant, leader, ref = (aircraft(), UNLIKE, SINE) if case == "example" else (*random_case(case), TWO_SINES)
+    T = 60.0 if rate == 100 else 100.0
+    ours = ramp_run(plant, leader, rate, ref=ref, scheme=scheme, T=T, t_from=T / 2)
+    theirs = ramp_reference.ramp_run(plant, leader, rate, ref=ref, p=3, scheme=scheme, T=T, t_from=T / 2)
+    assert ours == pytest.approx(theirs, rel=1e-6)
+
+
+def test_the_adaptive_ramp_is_the_dense_reference():
+    """Least squares from ``1.1 theta*``: the same laws on the same ``zeta``, so the same error (the covariance
+    amplifies rounding, hence the looser tolerance).
+    """
+    plant, leader = random_case(5)
+    law = AdaptiveLaw("least_squares", P0_scale=prior_scale(DEFAULT_PRIOR, DEFAULT_NOISE, 1.0 / 100))
+    ours = ramp_run(plant, leader, 100, T=30.0, adaptive=True, scale=1.1, law=law, t_from=20.0)
+    theirs = ramp_reference.ramp_run(plant, leader, 100, T=30.0, p=3, adaptive=True, scale=1.1, law=law, t_from=20.0)
+    assert ours == pytest.approx(theirs, rel=2e-2)
+
+
 def test_a_ramp_goes_below_the_floor_of_every_held_input(first_order_case):
     plant, leader, held, bound = first_order_case
-    ramp = ramp_run(plant, leader, 10, p=3)
-    assert ramp < bound / 10 and ramp < 1e-4, (ramp, bound)
-    assert max(rel(held, 50)) >= 0.8 * bound          # the product's held design cannot
+    r = run(plant, leader, "sampled", 10, u_hold="ramp")
+    floor = max(rel(r, 50))
+    assert floor < bound / 10 and floor < 1e-4, (floor, bound)
+    assert max(rel(held, 50)) >= 0.8 * bound          # the held design cannot
+    # the continuous design is 100 times or more above it (the issue's fallback; 8,495x measured)
+    assert max(rel(run(plant, leader, "continuous", 10), 50)) > 100 * floor
+    assert r.u_slope is not None and np.all(np.isfinite(r.u_slope))
 
 
-def test_without_the_slope_the_prototype_is_a_held_input_again(first_order_case):
-    """``ramp=False`` holds ``u_k`` (the mean alone): back at the held-input floor, so the slope is what helps."""
+def test_without_the_slope_the_reference_is_a_held_input_again(first_order_case):
+    """The reference with ``ramp=False`` holds ``u_k`` (the mean alone): back at the held-input floor, so the slope
+    is what helps.
+    """
     plant, leader, _, bound = first_order_case
-    assert ramp_run(plant, leader, 10, p=3, ramp=False) >= 0.8 * bound
+    assert ramp_reference.ramp_run(plant, leader, 10, p=3, ramp=False) >= 0.8 * bound
+
+
+@pytest.mark.parametrize("seed", [7, 8, 11, 16])
+def test_n_star_1_behind_leaders_of_higher_relative_degree_meets_the_targets(seed):
+    """Below 1e-4 of max |y_m| at 10 Hz and 1e-6 at 100 Hz, at and between the samples (docs: 1.5e-5, 1.2e-8 worst)."""
+    plant, leader = random_case(seed)
+    assert plant.relative_degree == 1 and leader.relative_degree > 1
+    assert ramp_run(plant, leader, 10) < 1e-4
+    assert ramp_run(plant, leader, 100, T=60.0, t_from=30.0) < 1e-6
+
+
+def test_the_ramp_is_continuous_at_the_samples_behind_a_leader_of_higher_relative_degree(first_order_case):
+    """``u_k`` starts where the last ramp ended, to O(h^3): a held input jumps by ``O(h)`` at every sample."""
+    plant, leader, held, _ = first_order_case
+    r = run(plant, leader, "sampled", 10, u_hold="ramp")
+    jump = largest_jump(r, 50)
+    assert jump < 1e-3 * float(np.max(np.abs(np.diff(held.u[500:]))))
+
+
+def test_the_plant_integrates_the_ramp_exactly():
+    plant = aircraft()
+    h, u0, slope = 0.1, 0.3, -2.0
+    x0 = np.array([1.0, -0.5, 0.2, 0.1])
+    Phi, G, G1 = ramp(plant.A, plant.b.reshape(-1, 1), h)
+    sol = solve_ivp(lambda t, x: plant.A @ x + plant.b * (u0 + slope * t), (0.0, h), x0, rtol=1e-12, atol=1e-14)
+    exact = sol.y[:, -1]
+    assert Phi @ x0 + G[:, 0] * u0 + G1[:, 0] * slope * h == pytest.approx(exact, rel=1e-9, abs=1e-12)
+    p = Plant(plant, h, x0, u_hold="ramp")
+    p.advance(u0, slope)
+    assert p.x == pytest.approx(exact, rel=1e-9, abs=1e-12)
+
+
+def test_a_held_plant_refuses_a_slope():
+    p = Plant(aircraft(), 0.01)
+    with pytest.raises(ValueError, match="holds u"):
+        p.advance(0.0, 1.0)
+    p.advance(0.0, 0.0)
+
+
+def test_the_simulator_refuses_a_plant_with_another_hold():
+    plant, leader = random_case(5)
+    c = controller(plant, leader, "sampled", 10, u_hold="ramp")
+    with pytest.raises(ValueError, match="u_hold"):
+        simulate(Leader(leader, np.zeros(leader.n), TWO_SINES, 0.1), Plant(plant, 0.1), c, 10)
+
+
+def test_the_loop_check_refuses_a_rate_at_which_the_ramp_diverges():
+    """Random 4 (``n* = 1``, first-order leader): under the ramp its loop is unstable at 6 Hz (and diverges), not
+    at 8 Hz; the held design's is stable at both.
+    """
+    plant, leader = random_case(4)
+    assert ramp_run(plant, leader, 6) == float("inf")
+    c6 = controller(plant, leader, "sampled", 6, u_hold="ramp")
+    assert sampled_loop_radius(c6, plant) > 1.0
+    with pytest.raises(AssumptionError, match=r"design: sampled at 6 Hz .* use rate >= [0-9.]+ Hz"):
+        check_sampled_loop(c6, plant)
+    check_sampled_loop(controller(plant, leader, "sampled", 8, u_hold="ramp"), plant)
+    check_sampled_loop(controller(plant, leader, "sampled", 6), plant)
+
+
+def load_raw(name: str) -> dict:
+    with open(f"config/{name}.yaml") as f:
+        return yaml.safe_load(f)
+
+
+def _fig1(**ctrl):
+    raw = load_raw("fig1")
+    raw["controller"] = dict(raw["controller"], **ctrl)
+    return raw
+
+
+def test_u_hold_ramp_needs_the_sampled_design():
+    with pytest.raises(ConfigError, match=r"controller.u_hold: u_hold: ramp needs design: sampled"):
+        scenario_from_dict(_fig1(u_hold="ramp"))
+    with pytest.raises(ConfigError, match=r"controller.u_hold"):
+        scenario_from_dict(_fig1(u_hold="foh", design="sampled"))
+    sc = scenario_from_dict(_fig1(u_hold="ramp", design="sampled"))
+    assert sc.make_plant().ramp and sc.make_controller().bank.ramp
+
+
+def test_figure_1_tracks_with_the_ramp():
+    """The paper's own case (leader = follower) stays at the held design's error with the ramp."""
+    sc = scenario_from_dict(_fig1(u_hold="ramp", design="sampled"))
+    held = scenario_from_dict(_fig1(design="sampled"))
+    steps = int(sc.duration * sc.rate)
+    results = [simulate(s.make_leader(), s.make_plant(), s.make_controller(), steps) for s in (sc, held)]
+    e_ramp, e_held = (r.max_abs_e(sc.duration - 10) for r in results)
+    assert e_ramp <= 1.05 * e_held, (e_ramp, e_held)
+
+
+def test_a_chain_refuses_a_ramp_on_a_tracked_follower():
+    raw = load_raw("formation_chain")
+    raw["controller"] = dict(raw["controller"], design="sampled")
+    tracked = next(f["tracks"] for f in raw["followers"] if f["tracks"] != "leader")
+    for f in raw["followers"]:
+        if f["name"] == tracked:
+            f["controller"] = dict(f.get("controller", {}), u_hold="ramp")
+    with pytest.raises(ConfigError, match=rf"controller.u_hold: ramp: the u of '{tracked}' is the leader input u_m"):
+        formation_from_dict(raw)

@@ -134,10 +134,13 @@ def test_baseline_runs_as_a_node_and_equals_the_simulator(tmp_path):
                                "theta_20", "theta_3"]
 
 
-def _nodes_equal_simulator(config, name, tmp_path, duration=8.0):
-    """Run ``config`` for ``duration`` s through the nodes (sim mode); y, y_m, u, theta equal the simulator's."""
+def _nodes_equal_simulator(config, name, tmp_path, duration=8.0, controller=None):
+    """Run ``config`` (its ``controller`` entries updated) for ``duration`` s through the nodes (sim mode); y, y_m,
+    u (and the ramp's slope), theta equal the simulator's.
+    """
     raw = yaml.safe_load(open(config))
     raw.update(name=name, duration=duration)
+    raw["controller"].update(controller or {})
     cfg = tmp_path / f"{name}.yaml"
     cfg.write_text(yaml.safe_dump(raw))
     run_sim(cfg, tmp_path / "run")
@@ -147,7 +150,9 @@ def _nodes_equal_simulator(config, name, tmp_path, duration=8.0):
     N = sc.steps
     for what, nodes, sim in (("y", read_series(log, T["follower"]).channel("y"), ref.y),
                              ("y_m", read_series(log, T["leader"]).channel("y_m"), ref.y_m),
-                             ("u", read_series(log, T["u"]).channel("u"), ref.u)):
+                             ("u", read_series(log, T["u"]).channel("u"), ref.u),
+                             *([("u_slope", read_series(log, T["u"]).channel("u_slope"), ref.u_slope)]
+                               if ref.u_slope is not None else [])):
         assert nodes.size >= N, what
         assert np.array_equal(nodes[:N], sim), what
     theta = read_series(log, T["diagnostics"]).values[:N, -ref.theta.shape[1]:]
@@ -159,6 +164,12 @@ def test_sampled_design_through_the_nodes_equals_the_simulator_bit_for_bit(tmp_p
     """config/unlike_leader.yaml (design: sampled, of_ym), 8 s in sim mode, recorded."""
     sc = _nodes_equal_simulator("config/unlike_leader.yaml", "unlike-nodes", tmp_path)
     assert sc.controller_design == "sampled"
+
+
+def test_the_ramp_hold_through_the_nodes_equals_the_simulator_bit_for_bit(tmp_path):
+    """config/unlike_leader.yaml with u_hold: ramp: the controller sends u and its slope, the follower applies both."""
+    sc = _nodes_equal_simulator("config/unlike_leader.yaml", "ramp-nodes", tmp_path, controller={"u_hold": "ramp"})
+    assert sc.u_hold == "ramp"
 
 
 def test_least_squares_through_the_nodes_equals_the_simulator_bit_for_bit(tmp_path):

@@ -102,3 +102,36 @@ def test_a_hand_started_trio_started_together_runs_as_an_orchestrated_one(domain
     # last second that offset weighs more: 1.61 times once, with benchmarks running beside the suite.
     assert np.max(np.abs(trio_e)) <= 1.5 * np.max(np.abs(orch_e)), (np.max(np.abs(trio_e)), np.max(np.abs(orch_e)))
     assert np.max(np.abs(trio_e[-100:])) <= 2.0 * np.max(np.abs(orch_e[-100:])) + 1e-4, (trio_e[-5:], orch_e[-5:])
+
+
+def test_a_follower_whose_hold_is_not_the_controllers_refuses_the_run(domain, tmp_path):
+    """The controller ramps ``u`` (``u_hold: ramp``) but the follower was started with ``u_hold:=zoh``: holding
+    ``u_k`` against a ramp would track with the wrong input, so the follower ends with a one-line error.
+    """
+    import yaml
+
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    raw = yaml.safe_load(open(ROOT / "config/unlike_leader.yaml"))
+    raw["controller"]["u_hold"] = "ramp"
+    cfg = tmp_path / "ramp.yaml"
+    cfg.write_text(yaml.safe_dump(raw))
+    pf = tmp_path / "ramp.params.yaml"
+    subprocess.run(["refmrac-params", str(cfg), "--clock", "wall", "--steps", "3000", "-o", str(pf)], check=True,
+                   cwd=ROOT, env=env)
+    assert "u_hold: ramp" in pf.read_text()
+    args = ["--ros-args", "--params-file", str(pf)]
+    procs = {exe: subprocess.Popen([exe, *args, *(["-p", "u_hold:=zoh"] if exe == "refmrac-follower" else [])],
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+             for exe in ("refmrac-leader", "refmrac-follower", "refmrac-controller")}
+    try:
+        out, err = procs["refmrac-follower"].communicate(timeout=120)
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+            p.communicate()
+    assert procs["refmrac-follower"].returncode == 2, err[-2000:]
+    assert ("refmrac-follower: error: parameter u_hold: is zoh but /controller/u carries a slope (the controller's "
+            "u_hold: ramp); start this follower with -p u_hold:=ramp") in err, err[-2000:]
+    assert "Traceback" not in err

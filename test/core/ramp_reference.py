@@ -1,0 +1,127 @@
+"""An independent, dense reference of the ramp hold (the plain-numpy prototype it was measured with first).
+
+One sample at a time, every product written out (``polynomial_input_response`` per use, a 2 x 2
+``numpy.linalg.solve``), so that the compiled kernel's sparse, pre-multiplied matrices can be checked
+against it to rounding (``test_ramp_hold.py``).  Test code only: the package's one implementation of
+the maths is :mod:`refmrac_ros.core.sampled` and the kernels.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from refmrac_ros.bench.sampled import TWO_SINES, controller
+from refmrac_ros.core import kernels
+from refmrac_ros.core.controller import CH_U, CH_UM, CH_V
+from refmrac_ros.core.laws import AdaptiveLaw
+from refmrac_ros.core.lti import StateSpace, zoh
+from refmrac_ros.core.reference import Reference
+from refmrac_ros.core.sampled import polynomial_input_response, taylor_weights
+from refmrac_ros.core.systems import Leader
+
+#: 3-point Gauss-Legendre nodes and weights on [-1, 1]: exact for polynomials of degree 5.
+GL_X = np.array([-math.sqrt(3.0 / 5.0), 0.0, math.sqrt(3.0 / 5.0)])
+GL_W = np.array([5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0])
+
+
+def ramp_run(plant: StateSpace, leader: StateSpace, rate: float, *, ref: Reference = TWO_SINES, T: float = 100.0,
+             p: int = 3, ramp: bool = True, adaptive: bool = False, scale: float = 1.0,
+             law: AdaptiveLaw | None = None, t_from: float = 50.0, between: int = 10, gain: float = 500.0,
+             scheme: str | None = None, jumps: list[float] | None = None) -> float:
+    """Worst ``|y - y_m|`` after ``t_from`` (at the samples and at ``between - 1`` instants inside
+    every period), relative to max ``|y_m|``, of the study's controller (:func:`controller`) with a
+    ramp hold on ``u`` (``ramp=False``: the held ``u_k`` from the mean alone, for comparison).
+
+    ``p`` is the degree of the polynomial through the last samples of the measured signals.  ``jumps``, if
+    given, receives ``|u_k - (u_{k-1} + sigma_{k-1} h)|`` after ``t_from``: how far the ramp jumps at each sample.
+    """
+    kw = {"law": law} if law is not None else {}
+    c = controller(plant, leader, "continuous", rate, adaptive=adaptive, scale=scale, gain=gain, scheme=scheme, **kw)
+    bank = c.bank
+    A, B, Cw, Dw, Cz, cv = bank.A, bank.B, bank.Cw, bank.Dw, bank.Cz, bank.cv
+    theta, rho = c.theta, c.rho
+    h = 1.0 / rate
+    N, ns = B.shape
+    meas = [ch for ch in range(ns) if ch not in (CH_U, CH_V, CH_UM) and (B[:, ch].any() or Dw[:, ch].any())]
+    K = max(p, 1) + 1                                   # Taylor terms of the inputs (the ramp needs 2)
+    P_h, E_h = polynomial_input_response(A, B, h, K - 1)
+    tq = h * (GL_X + 1.0) / 2.0
+    wq = GL_W * h / 2.0
+    at_q = [polynomial_input_response(A, B, t, K - 1) for t in tq]
+    W_update = taylor_weights([1.0] + [-float(i) for i in range(p)], h)      # at t_{k-1}, from s_k .. s_{k-p}
+    W_predict = taylor_weights([-float(i) for i in range(p + 1)], h)         # at t_k
+    held = np.zeros(ns)
+    held[[CH_U, CH_V]] = 1.0                            # v = u: W_m sees the applied ramp
+    # omega(t_k + tau_q) per unit u_k and per unit sigma_k (the rest is affine in z and the samples)
+    om_u = np.array([Cw @ (E[0] @ held) + Dw @ held for _, E in at_q])
+    om_s = np.array([Cw @ (E[1] @ held) + Dw @ held * t for (_, E), t in zip(at_q, tq, strict=True)])
+    basis = [np.array([t ** j / math.factorial(j) for j in range(K)]) for t in tq]   # the inputs at tau_q
+    mom = wq * (tq - h / 2.0)                           # first-moment weights over the period
+    b = plant.b.reshape(-1, 1)
+    P_p, E_p = polynomial_input_response(plant.A, b, h, 1)
+    inside_p = [polynomial_input_response(plant.A, b, j * h / between, 1) for j in range(1, between)]
+    inside_m = [zoh(leader.A, leader.b.reshape(-1, 1), j * h / between) for j in range(1, between)]
+    lead = Leader(leader, np.zeros(leader.n), ref, h)
+    x = np.zeros(plant.n)
+    z = np.zeros(N)
+    history: list[np.ndarray] = []                      # signal vectors s, newest first
+    u_prev = sig_prev = um_prev = 0.0
+    steps = int(T * rate)
+    worst = np.zeros(steps)
+    y_m_max = 0.0
+
+    def inputs(S: np.ndarray, W: np.ndarray, u0: float, sig: float, u_m: float) -> np.ndarray:
+        """Taylor coefficients (ns, K) of the inputs over a period: the ramp, the held u_m, the polynomials."""
+        w = np.zeros((ns, K))
+        w[[CH_U, CH_V], 0] = u0
+        w[[CH_U, CH_V], 1] = sig
+        w[CH_UM, 0] = u_m
+        w[meas, :p + 1] = (W @ S[:, meas]).T
+        return w
+
+    for k in range(steps):
+        _, y_m, u_m = lead.sample()
+        y = float(plant.c @ x)
+        s = np.zeros(ns)
+        s[3], s[4], s[CH_UM] = y, y_m, u_m
+        s[5:5 + plant.n] = x
+        s[5 + plant.n:5 + plant.n + leader.n] = lead.x
+        history.insert(0, s)
+        del history[p + 1:]
+        S = np.array(history if len(history) == p + 1 else [history[0]] * (p + 1))   # start-up: constant
+        if k >= 1:
+            w = inputs(np.array(history if len(history) == p + 1 else [history[1]] * (p + 1)),
+                       W_update, u_prev, sig_prev, um_prev)
+            z = P_h @ z + sum(E_h[j] @ w[:, j] for j in range(K))
+        w0 = inputs(S, W_predict, 0.0, 0.0, u_m)
+        om0 = np.array([Cw @ (P @ z + sum(E[j] @ w0[:, j] for j in range(K))) + Dw @ (w0 @ bq)
+                        for (P, E), bq in zip(at_q, basis, strict=True)])
+        v0, vu, vs = om0 @ theta, om_u @ theta, om_s @ theta
+        mean0, mean_u, mean_s = wq @ v0 / h, wq @ vu / h, wq @ vs / h
+        if ramp:
+            M = np.array([[1.0 - mean_u, h / 2.0 - mean_s], [-(mom @ vu), h ** 3 / 12.0 - mom @ vs]])
+            u_k, sig = np.linalg.solve(M, np.array([mean0, mom @ v0]))
+        else:
+            u_k, sig = mean0 / (1.0 - mean_u), 0.0
+        if adaptive:
+            zeta = Cz @ z
+            xi = float(theta @ zeta - cv @ z)
+            eps = (y - y_m) + rho[0] * xi
+            m2 = 1.0 + float(zeta @ zeta) + xi * xi
+            kernels._adapt(theta, rho, zeta, eps, xi, m2, c.Gam, c.P, c.P0, float(c.gamma), float(c.sign_kp),
+                           h, c.mods, c.work)
+        e_in = [abs(float(plant.c @ (Pb @ x + Eb[0][:, 0] * u_k + Eb[1][:, 0] * sig))
+                    - float(leader.c @ (Pm @ lead.x + Gm[:, 0] * u_m)))
+                for (Pb, Eb), (Pm, Gm) in zip(inside_p, inside_m, strict=True)]
+        worst[k] = max([abs(y - y_m)] + e_in)
+        y_m_max = max(y_m_max, abs(y_m))
+        if not np.isfinite(worst[k]) or worst[k] > 1e6:
+            return math.inf
+        if jumps is not None and k > 0 and k >= t_from * rate:
+            jumps.append(abs(u_k - (u_prev + sig_prev * h)))
+        x = P_p @ x + E_p[0][:, 0] * u_k + E_p[1][:, 0] * sig
+        lead.advance(u_m)
+        u_prev, sig_prev, um_prev = u_k, sig, u_m
+    return float(np.max(worst[int(t_from * rate):])) / y_m_max
