@@ -17,7 +17,18 @@ from __future__ import annotations
 import numpy as np
 
 from refmrac_ros.bench import study_main
-from refmrac_ros.bench.sampled import SINE, TWO_SINES, UNLIKE, controller, random_case, rel, run, study_scheme
+from refmrac_ros.bench.sampled import (
+    SINE,
+    TWO_SINES,
+    UNLIKE,
+    controller,
+    floor_table,
+    random_case,
+    rel,
+    robustness_table,
+    run,
+    study_scheme,
+)
 from refmrac_ros.core.aircraft import aircraft
 from refmrac_ros.core.controller import sampled_loop_radius
 from refmrac_ros.core.laws import DEFAULT_NOISE, DEFAULT_PRIOR, AdaptiveLaw, prior_scale
@@ -152,9 +163,17 @@ def coarse_table(quick: bool) -> list[str]:
     return out
 
 
+#: The held sampled design against the ramp, and the continuous design against the ramp.
+HELD_RAMP = (("held", "sampled", "zoh"), ("ramp", "sampled", "ramp"))
+CONTINUOUS_RAMP = (("continuous", "continuous", "zoh"), ("ramp", "sampled", "ramp"))
+
+
 def main(argv=None) -> int:
-    return study_main("ramp", __doc__, [nominal_table, schemes_table, adaptive_table, start_table, coarse_table], argv,
-                      quick_help="fewer cases, shorter adaptive runs")
+    tables = [nominal_table, lambda q: ["### By rate: the held design against the ramp", ""] + floor_table(q, HELD_RAMP),
+              schemes_table, adaptive_table, start_table,
+              lambda q: ["### Robustness: the continuous design against the ramp", ""] + robustness_table(q, CONTINUOUS_RAMP),
+              coarse_table]
+    return study_main("ramp", __doc__, tables, argv, quick_help="fewer cases, shorter adaptive runs")
 
 
 if __name__ == "__main__":

@@ -71,26 +71,32 @@ def rel(r, t_from: float) -> tuple[float, float]:
     return r.max_abs_e(t_from) / ym, r.max_abs_e_between(t_from) / ym
 
 
-def floor_table(quick: bool) -> list[str]:
+#: The designs a study compares: (label, ``controller.design``, ``controller.u_hold``).
+HELD = (("continuous", "continuous", "zoh"), ("sampled", "sampled", "zoh"))
+
+
+def floor_table(quick: bool, designs=HELD) -> list[str]:
+    """The floors of ``designs`` (nominal and adaptive) on the issue's example and on the random leaders."""
+    (base, d0, h0), (other, d1, h1) = designs
     out = ["### The issue's example: aircraft follower, second-order leader, `v_m = 0.1 sin 0.4t`, `of_ym`", "",
            "max |e| in rad (max |y_m| = 0.097); nominal: `theta*`, last 50 s of 100 s; adaptive: from `1.1 theta*`, "
            "`Gamma = gamma = 500`, last 60 s of 600 s. \"at / between\": at the samples / at 9 instants inside "
            "every period.", "",
-           "| rate | continuous nominal at / between | sampled nominal at / between | continuous adaptive | "
-           "sampled adaptive | Nyquist part of u (sampled) |",
+           f"| rate | {base} nominal at / between | {other} nominal at / between | {base} adaptive | "
+           f"{other} adaptive | Nyquist part of u ({other}) |",
            "|---|---|---|---|---|---|"]
     plant = aircraft()
     for rate in RATES:
         cells = []
-        for d in ("continuous", "sampled"):
-            r = run(plant, UNLIKE, d, rate, ref=SINE)
+        for _, d, u_hold in designs:
+            r = run(plant, UNLIKE, d, rate, ref=SINE, u_hold=u_hold)
             cells.append(f"{r.max_abs_e(50):.1e} / {r.max_abs_e_between(50):.1e}")
             nyq = r.nyquist_u(50)
-        for d in ("continuous", "sampled"):
+        for _, d, u_hold in designs:
             if rate > 100 and quick:
                 cells.append("-")
                 continue
-            r = run(plant, UNLIKE, d, rate, ref=SINE, T=600.0, adaptive=True, scale=1.1)
+            r = run(plant, UNLIKE, d, rate, ref=SINE, T=600.0, adaptive=True, scale=1.1, u_hold=u_hold)
             e = max(r.max_abs_e(540), r.max_abs_e_between(540))
             cells.append(f"{e:.1e}" if np.isfinite(e) else "diverged")
         out.append(f"| {rate} Hz | " + " | ".join(cells) + f" | {nyq:.1e} |")
@@ -100,28 +106,28 @@ def floor_table(quick: bool) -> list[str]:
             "order 1-6 and relative degree `n*`..`n_m`, no loop of their own, `v_m = sin 0.4t + 0.5 sin(0.7t + 0.3)`. "
             "Nominal `theta*`, worst of at / between the samples over the last 50 s of 100 s, relative to "
             "max |y_m|: median and worst case.", "",
-            "| rate | continuous median | continuous worst | sampled median | sampled worst | worst ratio |",
+            f"| rate | {base} median | {base} worst | {other} median | {other} worst | worst ratio |",
             "|---|---|---|---|---|---|"]
     cases = [random_case(s) for s in seeds]
     for rate in RATES:
         if quick and rate == 1000:
             continue
-        c = np.array([max(rel(run(p, lead, "continuous", rate), 50)) for p, lead in cases])
-        s = np.array([max(rel(run(p, lead, "sampled", rate), 50)) for p, lead in cases])
+        c = np.array([max(rel(run(p, lead, d0, rate, u_hold=h0), 50)) for p, lead in cases])
+        s = np.array([max(rel(run(p, lead, d1, rate, u_hold=h1), 50)) for p, lead in cases])
         out.append(f"| {rate} Hz | {np.median(c):.1e} | {c.max():.1e} | {np.median(s):.1e} | {s.max():.1e} | "
-                   f"{np.min(c / s):.0f}x |")
+                   f"{_x(float(np.min(c / s)))}x |")
     parts = []
     for rate in (10, 100):
         by_ns: dict[int, list[tuple[float, float]]] = {}
         for (p, lead) in cases:
-            fs = max(rel(run(p, lead, "sampled", rate), 50))
-            fc = max(rel(run(p, lead, "continuous", rate), 50))
+            fs = max(rel(run(p, lead, d1, rate, u_hold=h1), 50))
+            fc = max(rel(run(p, lead, d0, rate, u_hold=h0), 50))
             by_ns.setdefault(p.relative_degree, []).append((fs, fc / fs))
         parts.append(f"{rate} Hz: " + "; ".join(
-            f"`n* = {k}` worst {max(f for f, _ in v):.1e}, least ratio {min(q for _, q in v):,.0f}x ({len(v)})"
+            f"`n* = {k}` worst {max(f for f, _ in v):.1e}, least ratio {_x(min(q for _, q in v))}x ({len(v)})"
             for k, v in sorted(by_ns.items())))
-    out += ["", "Sampled design by the follower's relative degree (worst floor relative to max |y_m|, least ratio "
-            "continuous / sampled, number of cases): " + "; ".join(parts) + "."]
+    out += ["", f"The {other} design by the follower's relative degree (worst floor relative to max |y_m|, least ratio "
+            f"{base} / {other}, number of cases): " + "; ".join(parts) + "."]
     return out
 
 
@@ -224,36 +230,40 @@ def adaptive_random_table(quick: bool) -> list[str]:
     return out
 
 
-def robustness_table(quick: bool) -> list[str]:
+def robustness_table(quick: bool, designs=HELD) -> list[str]:
+    """Robustness of ``designs[1]`` against ``designs[0]``: perturbed initial estimates on Figure 2, fixed gains
+    off ``theta*`` on the issue's example.
+    """
+    (base, *_), (other, *_) = designs
     out = ["### Initial estimates perturbed per component (Figure 2, 100 Hz, paper gains)", "",
            "`theta(0) = theta* (1 + delta)`, `delta_i` uniform in `[-p, p]`, 20 seeds each; max |e| over the last "
            "10 s of 100 s (rad).", "",
-           "| p | design | bounded | median | worst | sampled <= continuous |", "|---|---|---|---|---|---|"]
+           f"| p | design | bounded | median | worst | {other} <= {base} |", "|---|---|---|---|---|---|"]
     sc = load_scenario("config/fig2.yaml")
     for pct in (0.01, 0.03) if quick else (0.01, 0.03, 0.10):
         res = {}
-        for d in ("continuous", "sampled"):
+        for label, d, u_hold in designs:
             errs = []
             for seed in range(20):
                 rng = np.random.default_rng(seed)
                 th0 = sc.design.theta * (1 + rng.uniform(-pct, pct, sc.design.theta.size))
-                s = dataclasses.replace(sc, theta0=th0, controller_design=d)
+                s = dataclasses.replace(sc, theta0=th0, controller_design=d, u_hold=u_hold)
                 r = simulate(s.make_leader(), s.make_plant(), s.make_controller(), s.steps)
                 e = r.max_abs_e(90.0)
                 errs.append(e if np.isfinite(e) and e < 10 else np.inf)
-            res[d] = np.array(errs)
-        for d in ("continuous", "sampled"):
-            e = res[d]
+            res[label] = np.array(errs)
+        for label, _, _ in designs:
+            e = res[label]
             fin = e[np.isfinite(e)]
-            better = int(np.sum(res["sampled"] <= res["continuous"]))
-            out.append(f"| ±{pct:.0%} | {d} | {fin.size}/20 | {np.median(fin):.1e} | {fin.max():.1e} | "
-                       + (f"{better}/20 (worst ratio {np.max(res['sampled'] / res['continuous']):.4f})"
-                          if d == "sampled" else "") + " |")
+            better = int(np.sum(res[other] <= res[base]))
+            out.append(f"| ±{pct:.0%} | {label} | {fin.size}/20 | {np.median(fin):.1e} | {fin.max():.1e} | "
+                       + (f"{better}/20 (worst ratio {np.max(res[other] / res[base]):.4f})"
+                          if label == other else "") + " |")
     out += ["", "### Fixed gains off `theta*` (adaptation off): the issue's example at 100 Hz", "",
             "`theta = theta* (1 + delta)`, 20 seeds per `p`; a run is stable when max |e| stays below 1 rad over 100 s.",
             "The naive one-step discrete design (`u = [r_m(k) - (c A_d - p c) x] / (c b_d)`, sampled plant, "
             "`p = e^{-h}`) is given by the largest closed-loop eigenvalue with its gain off by `p` in one direction.", "",
-            "| p | continuous stable | sampled stable | naive discrete max abs eig |", "|---|---|---|---|"]
+            f"| p | {base} stable | {other} stable | naive discrete max abs eig |", "|---|---|---|---|"]
     plant = aircraft()
     h = 0.01
     Phi, G = zoh(plant.A, plant.b.reshape(-1, 1), h)
@@ -262,15 +272,16 @@ def robustness_table(quick: bool) -> list[str]:
     K = (plant.c @ Phi - pz * plant.c) / (plant.c @ G)
     for pct in (0.01, 0.03, 0.1, 0.3):
         stable = {}
-        for d in ("continuous", "sampled"):
+        for label, d, u_hold in designs:
             ok = 0
             for seed in range(20):
                 rng = np.random.default_rng(seed)
-                r = run(plant, UNLIKE, d, 100, ref=SINE, theta=lambda t, rng=rng, pct=pct: t * (1 + rng.uniform(-pct, pct, t.size)))
+                r = run(plant, UNLIKE, d, 100, ref=SINE, u_hold=u_hold,
+                        theta=lambda t, rng=rng, pct=pct: t * (1 + rng.uniform(-pct, pct, t.size)))
                 ok += int(np.all(np.isfinite(r.e)) and r.max_abs_e() < 1.0)
-            stable[d] = ok
+            stable[label] = ok
         eig = max(np.max(np.abs(np.linalg.eigvals(Phi - np.outer(G, K * (1 + s * pct))))) for s in (-1, 1))
-        out.append(f"| ±{pct:.0%} | {stable['continuous']}/20 | {stable['sampled']}/20 | {eig:.3f} |")
+        out.append(f"| ±{pct:.0%} | {stable[base]}/20 | {stable[other]}/20 | {eig:.3f} |")
     return out
 
 
