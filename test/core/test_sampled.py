@@ -37,7 +37,11 @@ TWO_SINES = Reference("sum", (), (Reference("sine", (1.0, 0.4, 0.0)), Reference(
 
 def closed_loop(plant, leader, design, rate, *, ref=TWO_SINES, T=100.0, adaptive=False, scale=1.0, gain=500.0,
                 scheme=None, law=GRADIENT):
-    """Simulate follower ``plant`` behind ``leader`` (no loop of its own) with nominal gains times ``scale``."""
+    """Simulate follower ``plant`` behind ``leader`` (no loop of its own) with nominal gains times ``scale``.
+
+    ``design`` ``"ramp"`` is ``design: sampled`` with ``u_hold: ramp``.
+    """
+    design, u_hold = ("sampled", "ramp") if design == "ramp" else (design, "zoh")
     n_star = plant.relative_degree
     scheme = scheme or ("of_ym" if leader.n >= 2 else "of_xm")
     P_m = poly_from_roots([-1.0] * n_star)
@@ -46,9 +50,9 @@ def closed_loop(plant, leader, design, rate, *, ref=TWO_SINES, T=100.0, adaptive
     nd = nominal_design(scheme, plant, leader, P_m, Lam, Lam_e)
     c = AdaptiveController(scheme=scheme, n=plant.n, n_m=leader.n, P_m=P_m, rate=rate, Gamma=gain, gamma=gain,
                            sign_kp=int(np.sign(nd.rho)), theta0=scale * nd.theta, rho0=scale * nd.rho, Lambda=Lam,
-                           Lambda_e=Lam_e, hold="foh", adaptive=adaptive, design=design, law=law)
-    r = simulate(Leader(leader, np.zeros(leader.n), ref, 1 / rate), Plant(plant, 1 / rate), c, int(T * rate),
-                 between=10)
+                           Lambda_e=Lam_e, hold="foh", adaptive=adaptive, design=design, law=law, u_hold=u_hold)
+    r = simulate(Leader(leader, np.zeros(leader.n), ref, 1 / rate), Plant(plant, 1 / rate, u_hold=u_hold), c,
+                 int(T * rate), between=10)
     return r
 
 
@@ -68,12 +72,12 @@ SEEDS = list(range(12))
 
 @pytest.fixture(scope="module")
 def nominal_floors():
-    """Relative floors (after 50 s of 100 s) of both designs, nominal gains, at 10 and 100 Hz."""
+    """Relative floors (after 50 s of 100 s) of both designs and the ramp hold, nominal gains, at 10 and 100 Hz."""
     rows = {}
     for seed in SEEDS:
         plant, leader = random_case(seed)
         rows[seed] = (plant, leader, {(d, rate): floor(closed_loop(plant, leader, d, rate), 50.0)
-                                      for d in ("continuous", "sampled") for rate in (10, 100)})
+                                      for d in ("continuous", "sampled", "ramp") for rate in (10, 100)})
     return rows
 
 
@@ -105,6 +109,23 @@ def test_nominal_floor_at_10_hz(nominal_floors):
             # n* = 1: O(h^2) whatever the held input (held_input_floor); measured 21x .. 58x
             assert f["sampled", 10] * 15 <= f["continuous", 10], (seed, f)
             assert f["sampled", 10] < 5e-3, (seed, f)
+
+
+def test_the_ramp_hold_meets_the_floor_targets_behind_leaders_of_higher_relative_degree(nominal_floors):
+    """With ``u_hold: ramp``: below 1e-4 of max |y_m| at 10 Hz and 1e-6 at 100 Hz, and 100 times or more below the
+    continuous design, for every follower whose leader has a relative degree above its own ``n*`` (``n* = 1``
+    included, where no held input can), and for every ``n* >= 2``; behind a leader of the follower's relative
+    degree 1 it is no worse than the held design (its measured signals kink at every sample: docs).
+    """
+    checked = 0
+    for seed, (plant, leader, f) in nominal_floors.items():
+        if leader.relative_degree > plant.relative_degree or plant.relative_degree >= 2:
+            assert f["ramp", 10] < 1e-4 and f["ramp", 100] < 1e-6, (seed, f)
+            assert f["ramp", 10] * 100 <= f["continuous", 10] and f["ramp", 100] * 100 <= f["continuous", 100]
+            checked += plant.relative_degree == 1
+        else:
+            assert f["ramp", 10] <= 1.1 * f["sampled", 10] and f["ramp", 100] <= 1.1 * f["sampled", 100], (seed, f)
+    assert checked >= 1
 
 
 @pytest.mark.parametrize("m", [2, 3, 4])
