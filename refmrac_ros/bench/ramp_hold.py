@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from refmrac_ros.bench import study_main
+from refmrac_ros.bench import ramp_reference, study_main
 from refmrac_ros.bench.sampled import (
     SINE,
     TWO_SINES,
@@ -144,6 +144,33 @@ def start_table(quick: bool) -> list[str]:
     return out
 
 
+def kinks_table(quick: bool) -> list[str]:
+    """Where the ramp gains nothing: with the measured signals' slope jumps removed by their true coefficients."""
+    rates = (10, 100)
+    T = 60.0
+    cases = [c for c in _cases(quick) if c[0] in ("example", "random 4", "random 10", "random 5")]
+    out = ["### The slope jumps of the measured signals (oracle)", "",
+           "Nominal `theta*`, worst of at / between the samples over the last 30 s of 60 s, relative to max |y_m|. "
+           "\"ramp\": `u_hold: ramp`; \"without jumps\": the dense reference (`bench/ramp_reference.py`) with the "
+           "polynomial through `s - kappa int w` and `kappa int w` added back, for every measured signal `s` of "
+           "relative degree 1 to an input `w` (`y` to `u` when `n* = 1`, `x` to `u`, `x_m` to `u_m`, `y_m` to `u_m` "
+           "behind a leader of relative degree 1), with the models' true `kappa` (`k_p`, `b`, `b_m`, `c_m b_m`).", "",
+           "| case | scheme | signals that jump | " + " | ".join(f"ramp {r} Hz | without jumps {r} Hz" for r in rates) + " |",
+           "|---|---|---|" + "---|---|" * len(rates)]
+    for name, plant, lead, ref in cases:
+        schemes = ("sf_xm", "sf_ym", "of_xm") if name == "example" else (study_scheme(lead),)
+        for scheme in schemes:
+            jumping = [sig for sig, on in (("y", plant.relative_degree == 1), ("y_m", lead.relative_degree == 1 and scheme.endswith("ym")),
+                                           ("x", scheme.startswith("sf")), ("x_m", scheme.endswith("xm"))) if on]
+            cells = []
+            for r in rates:
+                cells.append(_f(ramp_run(plant, lead, r, ref=ref, scheme=scheme, T=T, t_from=T / 2)))
+                cells.append(_f(ramp_reference.ramp_run(plant, lead, r, ref=ref, p=3, scheme=scheme, T=T, t_from=T / 2,
+                                                        kinks="y,ym,x,xm")))
+            out.append(f"| {name} | {scheme} | {', '.join(f'`{j}`' for j in jumping)} | " + " | ".join(cells) + " |")
+    return out
+
+
 def coarse_table(quick: bool) -> list[str]:
     """Is the ramp's loop bounded at coarse rates, and does the loop check refuse where it is not? ``n* = 1``."""
     rates = (5, 6, 8) if not quick else (5, 8)
@@ -172,7 +199,7 @@ def main(argv=None) -> int:
     tables = [nominal_table, lambda q: ["### By rate: the held design against the ramp", ""] + floor_table(q, HELD_RAMP),
               schemes_table, adaptive_table, start_table,
               lambda q: ["### Robustness: the continuous design against the ramp", ""] + robustness_table(q, CONTINUOUS_RAMP),
-              coarse_table]
+              kinks_table, coarse_table]
     return study_main("ramp", __doc__, tables, argv, quick_help="fewer cases, shorter adaptive runs")
 
 

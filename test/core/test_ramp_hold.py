@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import ramp_reference  # test/core/ramp_reference.py (pytest puts the test's folder on sys.path)
 import yaml
 from scipy.integrate import solve_ivp
 
+from refmrac_ros.bench import ramp_reference
 from refmrac_ros.bench.ramp_hold import largest_jump, ramp_run
 from refmrac_ros.bench.sampled import SINE, TWO_SINES, UNLIKE, controller, held_floor, random_case, rel, run
 from refmrac_ros.config import formation_from_dict, scenario_from_dict
@@ -95,6 +95,17 @@ def test_the_ramp_is_continuous_at_the_samples_behind_a_leader_of_higher_relativ
     r = run(plant, leader, "sampled", 10, u_hold="ramp")
     jump = largest_jump(r, 50)
     assert jump < 1e-3 * float(np.max(np.abs(np.diff(held.u[500:]))))
+
+
+def test_behind_a_first_order_leader_the_slope_jumps_of_the_measured_signals_are_what_is_left():
+    """Random 4 (``n* = 1``, first-order leader, ``of_xm``): the ramp stays near the held design at 10 Hz, and the dense
+    reference with the true slope jumps of ``y`` and ``x_m`` removed gets 50 times below it (docs, "kinks" table)."""
+    plant, leader = random_case(4)
+    ramp_floor = ramp_run(plant, leader, 10, T=60.0, t_from=30.0)
+    oracle = ramp_reference.ramp_run(plant, leader, 10, p=3, T=60.0, t_from=30.0, kinks="y,xm")
+    assert ramp_floor > 1e-4 and oracle < ramp_floor / 50, (ramp_floor, oracle)
+    with pytest.raises(ValueError, match="kinks: unknown signals"):
+        ramp_reference.ramp_run(plant, leader, 10, kinks="z")
 
 
 def test_the_plant_integrates_the_ramp_exactly():

@@ -1,9 +1,12 @@
-"""An independent, dense reference of the ramp hold (the plain-numpy prototype it was measured with first).
+"""A dense reference of the ramp hold, for measuring (the plain-numpy prototype it was first measured with).
 
 One sample at a time, every product written out (``polynomial_input_response`` per use, a 2 x 2
 ``numpy.linalg.solve``), so that the compiled kernel's sparse, pre-multiplied matrices can be checked
-against it to rounding (``test_ramp_hold.py``).  Test code only: the package's one implementation of
-the maths is :mod:`refmrac_ros.core.sampled` and the kernels.
+against it to rounding (``test/core/test_ramp_hold.py``).  It also measures what the kernel does not
+do: ``kinks`` removes the slope jumps of the measured signals at the samples with their *true*
+coefficients (``k_p``, ``b``, ``b_m``, ``c_m b_m``; an oracle: the controller knows only ``rho``), the
+study of ``scripts/bench ramp``'s "kinks" table.  The package's one implementation of the maths is
+:mod:`refmrac_ros.core.sampled` and the kernels; nothing here runs in a node or in ``refmrac-sim``.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ import numpy as np
 
 from refmrac_ros.bench.sampled import TWO_SINES, controller
 from refmrac_ros.core import kernels
-from refmrac_ros.core.controller import CH_U, CH_UM, CH_V
+from refmrac_ros.core.controller import CH_U, CH_UM, CH_V, CH_Y, CH_YM
 from refmrac_ros.core.laws import AdaptiveLaw
 from refmrac_ros.core.lti import StateSpace, zoh
 from refmrac_ros.core.reference import Reference
@@ -29,13 +32,19 @@ GL_W = np.array([5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0])
 def ramp_run(plant: StateSpace, leader: StateSpace, rate: float, *, ref: Reference = TWO_SINES, T: float = 100.0,
              p: int = 3, ramp: bool = True, adaptive: bool = False, scale: float = 1.0,
              law: AdaptiveLaw | None = None, t_from: float = 50.0, between: int = 10, gain: float = 500.0,
-             scheme: str | None = None, jumps: list[float] | None = None) -> float:
+             scheme: str | None = None, jumps: list[float] | None = None, kinks: str = "") -> float:
     """Worst ``|y - y_m|`` after ``t_from`` (at the samples and at ``between - 1`` instants inside
     every period), relative to max ``|y_m|``, of the study's controller (:func:`controller`) with a
     ramp hold on ``u`` (``ramp=False``: the held ``u_k`` from the mean alone, for comparison).
 
     ``p`` is the degree of the polynomial through the last samples of the measured signals.  ``jumps``, if
     given, receives ``|u_k - (u_{k-1} + sigma_{k-1} h)|`` after ``t_from``: how far the ramp jumps at each sample.
+
+    ``kinks``, a comma-separated subset of ``y, ym, x, xm``: those measured signals jump in slope at every
+    sample by ``kappa`` times the jump of the input they have relative degree 1 to (``u`` for ``y`` when
+    ``n* = 1`` and for ``x``; ``u_m`` for ``x_m`` and for ``y_m`` of a leader of relative degree 1).  For them the
+    polynomial goes through ``s - kappa int w`` instead, and ``kappa int w`` (exactly known between the samples)
+    is added back, with the true ``kappa`` of the models (an oracle).
     """
     kw = {"law": law} if law is not None else {}
     c = controller(plant, leader, "continuous", rate, adaptive=adaptive, scale=scale, gain=gain, scheme=scheme, **kw)
@@ -63,6 +72,30 @@ def ramp_run(plant: StateSpace, leader: StateSpace, rate: float, *, ref: Referen
     P_p, E_p = polynomial_input_response(plant.A, b, h, 1)
     inside_p = [polynomial_input_response(plant.A, b, j * h / between, 1) for j in range(1, between)]
     inside_m = [zoh(leader.A, leader.b.reshape(-1, 1), j * h / between) for j in range(1, between)]
+    # the kinked channels: channel -> (kappa, the input they kink with, "u" or "um")
+    which = set(kinks.split(",")) - {""}
+    if which - {"y", "ym", "x", "xm"}:
+        raise ValueError(f"kinks: unknown signals {sorted(which - {'y', 'ym', 'x', 'xm'})}")
+    kink: dict[int, tuple[float, str]] = {}
+    n, n_m = plant.n, leader.n
+    if "y" in which and plant.relative_degree == 1:
+        kink[CH_Y] = (float(plant.c @ plant.b), "u")
+    if "ym" in which and leader.relative_degree == 1:
+        kink[CH_YM] = (float(leader.c @ leader.b), "um")
+    for i in range(n if "x" in which else 0):
+        kink[5 + i] = (float(plant.b[i]), "u")
+    for i in range(n_m if "xm" in which else 0):
+        kink[5 + n + i] = (float(leader.b[i]), "um")
+    kink = {ch: v for ch, v in kink.items() if ch in meas and v[0] != 0.0}
+    I_u: list[float] = []       # integrals of u over the last periods, newest first
+    I_um: list[float] = []
+
+    def wnodes(which: str, rel_prev: bool) -> np.ndarray:
+        """``W = int w`` at ``t_k, t_{k-1}, ..., t_{k-p}``, from 0 at ``t_k`` (or at ``t_{k-1}`` with ``rel_prev``)."""
+        integrals = I_u if which == "u" else I_um       # [t_{k-1}, t_k] first
+        vals = np.concatenate([[0.0], -np.cumsum([integrals[i] if i < len(integrals) else 0.0 for i in range(p)])])
+        return vals - vals[1] if rel_prev else vals
+
     lead = Leader(leader, np.zeros(leader.n), ref, h)
     x = np.zeros(plant.n)
     z = np.zeros(N)
@@ -91,14 +124,35 @@ def ramp_run(plant: StateSpace, leader: StateSpace, rate: float, *, ref: Referen
         history.insert(0, s)
         del history[p + 1:]
         S = np.array(history if len(history) == p + 1 else [history[0]] * (p + 1))   # start-up: constant
+        full = len(history) == p + 1
         if k >= 1:
-            w = inputs(np.array(history if len(history) == p + 1 else [history[1]] * (p + 1)),
-                       W_update, u_prev, sig_prev, um_prev)
+            Su = np.array(history if full else [history[1]] * (p + 1))
+            w = inputs(Su, W_update, u_prev, sig_prev, um_prev)
+            if full:
+                for ch, (kap, by) in kink.items():   # the polynomial of s - kappa W, plus kappa W on [t_{k-1}, t_k]
+                    w[ch, :p + 1] = W_update @ (Su[:, ch] - kap * wnodes(by, True))
+                    if by == "u":
+                        w[ch, 1] += kap * u_prev
+                        w[ch, 2] += kap * sig_prev
+                    else:
+                        w[ch, 1] += kap * um_prev
             z = P_h @ z + sum(E_h[j] @ w[:, j] for j in range(K))
         w0 = inputs(S, W_predict, 0.0, 0.0, u_m)
+        om_u_k, om_s_k = om_u.copy(), om_s.copy()
+        if full:
+            for ch, (kap, by) in kink.items():       # kappa W over the coming period: u_m(k) tau, or u_k tau + sigma tau^2/2
+                w0[ch, :p + 1] = W_predict @ (S[:, ch] - kap * wnodes(by, False))
+                if by == "um":
+                    w0[ch, 1] += kap * u_m
+                else:
+                    e1 = np.zeros(ns)
+                    e1[ch] = 1.0
+                    om_u_k += kap * np.array([Cw @ (E[1] @ e1) + Dw @ e1 * t for (_, E), t in zip(at_q, tq, strict=True)])
+                    om_s_k += kap * np.array([Cw @ (E[2] @ e1) + Dw @ e1 * t * t / 2
+                                              for (_, E), t in zip(at_q, tq, strict=True)])
         om0 = np.array([Cw @ (P @ z + sum(E[j] @ w0[:, j] for j in range(K))) + Dw @ (w0 @ bq)
                         for (P, E), bq in zip(at_q, basis, strict=True)])
-        v0, vu, vs = om0 @ theta, om_u @ theta, om_s @ theta
+        v0, vu, vs = om0 @ theta, om_u_k @ theta, om_s_k @ theta
         mean0, mean_u, mean_s = wq @ v0 / h, wq @ vu / h, wq @ vs / h
         if ramp:
             M = np.array([[1.0 - mean_u, h / 2.0 - mean_s], [-(mom @ vu), h ** 3 / 12.0 - mom @ vs]])
@@ -124,4 +178,7 @@ def ramp_run(plant: StateSpace, leader: StateSpace, rate: float, *, ref: Referen
         x = P_p @ x + E_p[0][:, 0] * u_k + E_p[1][:, 0] * sig
         lead.advance(u_m)
         u_prev, sig_prev, um_prev = u_k, sig, u_m
+        I_u.insert(0, h * u_k + sig * h * h / 2)
+        I_um.insert(0, h * u_m)
+        del I_u[p + 1:], I_um[p + 1:]
     return float(np.max(worst[int(t_from * rate):])) / y_m_max
