@@ -196,10 +196,8 @@ CONTINUOUS_RAMP = (("continuous", "continuous", "zoh"), ("ramp", "sampled", "ram
 
 
 def main(argv=None) -> int:
-    tables = [nominal_table, lambda q: ["### By rate: the held design against the ramp", ""] + floor_table(q, HELD_RAMP),
-              schemes_table, adaptive_table, start_table,
-              lambda q: ["### Robustness: the continuous design against the ramp", ""] + robustness_table(q, CONTINUOUS_RAMP),
-              kinks_table, coarse_table]
+    tables = [nominal_table, lambda q: floor_table(q, HELD_RAMP), schemes_table, adaptive_table, start_table,
+              lambda q: robustness_table(q, CONTINUOUS_RAMP), kinks_table, coarse_table]
     return study_main("ramp", __doc__, tables, argv, quick_help="fewer cases, shorter adaptive runs")
 
 

@@ -17,6 +17,7 @@ import statistics
 import time
 from pathlib import Path
 
+from refmrac_ros.bench.sim import DESIGN_HOLDS
 from refmrac_ros.config import load_scenario, scenario_from_dict
 from refmrac_ros.core.schemes import SCHEMES
 from refmrac_ros.core.simulate import simulate
@@ -75,15 +76,16 @@ def simulator_speed(repeat: int = 5) -> list[str]:
 def _simulator_rows(out: list[str], repeat: int) -> list[str]:
     base = load_scenario("config/fig1.yaml")
     ls = scenario_from_dict(dict(base.raw, controller=dict(base.raw["controller"], law="least_squares"))).law
-    for design, law in itertools.product(("continuous", "sampled"), (base.law, ls)):
-        sc = dataclasses.replace(base, controller_design=design, law=law)
+    for (design, u_hold), law in itertools.product(DESIGN_HOLDS, (base.law, ls)):
+        sc = dataclasses.replace(base, controller_design=design, law=law, u_hold=u_hold)
         simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), 10)   # compile or load the cache
         rates = []
         for _ in range(repeat):
             c = sc.make_controller()
             r = simulate(sc.make_leader(), sc.make_plant(), c, sc.steps)
             rates.append(r.steps / r.wall_time)
-        out.append(f"| {design} | {law.kind} | {c.n_theta} | {c.bank.Phi.shape[0]} | "
+        label = f"{design}, ramp hold" if u_hold == "ramp" else design
+        out.append(f"| {label} | {law.kind} | {c.n_theta} | {c.bank.Phi.shape[0]} | "
                    f"{statistics.median(rates):,.0f} |")
     return out
 

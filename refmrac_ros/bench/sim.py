@@ -15,6 +15,9 @@ import time
 from refmrac_ros.config import load_scenario, scenario_from_dict
 from refmrac_ros.core.simulate import simulate
 
+#: The designs whose speed the benchmarks print: (``controller.design``, ``controller.u_hold``).
+DESIGN_HOLDS = (("continuous", "zoh"), ("sampled", "zoh"), ("sampled", "ramp"))
+
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="bench-sim", description=__doc__.splitlines()[0])
@@ -26,8 +29,7 @@ def main(argv=None) -> int:
     base = load_scenario(args.config)
     least_squares = scenario_from_dict(dict(base.raw, controller=dict(base.raw["controller"],
                                                                       law="least_squares"))).law
-    designs = (("continuous", "zoh"), ("sampled", "zoh"), ("sampled", "ramp"))
-    for (design, u_hold), law in itertools.product(designs, (base.law, least_squares)):
+    for (design, u_hold), law in itertools.product(DESIGN_HOLDS, (base.law, least_squares)):
         sc = dataclasses.replace(base, controller_design=design, law=law, u_hold=u_hold)
         simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), 10)  # compile or load the cache
         loop_rates, total_rates = [], []

@@ -691,8 +691,10 @@ def check_sampled_loop(ctrl: AdaptiveController, plant: StateSpace, C_0=None,
             need = rate
             break
     where = f"rate >= {need:.3g} Hz" if need is not None else "a higher rate"
-    raise AssumptionError("rate", f"design: sampled at {ctrl.rate:g} Hz makes {which} unstable (spectral "
-                                  f"radius {radius:.4g} at theta*); use {where} or design: continuous")
+    design, other = (("design: sampled with u_hold: ramp", "u_hold: zoh") if ctrl.bank.ramp
+                     else ("design: sampled", "design: continuous"))
+    raise AssumptionError("rate", f"{design} at {ctrl.rate:g} Hz makes {which} unstable (spectral "
+                                  f"radius {radius:.4g} at theta*); use {where} or {other}")
 
 
 def _frozen_at(ctrl: AdaptiveController, rate: float, theta=None) -> AdaptiveController:

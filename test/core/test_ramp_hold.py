@@ -44,7 +44,7 @@ def test_the_kernel_is_the_dense_reference(case, rate, scheme):
     at and between the samples, in output feedback, state feedback and behind a first-order leader (random 4).
     """
     plant, leader, ref = (aircraft(), UNLIKE, SINE) if case == "example" else (*random_case(case), TWO_SINES)
-    T = 60.0 if rate == 100 else 100.0
+    T = 15.0 if rate == 100 else 40.0          # two implementations compared: any window after the start will do
     ours = ramp_run(plant, leader, rate, ref=ref, scheme=scheme, T=T, t_from=T / 2)
     theirs = ramp_reference.ramp_run(plant, leader, rate, ref=ref, p=3, scheme=scheme, T=T, t_from=T / 2)
     assert ours == pytest.approx(theirs, rel=1e-6)
@@ -99,7 +99,8 @@ def test_the_ramp_is_continuous_at_the_samples_behind_a_leader_of_higher_relativ
 
 def test_behind_a_first_order_leader_the_slope_jumps_of_the_measured_signals_are_what_is_left():
     """Random 4 (``n* = 1``, first-order leader, ``of_xm``): the ramp stays near the held design at 10 Hz, and the dense
-    reference with the true slope jumps of ``y`` and ``x_m`` removed gets 50 times below it (docs, "kinks" table)."""
+    reference with the true slope jumps of ``y`` and ``x_m`` removed gets 50 times below it (docs, "kinks" table).
+    """
     plant, leader = random_case(4)
     ramp_floor = ramp_run(plant, leader, 10, T=60.0, t_from=30.0)
     oracle = ramp_reference.ramp_run(plant, leader, 10, p=3, T=60.0, t_from=30.0, kinks="y,xm")
@@ -143,7 +144,8 @@ def test_the_loop_check_refuses_a_rate_at_which_the_ramp_diverges():
     assert ramp_run(plant, leader, 6) == float("inf")
     c6 = controller(plant, leader, "sampled", 6, u_hold="ramp")
     assert sampled_loop_radius(c6, plant) > 1.0
-    with pytest.raises(AssumptionError, match=r"design: sampled at 6 Hz .* use rate >= [0-9.]+ Hz"):
+    with pytest.raises(AssumptionError, match=r"design: sampled with u_hold: ramp at 6 Hz .* use rate >= [0-9.]+ Hz "
+                                              r"or u_hold: zoh$"):
         check_sampled_loop(c6, plant)
     check_sampled_loop(controller(plant, leader, "sampled", 8, u_hold="ramp"), plant)
     check_sampled_loop(controller(plant, leader, "sampled", 6), plant)
