@@ -434,7 +434,8 @@ def test_wall_mode_runs_the_sampled_design(tmp_path):
 @pytest.mark.ros
 def test_wall_mode_runs_the_ramp_hold(tmp_path):
     """3 s of config/unlike_leader.yaml with u_hold: ramp on wall time: controller and follower both take the hold,
-    the follower applies the slope it receives, and the error stays the size of the offline run's."""
+    the follower applies the slope it receives, and the error stays the size of the offline run's.
+    """
     raw = yaml.safe_load(open("config/unlike_leader.yaml"))
     raw["controller"]["u_hold"] = "ramp"
     cfg = tmp_path / "ramp.yaml"
