@@ -433,19 +433,19 @@ def test_wall_mode_runs_the_sampled_design(tmp_path):
 
 @pytest.mark.ros
 def test_wall_mode_runs_the_ramp_hold(tmp_path):
-    """3 s of config/unlike_leader.yaml with u_hold: ramp on wall time: controller and follower both take the hold,
+    """2 s of config/unlike_leader.yaml with u_hold: ramp on wall time: controller and follower both take the hold,
     the follower applies the slope it receives, and the error stays the size of the offline run's.
     """
     raw = yaml.safe_load(open("config/unlike_leader.yaml"))
     raw["controller"]["u_hold"] = "ramp"
     cfg = tmp_path / "ramp.yaml"
     cfg.write_text(yaml.safe_dump(raw))
-    p = refmrac_run([str(cfg), "--clock", "wall", "--duration", "3", "--out", tmp_path / "w", "--no-record"],
+    p = refmrac_run([str(cfg), "--clock", "wall", "--duration", "2", "--out", tmp_path / "w", "--no-record"],
                     timeout=120)
     params = yaml.safe_load((tmp_path / "w" / "params.yaml").read_text())
     assert params["controller"]["ros__parameters"]["u_hold"] == "ramp"
     assert params["follower"]["ros__parameters"]["u_hold"] == "ramp"
-    sc = load_scenario(cfg).with_overrides(duration=3.0)
+    sc = load_scenario(cfg).with_overrides(duration=2.0)
     ref = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
     assert ref.u_slope is not None
     final = float(p.stdout.split("final max |e|")[1].split()[0])

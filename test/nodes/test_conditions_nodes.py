@@ -167,8 +167,9 @@ def test_sampled_design_through_the_nodes_equals_the_simulator_bit_for_bit(tmp_p
 
 
 def test_the_ramp_hold_through_the_nodes_equals_the_simulator_bit_for_bit(tmp_path):
-    """config/unlike_leader.yaml with u_hold: ramp: the controller sends u and its slope, the follower applies both."""
-    sc = _nodes_equal_simulator("config/unlike_leader.yaml", "ramp-nodes", tmp_path, controller={"u_hold": "ramp"})
+    """config/unlike_leader.yaml with u_hold: ramp, 4 s: the controller sends u and its slope, the follower applies both."""
+    sc = _nodes_equal_simulator("config/unlike_leader.yaml", "ramp-nodes", tmp_path, duration=4.0,
+                                controller={"u_hold": "ramp"})
     assert sc.u_hold == "ramp"
 
 
