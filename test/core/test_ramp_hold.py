@@ -190,3 +190,22 @@ def test_a_chain_refuses_a_ramp_on_a_tracked_follower():
             f["controller"] = dict(f.get("controller", {}), u_hold="ramp")
     with pytest.raises(ConfigError, match=rf"controller.u_hold: ramp: the u of '{tracked}' is the leader input u_m"):
         formation_from_dict(raw)
+
+
+def test_a_star_formation_ramps_its_followers_and_tracks():
+    """config/formation_star.yaml with the sampled design and the ramp for every follower (no one tracks a
+    follower in a star): the formation simulator applies each one's slope, and all track as with the held design."""
+    from refmrac_ros.core.formation import simulate_formation
+
+    raw = load_raw("formation_star")
+    raw["duration"] = 60.0
+    last = {}
+    for u_hold in ("zoh", "ramp"):
+        raw["controller"] = dict(raw["controller"], design="sampled", u_hold=u_hold)
+        fm = formation_from_dict(raw)
+        followers = fm.make_followers()
+        assert all(f.plant.ramp == (u_hold == "ramp") for f in followers)
+        r = simulate_formation(fm.make_leader(), followers, fm.steps)
+        last[u_hold] = {m.name: r.max_abs_e(m.name, 50.0) for m in fm.members}
+    for name, e in last["ramp"].items():
+        assert np.isfinite(e) and e <= 1.05 * last["zoh"][name], (name, last)
