@@ -21,12 +21,12 @@ from refmrac_ros.core.controller import CH_U, CH_UM, CH_V, CH_Y, CH_YM
 from refmrac_ros.core.laws import AdaptiveLaw
 from refmrac_ros.core.lti import StateSpace, zoh
 from refmrac_ros.core.reference import Reference
-from refmrac_ros.core.sampled import polynomial_input_response, taylor_weights
+from refmrac_ros.core.sampled import GAUSS_W, GAUSS_X, polynomial_input_response, taylor_weights
 from refmrac_ros.core.systems import Leader
 
-#: 3-point Gauss-Legendre nodes and weights on [-1, 1]: exact for polynomials of degree 5.
-GL_X = np.array([-math.sqrt(3.0 / 5.0), 0.0, math.sqrt(3.0 / 5.0)])
-GL_W = np.array([5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0])
+#: 3-point Gauss-Legendre nodes and weights on [-1, 1] (the kernel's own: exact for polynomials of degree 5).
+GL_X = np.array(GAUSS_X)
+GL_W = np.array(GAUSS_W)
 
 
 def ramp_run(plant: StateSpace, leader: StateSpace, rate: float, *, ref: Reference = TWO_SINES, T: float = 100.0,

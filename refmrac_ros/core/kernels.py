@@ -288,7 +288,6 @@ def _ramp_solve(z, s_prev, s_now, theta, Cw, Dw, nz, o_w, o_d, mean0, du, dr, om
     held.
     """
     nt = theta.shape[0]
-    Cw.shape[0]
     R = z.shape[0] - 1
     mom = 0.0
     mu = 0.0

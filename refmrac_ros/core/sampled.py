@@ -263,7 +263,7 @@ def ramp_maps(ctx: dict, ramped: list[int]) -> tuple[np.ndarray, np.ndarray]:
     Dw : ndarray, shape (2 n_theta, n_s)
     """
     A, B, Cw, Dw, h, lay = ctx["A"], ctx["B"], ctx["Cw"], ctx["Dw"], ctx["h"], ctx["lay"]
-    _ch_u, ch_v = ctx["ch_u"], ramped[-1]
+    ch_v = ramped[-1]
     nt = Cw.shape[0]
     Cw_r = np.zeros((2 * nt, lay.Na))
     Dw_r = np.zeros((2 * nt, Dw.shape[1]))

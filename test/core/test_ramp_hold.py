@@ -194,7 +194,8 @@ def test_a_chain_refuses_a_ramp_on_a_tracked_follower():
 
 def test_a_star_formation_ramps_its_followers_and_tracks():
     """config/formation_star.yaml with the sampled design and the ramp for every follower (no one tracks a
-    follower in a star): the formation simulator applies each one's slope, and all track as with the held design."""
+    follower in a star): the formation simulator applies each one's slope, and all track as with the held design.
+    """
     from refmrac_ros.core.formation import simulate_formation
 
     raw = load_raw("formation_star")
