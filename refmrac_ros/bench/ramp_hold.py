@@ -145,28 +145,34 @@ def start_table(quick: bool) -> list[str]:
 
 
 def kinks_table(quick: bool) -> list[str]:
-    """Where the ramp gains nothing: with the measured signals' slope jumps removed by their true coefficients."""
+    """Where the ramp gains nothing: the measured signals' slope jumps removed with their true coefficients (an
+    oracle), and with the coefficients a controller could have (``rho``, and a fit of the leader's sampled model).
+    """
     rates = (10, 100)
     T = 60.0
     cases = [c for c in _cases(quick) if c[0] in ("example", "random 4", "random 10", "random 5")]
-    out = ["### The slope jumps of the measured signals (oracle)", "",
+    out = ["### The slope jumps of the measured signals", "",
            "Nominal `theta*`, worst of at / between the samples over the last 30 s of 60 s, relative to max |y_m|. "
-           "\"ramp\": `u_hold: ramp`; \"without jumps\": the dense reference (`bench/ramp_reference.py`) with the "
+           "\"ramp\": `u_hold: ramp`. The other columns are the dense reference (`bench/ramp_reference.py`) with the "
            "polynomial through `s - kappa int w` and `kappa int w` added back, for every measured signal `s` of "
            "relative degree 1 to an input `w` (`y` to `u` when `n* = 1`, `x` to `u`, `x_m` to `u_m`, `y_m` to `u_m` "
-           "behind a leader of relative degree 1), with the models' true `kappa` (`k_p`, `b`, `b_m`, `c_m b_m`).", "",
-           "| case | scheme | signals that jump | " + " | ".join(f"ramp {r} Hz | without jumps {r} Hz" for r in rates) + " |",
-           "|---|---|---|" + "---|---|" * len(rates)]
+           "behind a leader of relative degree 1): \"true\" with the models' `kappa` (`k_p`, `b`, `b_m`, `c_m b_m`; an "
+           "oracle), \"estimated\" with `rho` for `y` and, for `x_m`, the `b_m` of a recursive least-squares fit of "
+           "`x_m(k+1) = F x_m(k) + G u_m(k)` (no correction of `x` or `y_m`).", "",
+           "| case | scheme | signals that jump | " + " | ".join(f"ramp {r} Hz | true {r} Hz | estimated {r} Hz" for r in rates)
+           + " |", "|---|---|---|" + "---|---|---|" * len(rates)]
     for name, plant, lead, ref in cases:
         schemes = ("sf_xm", "sf_ym", "of_xm") if name == "example" else (study_scheme(lead),)
         for scheme in schemes:
-            jumping = [sig for sig, on in (("y", plant.relative_degree == 1), ("y_m", lead.relative_degree == 1 and scheme.endswith("ym")),
+            jumping = [sig for sig, on in (("y", plant.relative_degree == 1),
+                                           ("y_m", lead.relative_degree == 1 and scheme.endswith("ym")),
                                            ("x", scheme.startswith("sf")), ("x_m", scheme.endswith("xm"))) if on]
             cells = []
             for r in rates:
+                kw = {"ref": ref, "p": 3, "scheme": scheme, "T": T, "t_from": T / 2}
                 cells.append(_f(ramp_run(plant, lead, r, ref=ref, scheme=scheme, T=T, t_from=T / 2)))
-                cells.append(_f(ramp_reference.ramp_run(plant, lead, r, ref=ref, p=3, scheme=scheme, T=T, t_from=T / 2,
-                                                        kinks="y,ym,x,xm")))
+                cells.append(_f(ramp_reference.ramp_run(plant, lead, r, kinks="y,ym,x,xm", **kw)))
+                cells.append(_f(ramp_reference.ramp_run(plant, lead, r, kinks="y,xm", estimated=True, **kw)))
             out.append(f"| {name} | {scheme} | {', '.join(f'`{j}`' for j in jumping)} | " + " | ".join(cells) + " |")
     return out
 

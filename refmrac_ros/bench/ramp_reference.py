@@ -12,8 +12,10 @@ study of ``scripts/bench ramp``'s "kinks" table.  The package's one implementati
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
+import scipy.linalg
 
 from refmrac_ros.bench.sampled import TWO_SINES, controller
 from refmrac_ros.core import kernels
@@ -32,7 +34,7 @@ GL_W = np.array(GAUSS_W)
 def ramp_run(plant: StateSpace, leader: StateSpace, rate: float, *, ref: Reference = TWO_SINES, T: float = 100.0,
              p: int = 3, ramp: bool = True, adaptive: bool = False, scale: float = 1.0,
              law: AdaptiveLaw | None = None, t_from: float = 50.0, between: int = 10, gain: float = 500.0,
-             scheme: str | None = None, jumps: list[float] | None = None, kinks: str = "") -> float:
+             scheme: str | None = None, jumps: list[float] | None = None, kinks: str = "", estimated: bool = False) -> float:
     """Worst ``|y - y_m|`` after ``t_from`` (at the samples and at ``between - 1`` instants inside
     every period), relative to max ``|y_m|``, of the study's controller (:func:`controller`) with a
     ramp hold on ``u`` (``ramp=False``: the held ``u_k`` from the mean alone, for comparison).
@@ -44,7 +46,10 @@ def ramp_run(plant: StateSpace, leader: StateSpace, rate: float, *, ref: Referen
     sample by ``kappa`` times the jump of the input they have relative degree 1 to (``u`` for ``y`` when
     ``n* = 1`` and for ``x``; ``u_m`` for ``x_m`` and for ``y_m`` of a leader of relative degree 1).  For them the
     polynomial goes through ``s - kappa int w`` instead, and ``kappa int w`` (exactly known between the samples)
-    is added back, with the true ``kappa`` of the models (an oracle).
+    is added back, with the true ``kappa`` of the models (an oracle).  ``estimated`` uses what a controller
+    could know instead: ``rho`` for ``y`` (``rho* = k_p`` for ``n* = 1``), and for ``x_m`` the ``b_m`` of a
+    recursive least-squares fit of the leader's sampled model ``x_m(k+1) = F x_m(k) + G u_m(k)``
+    (``A_m = log(F) / h``, ``b_m = A_m (F - I)^{-1} G``); 0 until the fit has ``n_m + 1`` samples.
     """
     kw = {"law": law} if law is not None else {}
     c = controller(plant, leader, "continuous", rate, adaptive=adaptive, scale=scale, gain=gain, scheme=scheme, **kw)
@@ -86,7 +91,29 @@ def ramp_run(plant: StateSpace, leader: StateSpace, rate: float, *, ref: Referen
         kink[5 + i] = (float(plant.b[i]), "u")
     for i in range(n_m if "xm" in which else 0):
         kink[5 + n + i] = (float(leader.b[i]), "um")
-    kink = {ch: v for ch, v in kink.items() if ch in meas and v[0] != 0.0}
+    kink = {ch: v for ch, v in kink.items() if ch in meas and (v[0] != 0.0 or estimated)}
+    xm_ch = list(range(5 + n, 5 + n + n_m))
+    fit_P = 1e6 * np.eye(n_m + 1)          # the leader's sampled model [F, G], fitted sample by sample
+    fit = np.zeros((n_m, n_m + 1))
+    fitted = 0
+
+    def kappa(ch: int, true: float) -> float:
+        """The coefficient the run uses: the true one, or (``estimated``) the controller's ``rho`` or the fit's."""
+        if not estimated:
+            return true
+        if ch == CH_Y:
+            return float(rho[0])
+        if ch in xm_ch:
+            if fitted <= n_m:
+                return 0.0
+            F, G = fit[:, :n_m], fit[:, n_m]
+            with warnings.catch_warnings():       # logm's notes on an early, poor or singular fit
+                warnings.simplefilter("ignore")
+                A_fit = np.real(scipy.linalg.logm(F)) / h
+                b_fit = A_fit @ np.linalg.lstsq(F - np.eye(n_m), G, rcond=None)[0]
+            value = float(b_fit[ch - 5 - n])
+            return value if np.isfinite(value) else 0.0
+        return true
     I_u: list[float] = []       # integrals of u over the last periods, newest first
     I_um: list[float] = []
 
@@ -129,7 +156,8 @@ def ramp_run(plant: StateSpace, leader: StateSpace, rate: float, *, ref: Referen
             Su = np.array(history if full else [history[1]] * (p + 1))
             w = inputs(Su, W_update, u_prev, sig_prev, um_prev)
             if full:
-                for ch, (kap, by) in kink.items():   # the polynomial of s - kappa W, plus kappa W on [t_{k-1}, t_k]
+                for ch, (true, by) in kink.items():   # the polynomial of s - kappa W, plus kappa W on [t_{k-1}, t_k]
+                    kap = kappa(ch, true)
                     w[ch, :p + 1] = W_update @ (Su[:, ch] - kap * wnodes(by, True))
                     if by == "u":
                         w[ch, 1] += kap * u_prev
@@ -140,7 +168,8 @@ def ramp_run(plant: StateSpace, leader: StateSpace, rate: float, *, ref: Referen
         w0 = inputs(S, W_predict, 0.0, 0.0, u_m)
         om_u_k, om_s_k = om_u.copy(), om_s.copy()
         if full:
-            for ch, (kap, by) in kink.items():       # kappa W over the coming period: u_m(k) tau, or u_k tau + sigma tau^2/2
+            for ch, (true, by) in kink.items():       # kappa W over the coming period: u_m(k) tau, or u_k tau + sigma tau^2/2
+                kap = kappa(ch, true)
                 w0[ch, :p + 1] = W_predict @ (S[:, ch] - kap * wnodes(by, False))
                 if by == "um":
                     w0[ch, 1] += kap * u_m
@@ -176,7 +205,14 @@ def ramp_run(plant: StateSpace, leader: StateSpace, rate: float, *, ref: Referen
         if jumps is not None and k > 0 and k >= t_from * rate:
             jumps.append(abs(u_k - (u_prev + sig_prev * h)))
         x = P_p @ x + E_p[0][:, 0] * u_k + E_p[1][:, 0] * sig
+        phi = np.r_[lead.x, u_m]
         lead.advance(u_m)
+        if estimated:                              # recursive least squares, one step
+            P_phi = fit_P @ phi
+            gain = P_phi / (1.0 + phi @ P_phi)
+            fit += np.outer(lead.x - fit @ phi, gain)
+            fit_P -= np.outer(gain, P_phi)
+            fitted += 1
         u_prev, sig_prev, um_prev = u_k, sig, u_m
         I_u.insert(0, h * u_k + sig * h * h / 2)
         I_um.insert(0, h * u_m)

@@ -105,6 +105,9 @@ def test_behind_a_first_order_leader_the_slope_jumps_of_the_measured_signals_are
     ramp_floor = ramp_run(plant, leader, 10, T=60.0, t_from=30.0)
     oracle = ramp_reference.ramp_run(plant, leader, 10, p=3, T=60.0, t_from=30.0, kinks="y,xm")
     assert ramp_floor > 1e-4 and oracle < ramp_floor / 50, (ramp_floor, oracle)
+    # with what a controller could know: rho for y, and b_m from a least-squares fit of the leader's sampled model
+    estimated = ramp_reference.ramp_run(plant, leader, 10, p=3, T=60.0, t_from=30.0, kinks="y,xm", estimated=True)
+    assert estimated < 1e-4 and estimated < ramp_floor / 20, (ramp_floor, estimated)
     with pytest.raises(ValueError, match="kinks: unknown signals"):
         ramp_reference.ramp_run(plant, leader, 10, kinks="z")
 
