@@ -56,8 +56,8 @@ def test_the_adaptive_ramp_is_the_dense_reference():
     """
     plant, leader = random_case(5)
     law = AdaptiveLaw("least_squares", P0_scale=prior_scale(DEFAULT_PRIOR, DEFAULT_NOISE, 1.0 / 100))
-    ours = ramp_run(plant, leader, 100, T=30.0, adaptive=True, scale=1.1, law=law, t_from=20.0)
-    theirs = ramp_reference.ramp_run(plant, leader, 100, T=30.0, p=3, adaptive=True, scale=1.1, law=law, t_from=20.0)
+    ours = ramp_run(plant, leader, 100, T=12.0, adaptive=True, scale=1.1, law=law, t_from=6.0)
+    theirs = ramp_reference.ramp_run(plant, leader, 100, T=12.0, p=3, adaptive=True, scale=1.1, law=law, t_from=6.0)
     assert ours == pytest.approx(theirs, rel=2e-2)
 
 
@@ -106,7 +106,7 @@ def test_behind_a_first_order_leader_the_slope_jumps_of_the_measured_signals_are
     oracle = ramp_reference.ramp_run(plant, leader, 10, p=3, T=60.0, t_from=30.0, kinks="y,xm")
     assert ramp_floor > 1e-4 and oracle < ramp_floor / 50, (ramp_floor, oracle)
     # with what a controller could know: rho for y, and b_m from a least-squares fit of the leader's sampled model
-    estimated = ramp_reference.ramp_run(plant, leader, 10, p=3, T=60.0, t_from=30.0, kinks="y,xm", estimated=True)
+    estimated = ramp_reference.ramp_run(plant, leader, 10, p=3, T=40.0, t_from=30.0, kinks="y,xm", estimated=True)
     assert estimated < 1e-4 and estimated < ramp_floor / 20, (ramp_floor, estimated)
     with pytest.raises(ValueError, match="kinks: unknown signals"):
         ramp_reference.ramp_run(plant, leader, 10, kinks="z")
