@@ -578,9 +578,7 @@ def scenario_from_dict(raw, *, leader_loop: bool = True) -> Scenario:
         raise ConfigError("controller.diff_tau", "only the of_mrac baseline has a differentiator")
     adaptive = boolean(c.get("adaptive", True), "controller.adaptive")
     ctrl_design = choice(c.get("design", "continuous"), "controller.design", DESIGNS)
-    u_hold = choice(c.get("u_hold", "zoh"), "controller.u_hold", U_HOLDS)
-    if u_hold == "ramp" and ctrl_design != "sampled":
-        raise ConfigError("controller.u_hold", "u_hold: ramp needs design: sampled (add controller.design: sampled)")
+    u_hold = choice(c.get("u_hold", "zoh"), "controller.u_hold", U_HOLDS)   # its pairing with design: the core's
     robust = _robust(c.get("robust", {}))
     noise = parse_noise(p["noise"], "plant.noise") if "noise" in p else MeasurementNoise()
     # Least squares takes the declared measurement noise as its default noise level.
@@ -751,7 +749,8 @@ def formation_from_dict(raw) -> Formation:
                 leader_raw = {k: v for k, v in leader_raw.items() if k != "C_m0"}   # for another follower's ps_ym0
         else:
             j, g = entries[whom]
-            if _uses_x_m(schemes[name]) and not next(m.publish_state for m in members if m.name == whom):
+            tracked = next(m for m in members if m.name == whom)
+            if _uses_x_m(schemes[name]) and not tracked.publish_state:
                 raise ConfigError(f"{where}.scheme", f"{schemes[name]} needs the state x of {whom!r}, which does "
                                                      f"not publish it; give followers[{j}] publish_state: true")
             if uses_leader_partial_state(schemes[name]):
@@ -761,8 +760,7 @@ def formation_from_dict(raw) -> Formation:
                 raise ConfigError(f"{where}.scheme", f"{schemes[name]} needs the state x of {whom!r}, a "
                                                      f"partial-state follower (its signals carry y_0 before x); "
                                                      f"use a y_m scheme behind it")
-            pred_pair = next(m.pair for m in members if m.name == whom)
-            if pred_pair.u_hold == "ramp":
+            if tracked.pair.u_hold == "ramp":
                 raise ConfigError(f"followers[{j}].controller.u_hold",
                                   f"ramp: the u of {whom!r} is the leader input u_m of {name!r}, which the sampled "
                                   f"design takes as held; use u_hold: ramp only on followers no one tracks")

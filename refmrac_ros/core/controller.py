@@ -237,7 +237,7 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
     choice(design, "design", DESIGNS)
     choice(u_hold, "u_hold", U_HOLDS)
     if u_hold == "ramp" and design != "sampled":
-        raise ConfigError("u_hold", "u_hold: ramp needs design: sampled (the continuous design holds u)")
+        raise ConfigError("u_hold", "u_hold: ramp needs design: sampled (add it: the continuous design holds u)")
     choice(hold, "hold", HOLDS)
     if not (np.isfinite(h) and h > 0):
         raise ConfigError("rate", "sample period must be positive and finite")

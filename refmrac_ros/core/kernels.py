@@ -80,22 +80,20 @@ def lti_advance(x, Phi, Gam, u, tmp):
 
     Callers own the scratch array: an allocation per step would cost more than a small model's step.
     """
-    n = x.shape[0]
-    for i in range(n):
-        acc = Gam[i] * u
-        for j in range(n):
-            acc += Phi[i, j] * x[j]
-        tmp[i] = acc
-    for i in range(n):
-        x[i] = tmp[i]
+    lti_advance_ramp(x, Phi, Gam, Gam, u, 0.0, tmp)
 
 
 @kernel
 def lti_advance_ramp(x, Phi, Gam, Gam1, u, delta, tmp):
-    """Exact step under the ramp ``u + delta (t - t_k) / h``: ``x <- Phi x + Gamma u + Gamma_1 delta`` (in place)."""
+    """Exact step under the ramp ``u + delta (t - t_k) / h``: ``x <- Phi x + Gamma u + Gamma_1 delta`` (in place).
+
+    ``delta = 0`` is the ZOH step's arithmetic exactly (``Gamma_1`` is not read).
+    """
     n = x.shape[0]
     for i in range(n):
-        acc = Gam[i] * u + Gam1[i] * delta
+        acc = Gam[i] * u
+        if delta != 0.0:
+            acc += Gam1[i] * delta
         for j in range(n):
             acc += Phi[i, j] * x[j]
         tmp[i] = acc

@@ -340,15 +340,9 @@ U_HOLDS = ("zoh", "ramp")
 def ramp(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Exact discretisation under a ramp ``u(t) = u_k + delta_k (t - t_k) / h`` on ``[t_k, t_k + h)``.
 
-    ``x_{k+1} = Phi x_k + G u_k + G1 delta_k``: ``G`` is the zero-order hold's, ``G1`` the response to
-    an input rising by 1 over the period (the sampled design's ramp hold, docs/sampled_design.md).
+    ``x_{k+1} = Phi x_k + G u_k + G1 delta_k``: ``G`` is the response to a unit input held over the
+    period, ``G1`` to one rising from 0 to 1 over it (the sampled design's ramp hold, docs/sampled_design.md).
     """
-    Phi, Ga, Gb = _linear_input(A, B, h)
-    return Phi, Ga, Gb
-
-
-def _linear_input(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``Phi``, the response to a unit input held over ``h`` and to one rising from 0 to 1 over ``h``."""
     n, m = B.shape
     M = np.zeros((n + 2 * m, n + 2 * m))
     M[:n, :n] = A * h
@@ -365,5 +359,5 @@ def foh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray,
     ``x_k = Phi x_{k-1} + G0 u_{k-1} + G1 u_k`` (causal at sample k, since
     u_k is the sample just received).
     """
-    Phi, Ga, Gb = _linear_input(A, B, h)
+    Phi, Ga, Gb = ramp(A, B, h)
     return Phi, Ga - Gb, Gb

@@ -166,8 +166,7 @@ def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarra
     dict with ``Phi, G0, G1`` (update of the augmented state
     ``[z, s_{k-1}[measured], ..., s_{k-p}[measured], u_{k-1}, u_m(k-1)]``, ``p = degree``, and with the
     ramp ``delta_{k-1}`` last, at index ``R``), ``Cw, Dw`` (``omega_hat = Cw aug + Dw s``, affine in
-    ``u_k`` through the column ``Dw[:, ch_u]``; with the ramp, :func:`ramp_maps`) and ``N``, ``Na``,
-    ``R`` (-1 without the ramp).
+    ``u_k`` through the column ``Dw[:, ch_u]``; with the ramp, :func:`ramp_maps`) and ``N``, ``Na``.
     """
     check_rate(A, h)
     if ramp and ch_v is None:
@@ -206,7 +205,7 @@ def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarra
         Phi[H[i]:H[i] + m, H[i - 1]:H[i - 1] + m] = np.eye(m)
     G0[lay.U1, ch_u] = 1.0
     G0[lay.UM1, ch_um] = 1.0
-    ramped = [ch_u] if ch_v is None else [ch_u, ch_v]
+    ramped: list[int] = [] if ch_v is None or not ramp else [ch_u, ch_v]   # u and v ramp (W_m sees the applied u)
     if ramp:
         # The last period's ramp: slope delta_{k-1} / h on u and v (E[1]: the response to a unit slope).
         # Row R carries delta_{k-1} over the update; the kernel then overwrites it with delta_k.
@@ -218,7 +217,7 @@ def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarra
                ch_um=ch_um, lay=lay, W=taylor_weights([-float(i) for i in range(p + 1)], h))
     if ramp:
         Cw_r, Dw_r = ramp_maps(ctx, ramped)
-        return {"Phi": Phi, "G0": G0, "G1": G1, "Cw": Cw_r, "Dw": Dw_r, "N": N, "Na": Na, "R": lay.R}
+        return {"Phi": Phi, "G0": G0, "G1": G1, "Cw": Cw_r, "Dw": Dw_r, "N": N, "Na": Na}
     Cw_hat = np.zeros((Cw.shape[0], Na))
     Dw_hat = np.zeros_like(Dw)
     # Mean over the coming period (Simpson: exact for the cubic part of v).
@@ -232,7 +231,7 @@ def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarra
         Cw_hat += weight * Cm
         Dw_hat += weight * Dm
     # Dw_hat[:, ch_u] = d: the kernel solves u_k = theta^T (omega_hat|_{u_k = 0} + d u_k) for u_k.
-    return {"Phi": Phi, "G0": G0, "G1": G1, "Cw": Cw_hat, "Dw": Dw_hat, "N": N, "Na": Na, "R": -1}
+    return {"Phi": Phi, "G0": G0, "G1": G1, "Cw": Cw_hat, "Dw": Dw_hat, "N": N, "Na": Na}
 
 
 #: 3-point Gauss-Legendre nodes and weights on [-1, 1]: exact for polynomials of degree 5.

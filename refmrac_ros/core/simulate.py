@@ -113,23 +113,15 @@ class SimResult:
 
 
 @kernel
-def _output_after(x, Phi, Gam, c, u):
-    """``c (Phi x + Gamma u)``: the output a fraction of a period after ``x`` under the held ``u``."""
+def _output_after(x, Phi, Gam, Gam1, c, u, delta):
+    """``c (Phi x + Gamma u + Gamma_1 delta)``: the output a fraction of a period after ``x`` under the held ``u``
+    (``delta = 0``; ``Gamma_1`` is then not read) or the ramp of rise ``delta`` over the period.
+    """
     acc_y = 0.0
     for i in range(x.shape[0]):
         acc = Gam[i] * u
-        for j in range(x.shape[0]):
-            acc += Phi[i, j] * x[j]
-        acc_y += c[i] * acc
-    return acc_y
-
-
-@kernel
-def _output_after_ramp(x, Phi, Gam, Gam1, c, u, delta):
-    """:func:`_output_after` under the ramp: ``c (Phi x + Gamma u + Gamma_1 delta)``."""
-    acc_y = 0.0
-    for i in range(x.shape[0]):
-        acc = Gam[i] * u + Gam1[i] * delta
+        if delta != 0.0:
+            acc += Gam1[i] * delta
         for j in range(x.shape[0]):
             acc += Phi[i, j] * x[j]
         acc_y += c[i] * acc
@@ -176,47 +168,30 @@ def _loop(N, vm, ny, nym, du, cond, xp, Php, Gp, cp, xm, Phm, Gm, cm, k1m, n, n_
         out[k, 9] = meas[1]
         out[k, 10] = meas[2]
         ua = u + du[k] if cond else u
+        delta = z[R] if ramp else 0.0       # the ramp's rise over this period, set by the step
+        out[k, 12] = delta / h
         worst = 0.0
-        if ramp:
-            delta = z[R]                     # the ramp's rise over this period, set by the step
-            out[k, 12] = delta / h
-            for j in range(M):
-                ej = abs(_output_after_ramp(xp, Phb[j], Gpb[j], Gpb1[j], cp, ua, delta)
-                         - _output_after(xm, Phmb[j], Gmb[j], cm, u_m))
-                if ej > worst:
-                    worst = ej
-        else:
-            for j in range(M):
-                ej = abs(_output_after(xp, Phb[j], Gpb[j], cp, ua) - _output_after(xm, Phmb[j], Gmb[j], cm, u_m))
-                if ej > worst:
-                    worst = ej
+        for j in range(M):
+            ej = abs(_output_after(xp, Phb[j], Gpb[j], Gpb1[j], cp, ua, delta)
+                     - _output_after(xm, Phmb[j], Gmb[j], Gmb[j], cm, u_m, 0.0))
+            if ej > worst:
+                worst = ej
         out[k, 11] = worst
-        if ramp:
-            kernels.lti_advance_ramp(xp, Php, Gp, Gp1, ua, z[R], work)
-        else:
-            kernels.lti_advance(xp, Php, Gp, ua, work)
+        kernels.lti_advance_ramp(xp, Php, Gp, Gp1, ua, delta, work)
         kernels.lti_advance(xm, Phm, Gm, u_m, work)
 
 
-def _between_maps(model, h: float, M: int) -> tuple[np.ndarray, np.ndarray]:
-    """ZOH transition maps over ``j h / M``, ``j = 1 .. M-1``: shapes (M-1, n, n), (M-1, n)."""
-    n = model.n
-    if M <= 1:
-        return np.zeros((0, n, n)), np.zeros((0, n))
-    maps = [zoh(model.A, model.b.reshape(-1, 1), j * h / M) for j in range(1, M)]
-    return (np.ascontiguousarray(np.array([P for P, _ in maps])),
-            np.ascontiguousarray(np.array([G[:, 0] for _, G in maps])))
-
-
-def _between_ramp_maps(model, h: float, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`_between_maps` under the ramp: ``Phi``, ``Gamma`` and ``Gamma_1`` per unit rise ``delta`` over ``h``
-    at ``tau = j h / M`` (the input has risen by ``delta tau / h`` there).
+def _between_maps(model, h: float, M: int, with_ramp: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Transition maps over ``tau = j h / M``, ``j = 1 .. M-1``: ``Phi``, ``Gamma`` and ``Gamma_1`` per unit rise
+    ``delta`` over ``h`` (the input has risen by ``delta tau / h`` at ``tau``; zero under the ZOH),
+    shapes (M-1, n, n), (M-1, n), (M-1, n).
     """
     n = model.n
     if M <= 1:
         return np.zeros((0, n, n)), np.zeros((0, n)), np.zeros((0, n))
+    b = model.b.reshape(-1, 1)
     taus = [j * h / M for j in range(1, M)]
-    maps = [ramp(model.A, model.b.reshape(-1, 1), tau) for tau in taus]
+    maps = [ramp(model.A, b, tau) if with_ramp else (*zoh(model.A, b, tau), np.zeros((n, 1))) for tau in taus]
     return (np.ascontiguousarray(np.array([P for P, _, _ in maps])),
             np.ascontiguousarray(np.array([G[:, 0] for _, G, _ in maps])),
             np.ascontiguousarray(np.array([G1[:, 0] * tau / h for (_, _, G1), tau in zip(maps, taus, strict=True)])))
@@ -264,7 +239,7 @@ def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps
     du = plant.disturbance.sequence(h, k0, steps)
     cond = plant.noise.active or plant.disturbance.active or leader.noise.active
     out = np.zeros((steps, 13))
-    Phmb, Gmb = _between_maps(leader.model, h, between)
+    Phmb, Gmb, _ = _between_maps(leader.model, h, between)
     th = np.zeros((steps, controller.n_theta))
     b = controller.bank
     c = controller
@@ -278,11 +253,7 @@ def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps
     for a, e in zip(bounds[:-1], bounds[1:], strict=False):
         plant.k = k0 + a
         plant.sync_model()
-        model = plant.segments[plant.current_segment][4]
-        if plant.ramp:
-            Phb, Gpb, Gpb1 = _between_ramp_maps(model, h, between)
-        else:
-            (Phb, Gpb), Gpb1 = _between_maps(model, h, between), np.zeros((0, plant.x.size))
+        Phb, Gpb, Gpb1 = _between_maps(plant.segments[plant.current_segment][4], h, between, plant.ramp)
         _loop(e - a, vm[a:e], ny[a:e], nym[a:e], du[a:e], cond, plant.x, plant.Phi, plant.Gam, plant.c, leader.x,
               leader.Phi, leader.Gam, leader.c, leader.k_1m, c.n, c.n_m, C0, Cm0, c.meas, c.z, c.s_prev, c.s_now, c.theta,
               c.rho, b.Phi, b.G0, b.G1, b.Cw, b.Dw, b.Cz, b.cv, b.nz, c.Gam, c.P, c.P0, float(c.gamma), float(c.sign_kp), h, adapt,

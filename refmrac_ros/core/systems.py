@@ -135,9 +135,7 @@ class Plant:
     def warm_up(self) -> None:
         """Compile (or load) the step kernels, and draw the first noise chunk, without changing the state."""
         kernels.lti_output(self.x, self.c)
-        kernels.lti_advance(self.x.copy(), self.Phi, self.Gam, 0.0, self._tmp)
-        if self.ramp:
-            kernels.lti_advance_ramp(self.x.copy(), self.Phi, self.Gam, self.Gam1, 0.0, 0.0, self._tmp)
+        kernels.lti_advance_ramp(self.x.copy(), self.Phi, self.Gam, self.Gam1, 0.0, 0.0, self._tmp)
         if self._noisy or self._disturbed:
             self._conditions()
 
@@ -150,12 +148,9 @@ class Plant:
         u = float(u)
         if self._disturbed:
             u = u + self._conditions()[1]
-        if self.ramp:
-            kernels.lti_advance_ramp(self.x, self.Phi, self.Gam, self.Gam1, u, float(slope) * self.h, self._tmp)
-        else:
-            if slope != 0.0:
-                raise ValueError("a plant with u_hold zoh holds u: it cannot apply a slope")
-            kernels.lti_advance(self.x, self.Phi, self.Gam, u, self._tmp)
+        if slope != 0.0 and not self.ramp:
+            raise ValueError("a plant with u_hold zoh holds u: it cannot apply a slope")
+        kernels.lti_advance_ramp(self.x, self.Phi, self.Gam, self.Gam1, u, float(slope) * self.h, self._tmp)
         self.k += 1
         if len(self.segments) > 1:
             self.sync_model()
