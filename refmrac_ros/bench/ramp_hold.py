@@ -91,7 +91,7 @@ def nominal_table(quick: bool) -> list[str]:
 
 
 def adaptive_table(quick: bool) -> list[str]:
-    """Least squares from ``1.1 theta*`` at 100 Hz, 600 s: the ``n* = 1`` cases behind leaders of order >= 2."""
+    """Least squares from ``1.1 theta*`` at 100 Hz, 600 s: the example and the ``n* = 1`` cases."""
     rate = 100
     T = 200.0 if quick else 600.0
     law = AdaptiveLaw("least_squares", P0_scale=prior_scale(DEFAULT_PRIOR, DEFAULT_NOISE, 1.0 / rate))
@@ -100,7 +100,7 @@ def adaptive_table(quick: bool) -> list[str]:
            f"of {T:.0f} s, relative to max |y_m|.", "",
            "| case | n* | held | ramp | held / ramp |", "|---|---|---|---|---|"]
     for name, plant, lead, ref in _cases(quick):
-        if lead.n < 2 or (plant.relative_degree != 1 and name != "example"):
+        if plant.relative_degree != 1 and name != "example":
             continue
         fs = max(rel(run(plant, lead, "sampled", rate, ref=ref, T=T, adaptive=True, scale=1.1, law=law), T - 60))
         r3 = ramp_run(plant, lead, rate, ref=ref, T=T, adaptive=True, scale=1.1, law=law, t_from=T - 60)
@@ -145,35 +145,41 @@ def start_table(quick: bool) -> list[str]:
 
 
 def kinks_table(quick: bool) -> list[str]:
-    """Where the ramp gains nothing: the measured signals' slope jumps removed with their true coefficients (an
-    oracle), and with the coefficients a controller could have (``rho``, and a fit of the leader's sampled model).
+    """The measured signals' slope jumps: kept (the dense reference as the ramp was first built), removed by the
+    kernel where it can know them (``y`` with ``rho``, ``x_m`` of a first-order leader with its fit), and removed
+    with their true coefficients everywhere (an oracle).
     """
     rates = (10, 100)
     T = 60.0
     cases = [c for c in _cases(quick) if c[0] in ("example", "random 4", "random 10", "random 5")]
     out = ["### The slope jumps of the measured signals", "",
            "Nominal `theta*`, worst of at / between the samples over the last 30 s of 60 s, relative to max |y_m|. "
-           "\"ramp\": `u_hold: ramp`. The other columns are the dense reference (`bench/ramp_reference.py`) with the "
-           "polynomial through `s - kappa int w` and `kappa int w` added back, for every measured signal `s` of "
-           "relative degree 1 to an input `w` (`y` to `u` when `n* = 1`, `x` to `u`, `x_m` to `u_m`, `y_m` to `u_m` "
-           "behind a leader of relative degree 1): \"true\" with the models' `kappa` (`k_p`, `b`, `b_m`, `c_m b_m`; an "
-           "oracle), \"estimated\" with `rho` for `y` and, for `x_m`, the `b_m` of a recursive least-squares fit of "
-           "`x_m(k+1) = F x_m(k) + G u_m(k)` (no correction of `x` or `y_m`).", "",
-           "| case | scheme | signals that jump | " + " | ".join(f"ramp {r} Hz | true {r} Hz | estimated {r} Hz" for r in rates)
-           + " |", "|---|---|---|" + "---|---|---|" * len(rates)]
+           "\"ramp\": `u_hold: ramp` as built, which removes the slope jumps of `x_m` (with its fit of the leader's "
+           "`b_m`) and of `y` for `n* = 1` (with `rho`) behind a first-order leader. The other columns are the dense "
+           "reference (`bench/ramp_reference.py`): \"kept\" with no slope jump removed (the ramp as first built), "
+           "\"true\" with every measured signal `s` of relative degree 1 to an input `w` (`y` to `u` when `n* = 1`, "
+           "`x` to `u`, `x_m` to `u_m`, `y_m` to `u_m` behind a leader of relative degree 1) interpolated as "
+           "`s - kappa int w` with the models' `kappa` (`k_p`, `b`, `b_m`, `c_m b_m`; an oracle).", "",
+           "| case | scheme | signals that jump | removed by the ramp | "
+           + " | ".join(f"kept {r} Hz | ramp {r} Hz | true {r} Hz" for r in rates) + " |",
+           "|---|---|---|---|" + "---|---|---|" * len(rates)]
     for name, plant, lead, ref in cases:
         schemes = ("sf_xm", "sf_ym", "of_xm") if name == "example" else (study_scheme(lead),)
         for scheme in schemes:
             jumping = [sig for sig, on in (("y", plant.relative_degree == 1),
                                            ("y_m", lead.relative_degree == 1 and scheme.endswith("ym")),
                                            ("x", scheme.startswith("sf")), ("x_m", scheme.endswith("xm"))) if on]
+            bank = controller(plant, lead, "sampled", rates[0], scheme=scheme, u_hold="ramp").bank
+            names = {3: "y", 5 + plant.n: "x_m"}
+            removed = ", ".join(f"`{names[int(c)]}`" for _, c in bank.kinks) or "none"
             cells = []
             for r in rates:
                 kw = {"ref": ref, "p": 3, "scheme": scheme, "T": T, "t_from": T / 2}
+                cells.append(_f(ramp_reference.ramp_run(plant, lead, r, **kw)))
                 cells.append(_f(ramp_run(plant, lead, r, ref=ref, scheme=scheme, T=T, t_from=T / 2)))
                 cells.append(_f(ramp_reference.ramp_run(plant, lead, r, kinks="y,ym,x,xm", **kw)))
-                cells.append(_f(ramp_reference.ramp_run(plant, lead, r, kinks="y,xm", estimated=True, **kw)))
-            out.append(f"| {name} | {scheme} | {', '.join(f'`{j}`' for j in jumping)} | " + " | ".join(cells) + " |")
+            out.append(f"| {name} | {scheme} | {', '.join(f'`{j}`' for j in jumping)} | {removed} | "
+                       + " | ".join(cells) + " |")
     return out
 
 

@@ -45,6 +45,8 @@ from refmrac_ros.validators import MAX_RATE, choice, number
 #: Channel indices in the controller's signal vector (see :mod:`kernels`).
 CH_U, CH_V, CH_UM, CH_Y, CH_YM = range(5)
 HOLDS = ("zoh", "foh")
+#: Where a slope jump's coefficient ``kappa`` comes from at run time (:attr:`FilterBank.kinks`).
+KAPPA_RHO, KAPPA_LEADER_FIT = 0, 1
 #: ``continuous``: the paper's continuous-time design with exactly discretised
 #: filters (Figures 1-4); ``sampled``: the hold-compensated sampled-data design
 #: of :mod:`refmrac_ros.core.sampled` (``docs/sampled_design.md``).
@@ -80,6 +82,17 @@ class FilterBank:
     nz : ndarray of int64
         Where the matrices above are nonzero (:func:`sparsity`), so that the
         kernel skips the zeros; computed on construction.
+    kinks : ndarray of int64, shape (n_k, 2)
+        Ramp hold only: the measured signals whose slope jumps are removed at run time, as
+        ``[source of kappa, channel]``: :data:`KAPPA_RHO` (``kappa = rho``: ``y`` of an ``n* = 1``
+        follower) or :data:`KAPPA_LEADER_FIT` (``kappa = b_m`` of the kernel's fit of a first-order
+        leader: ``x_m``).  No rows otherwise.
+    Ku, Kp : ndarray, shapes (n_k, N, N + n_s), (n_k, 2 n_theta, N + n_s)
+        Their corrections per unit ``kappa`` (:func:`refmrac_ros.core.sampled.kink_maps`).
+    ki, kv : ndarray
+        For the kernel, computed on construction: the nonzeros of ``Ku`` and ``Kp`` as ``[source of kappa,
+        0 (update) or 1 (prediction), row, column]`` with their values, and a row ``[KAPPA_LEADER_FIT, 2,
+        channel, 0]`` (value 0) naming the channel the kernel fits the leader on.
     """
 
     Phi: np.ndarray
@@ -92,10 +105,20 @@ class FilterBank:
     names: list[str] = field(default_factory=list)
     A: np.ndarray | None = None
     B: np.ndarray | None = None
+    kinks: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
+    Ku: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))
+    Kp: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))
     nz: np.ndarray = field(init=False, repr=False, compare=False)
+    ki: np.ndarray = field(init=False, repr=False, compare=False)
+    kv: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "nz", sparsity(self.Phi, self.G0, self.G1, self.Cw, self.Dw, self.Cz))
+        parts = [(self.kinks[k, 0], phase, r, c, M[k, r, c]) for phase, M in enumerate((self.Ku, self.Kp))
+                 for k, r, c in zip(*np.nonzero(M), strict=True)]
+        parts += [(KAPPA_LEADER_FIT, 2, c, 0, 0.0) for kind, c in self.kinks if kind == KAPPA_LEADER_FIT]
+        object.__setattr__(self, "ki", np.array([q[:4] for q in parts], dtype=np.int64).reshape(-1, 4))
+        object.__setattr__(self, "kv", np.array([q[4] for q in parts], dtype=float))
 
     @property
     def n_theta(self) -> int:
@@ -341,12 +364,16 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
         # The ramp: the cubic for every measured signal (a held u_k gives y's slope jumps for n* = 1, the ramp
         # only O(h^3) ones; docs/sampled_design.md, "The ramp hold").
         degree = MEASURED_DEGREE["smooth" if smooth or ramp else "slope_jumps"]
+        kinks = slope_jumps(scheme, n, n_m, n_star, measured) if ramp else []
         m = sampled_matrices(A, B, Cw, Dw, h, measured, [CH_U, CH_V, CH_UM], CH_U, CH_UM, degree,
-                             ramp=ramp, ch_v=CH_V)
+                             ramp=ramp, ch_v=CH_V, kinks=tuple((c, w) for _, c, w in kinks))
         pad = m["Na"] - N
         Cz_a = np.hstack([Cz, np.zeros((n_theta, pad))])
         cv_a = np.r_[cv, np.zeros(pad)]
-        return FilterBank(m["Phi"], m["G0"], m["G1"], m["Cw"], m["Dw"], Cz_a, cv_a, names, A, B)
+        if not kinks:
+            return FilterBank(m["Phi"], m["G0"], m["G1"], m["Cw"], m["Dw"], Cz_a, cv_a, names, A, B)
+        return FilterBank(m["Phi"], m["G0"], m["G1"], m["Cw"], m["Dw"], Cz_a, cv_a, names, A, B,
+                          np.array([[kind, c] for kind, c, _ in kinks], dtype=np.int64), m["Ku"], m["Kp"])
     Phi, Gz = zoh(A, B, h)
     if hold == "foh":
         _, Fa, Fb = foh(A, B, h)
@@ -357,6 +384,24 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
         G0[:, measured] = Fa[:, measured]
         G1[:, measured] = Fb[:, measured]
     return FilterBank(Phi, G0, G1, Cw, Dw, Cz, cv, names, A, B)
+
+
+def slope_jumps(scheme: str, n: int, n_m: int, n_star: int, measured: list[int]) -> list[tuple[int, int, int]]:
+    """The measured signals whose slope jumps the ramp hold removes: ``(source of kappa, channel, input)``.
+
+    Only where the controller knows that the slope jumps and can know by how much: behind a first-order
+    leader (``n_m = 1``, measured ``x_m``), whose relative degree is then 1, ``x_m`` jumps in slope with
+    ``u_m`` by ``b_m``, which a fit of the leader's sampled model gives; and for an ``n* = 1`` follower
+    the control that tracks such a leader jumps too, so ``y`` jumps in slope with ``u`` by ``k_p``,
+    estimated by ``rho`` (docs/sampled_design.md, "The slope jumps").  Not the follower's state ``x``
+    (its ``b`` is unknown) nor ``y_m`` of a leader of higher order.
+    """
+    if n_m != 1 or not uses_leader_state(scheme) or (5 + n) not in measured:
+        return []
+    out = [(KAPPA_LEADER_FIT, 5 + n, CH_UM)]
+    if n_star == 1 and CH_Y in measured:
+        out.append((KAPPA_RHO, CH_Y, CH_U))
+    return out
 
 
 def valid_rate(rate) -> float:
@@ -488,6 +533,8 @@ class AdaptiveController:
         self.diag = np.zeros(kernels.N_DIAG)
         self.meas = np.zeros(ns - 2)
         self.work = np.empty(kernels.work_size(N, nt))
+        # the first-order leader's fit (ramp hold behind one; otherwise unused), then the corrections' values
+        self.kf = np.concatenate([kernels.fit_state(), self.bank.kv])
         self.k = 0
 
     @property
@@ -505,7 +552,7 @@ class AdaptiveController:
                                 self.theta.copy(), self.rho.copy(), self.bank.Phi, self.bank.G0, self.bank.G1,
                                 self.bank.Cw, self.bank.Dw, self.bank.Cz, self.bank.cv, self.bank.nz, self.Gam,
                                 self.P.copy(), self.P0, float(self.gamma), float(self.sign_kp), self.h, 1, self.mods, self.omega.copy(),
-                                self.zeta.copy(), self.diag.copy(), 0, 0.0, self.work)
+                                self.zeta.copy(), self.diag.copy(), 0, 0.0, self.work, self.bank.ki, self.kf.copy())
 
     @property
     def slope(self) -> float:
@@ -615,7 +662,7 @@ class AdaptiveController:
                                     float(self.sign_kp), self.h, 1 if adapt and self.adaptive else 0, self.mods,
                                     self.omega, self.zeta, self.diag,
                                     0 if override is None else 1, 0.0 if override is None else float(override),
-                                    self.work)
+                                    self.work, self.bank.ki, self.kf)
         self.k += 1
         return u
 
@@ -659,6 +706,8 @@ def sampled_loop_radius(ctrl: AdaptiveController, plant: StateSpace, C_0=None, t
         x = X[:n]
         c.z[:] = X[n:n + Na]
         c.s_prev[:] = X[n + Na:]
+        c.kf[:kernels.N_FIT] = kernels.fit_state()   # the leader's fit sees only these unit vectors: afresh
+
         # leader signals (u_m, y_m, x_m, y_m0) stay zero: c.meas starts at zero and they are never given
         u = c.step(float(plant.c @ x), 0.0, 0.0, x=x, y_0=None if C_0 is None else C_0 @ x, adapt=False)
         J[:n, j] = Phi_p @ x + Gam_p[:, 0] * u + Gam1_p[:, 0] * (c.z[-1] if c.bank.ramp else 0.0)

@@ -109,12 +109,26 @@ def leader_input(x_m, k_1m, v_m):
 
 def work_size(N: int, n_theta: int) -> int:
     """Length of :func:`controller_step`'s scratch array for ``N`` filter states and ``n_theta`` parameters."""
-    return max(N, 4 * (n_theta + 1))
+    return max(N, 6 * (n_theta + 1))
+
+
+#: Length of the leader fit's state (:func:`_fit_leader`): ``[f, g, P_00, P_01, P_11, samples, b_m]``.
+N_FIT = 7
+#: The fit's initial covariance: a prior so weak that the first samples decide.
+FIT_P0 = 1e6
+
+
+def fit_state() -> np.ndarray:
+    """A fresh state for :func:`_fit_leader` (no samples yet)."""
+    f = np.zeros(N_FIT)
+    f[2] = f[4] = FIT_P0
+    return f
 
 
 @kernel
 def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz, cv, nz,
-                    Gam, P, P0, gam, sgn, h, adapt, mods, omega, zeta, diag, override, u_safe, work):
+                    Gam, P, P0, gam, sgn, h, adapt, mods, omega, zeta, diag, override, u_safe, work,
+                    ki, kf):
     """One sample of the unified adaptive controller (Section 5).
 
     Parameters
@@ -158,6 +172,11 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
     u_safe : float
     work : ndarray, shape (work_size(N, n_theta),)
         Scratch, overwritten (owned by the caller, so a step allocates nothing).
+    ki : ndarray of int64, shape (n_q, 4)
+        The ramp hold's slope-jump corrections (``FilterBank.ki``); no rows otherwise.
+    kf : ndarray, shape (N_FIT + n_q,)
+        The state of the fit of a first-order leader (:func:`_fit_leader`, updated in place when a
+        correction needs it), then the corrections' values (``FilterBank.kv``).
 
     Returns
     -------
@@ -170,6 +189,9 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
     s_now[1] = 0.0
     N = z.shape[0]
     o_phi, o_g, o_w, o_z, o_d = nz[0], nz[1], nz[2], nz[3], nz[4]
+    nk = ki.shape[0]
+    if nk > 0:
+        _fit_leader(kf, ki, s_prev, s_now, h)
     tmp = work
     for i in range(N):
         acc = 0.0
@@ -180,10 +202,14 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
             j = nz[o_g + N + 1 + q]
             acc += G0[i, j] * s_prev[j] + G1[i, j] * s_now[j]
         tmp[i] = acc
+    if nk > 0:
+        _kinks_update(tmp, z, s_prev, rho, ki, kf)
     for i in range(N):
         z[i] = tmp[i]
     nt = theta.shape[0]
     nw = Cw.shape[0]                   # n_theta, or 2 n_theta for the ramp hold (mean rows, then moment rows)
+    if nk > 0:
+        _kinks_predict(work, nw, z, s_now, rho, ki, kf)
     u = 0.0
     du = 0.0
     dr = 0.0
@@ -191,6 +217,10 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
     zz = 0.0
     for i in range(nt):
         acc, cu, cr = _regressor_row(Cw, Dw, nz, o_w, o_d, i, z, s_now, theta[i])
+        if nk > 0:
+            acc += work[i]
+            cu += theta[i] * work[nw + i]
+            cr += theta[i] * work[2 * nw + i]
         du += cu
         dr += cr
         accz = 0.0
@@ -203,7 +233,7 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
         tz += theta[i] * accz
         zz += accz * accz
     if nw > nt:
-        u = _ramp_solve(z, s_prev, s_now, theta, Cw, Dw, nz, o_w, o_d, u, du, dr, omega)
+        u = _ramp_solve(z, s_prev, s_now, theta, Cw, Dw, nz, o_w, o_d, u, du, dr, omega, work, nk)
     elif du != 0.0:
         # The sampled design's omega_hat depends on the u it sets (its prediction over the coming period
         # holds u_k): u = theta^T (omega_0 + d u), solved exactly; d = O(h). Far from theta* (theta^T d
@@ -270,7 +300,7 @@ MIN_RAMP_DET = 0.5
 
 
 @kernel
-def _ramp_solve(z, s_prev, s_now, theta, Cw, Dw, nz, o_w, o_d, mean0, du, dr, omega):
+def _ramp_solve(z, s_prev, s_now, theta, Cw, Dw, nz, o_w, o_d, mean0, du, dr, omega, work, nk):
     """``(u_k, delta_k)`` of the ramp hold ``u(t) = u_k + delta_k (t - t_k) / h`` (:func:`~refmrac_ros.core.sampled.ramp_maps`).
 
     The mean and the scaled first moment of ``v = theta^T omega`` predicted over the coming period are
@@ -283,15 +313,20 @@ def _ramp_solve(z, s_prev, s_now, theta, Cw, Dw, nz, o_w, o_d, mean0, du, dr, om
     is written to ``z[-1]`` (which holds ``delta_{k-1}`` until then), ``omega`` gets the mean regressor
     at the solution, and ``u_k`` is returned.  Far from ``theta*`` (``theta^T d_u`` above
     :data:`MAX_U_COUPLING` or the determinant below :data:`MIN_RAMP_DET`) the last ramp's end value is
-    held.
+    held.  With ``nk`` slope-jump corrections, ``work`` holds their row terms (:func:`_kinks_predict`).
     """
     nt = theta.shape[0]
+    nw = 2 * nt
     R = z.shape[0] - 1
     mom = 0.0
     mu = 0.0
     mr = 0.0
     for i in range(nt):
         acc, cu, cr = _regressor_row(Cw, Dw, nz, o_w, o_d, nt + i, z, s_now, theta[i])
+        if nk > 0:
+            acc += work[nt + i]
+            cu += theta[i] * work[nw + nt + i]
+            cr += theta[i] * work[2 * nw + nt + i]
         mu += cu
         mr += cr
         mom += theta[i] * acc
@@ -306,9 +341,91 @@ def _ramp_solve(z, s_prev, s_now, theta, Cw, Dw, nz, o_w, o_d, mean0, du, dr, om
         u_k = s_prev[0] + z[R]
         delta = 0.0
     for i in range(nt):
-        omega[i] += Dw[i, 0] * u_k + Dw[i, 1] * delta
+        du_i = Dw[i, 0] + (work[nw + i] if nk > 0 else 0.0)
+        dr_i = Dw[i, 1] + (work[2 * nw + i] if nk > 0 else 0.0)
+        omega[i] += du_i * u_k + dr_i * delta
     z[R] = delta
     return u_k
+
+
+@kernel
+def _kappa(kind, rho, kf):
+    """A slope jump's coefficient: ``rho`` (kind 0) or the fitted leader's ``b_m`` (kind 1)."""
+    return rho[0] if kind == 0 else kf[6]
+
+
+@kernel(inline=False)
+def _kinks_update(tmp, z, s_prev, rho, ki, kf):
+    """Add the slope-jump corrections to the update ``tmp`` of the filter states (``FilterBank.Ku``)."""
+    N = z.shape[0]
+    for q in range(ki.shape[0]):
+        if ki[q, 1] != 0:
+            continue
+        col = ki[q, 3]
+        src = z[col] if col < N else s_prev[col - N]
+        tmp[ki[q, 2]] += _kappa(ki[q, 0], rho, kf) * kf[N_FIT + q] * src
+
+
+@kernel(inline=False)
+def _kinks_predict(work, nw, z, s_now, rho, ki, kf):
+    """The slope-jump corrections of the regressor rows (``FilterBank.Kp``) into ``work``.
+
+    ``work[r]``: the row's value; ``work[nw + r]``, ``work[2 nw + r]``: its coefficients of ``u_k`` and
+    ``delta_k`` (the columns of ``u`` and ``v``, as in :func:`_regressor_row`).
+    """
+    N = z.shape[0]
+    for r in range(3 * nw):
+        work[r] = 0.0
+    for q in range(ki.shape[0]):
+        if ki[q, 1] != 1:
+            continue
+        r = ki[q, 2]
+        col = ki[q, 3]
+        val = _kappa(ki[q, 0], rho, kf) * kf[N_FIT + q]
+        if col < N:
+            work[r] += val * z[col]
+        elif col == N:
+            work[nw + r] += val
+        elif col == N + 1:
+            work[2 * nw + r] += val
+        else:
+            work[r] += val * s_now[col - N]
+
+
+@kernel(inline=False)
+def _fit_leader(fit, ki, s_prev, s_now, h):
+    """One recursive least-squares step of a first-order leader's sampled model, and its ``b_m``.
+
+    ``x_m(k) = f x_m(k-1) + g u_m(k-1)`` is exact (the leader holds ``u_m``), so ``f = e^{a_m h}``,
+    ``g = (f - 1) b_m / a_m`` and ``b_m = g ln(f) / (h (f - 1))`` (``g / h`` as ``f -> 1``).  ``fit[6]``
+    holds ``b_m``, 0 until two samples have been fitted or when the fit gives no finite value.  The row of
+    ``ki`` with phase 2 names the channel of ``x_m``.
+    """
+    for j in range(ki.shape[0]):
+        if ki[j, 1] != 2:
+            continue
+        ch = ki[j, 2]
+        a = s_prev[ch]
+        b = s_prev[2]                     # u_m(k-1)
+        if a != 0.0 or b != 0.0:
+            p0 = fit[2] * a + fit[3] * b
+            p1 = fit[3] * a + fit[4] * b
+            den = 1.0 + a * p0 + b * p1
+            g0 = p0 / den
+            g1 = p1 / den
+            err = s_now[ch] - fit[0] * a - fit[1] * b
+            fit[0] += g0 * err
+            fit[1] += g1 * err
+            fit[2] -= g0 * p0
+            fit[3] -= g0 * p1
+            fit[4] -= g1 * p1
+            fit[5] += 1.0
+        f = fit[0]
+        bm = 0.0
+        if fit[5] >= 2.0 and f > 0.0:
+            bm = fit[1] * np.log(f) / (h * (f - 1.0)) if abs(f - 1.0) > 1e-12 else fit[1] / h
+        fit[6] = bm if np.isfinite(bm) else 0.0
+        return
 
 
 @kernel

@@ -131,11 +131,12 @@ class _Layout:
     UM1: int          # u_m(k-1)
     Na: int           # size of the augmented state
     R: int = -1       # the ramp's rise delta_{k-1} (ramp hold only; -1: none)
+    Q: tuple = ()     # ((w, i0), ...): I_w(k-1), ..., I_w(k-p), the integrals of the input w over the last periods
 
 
 def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarray, h: float,
                      measured: list[int], held: list[int], ch_u: int, ch_um: int, degree: int = 3,
-                     ramp: bool = False, ch_v: int | None = None) -> dict:
+                     ramp: bool = False, ch_v: int | None = None, kinks: tuple = ()) -> dict:
     """Discrete filter bank of the sampled design (see the module docstring).
 
     Parameters
@@ -160,23 +161,34 @@ def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarra
     ramp : bool
         The ramp hold ``u(t) = u_k + delta_k (t - t_k) / h`` (:func:`ramp_maps`); ``ch_v``, the channel
         of ``v``, then ramps with ``u``.
+    kinks : tuple of (int, int)
+        Ramp hold only: ``(c, w)`` for each measured channel ``c`` whose slope jumps at the samples by
+        ``kappa_c`` times the jump of the held or ramped input ``w`` (``ch_u`` or ``ch_um``), ``kappa_c``
+        known only at run time (:func:`kink_maps`).  The integrals of each such ``w`` over the last
+        ``p`` periods become states.
 
     Returns
     -------
     dict with ``Phi, G0, G1`` (update of the augmented state
     ``[z, s_{k-1}[measured], ..., s_{k-p}[measured], u_{k-1}, u_m(k-1)]``, ``p = degree``, and with the
     ramp ``delta_{k-1}`` last, at index ``R``), ``Cw, Dw`` (``omega_hat = Cw aug + Dw s``, affine in
-    ``u_k`` through the column ``Dw[:, ch_u]``; with the ramp, :func:`ramp_maps`) and ``N``, ``Na``.
+    ``u_k`` through the column ``Dw[:, ch_u]``; with the ramp, :func:`ramp_maps`) and ``N``, ``Na``;
+    with ``kinks``, ``Ku`` and ``Kp`` of :func:`kink_maps` (integral states before ``R``).
     """
     check_rate(A, h)
     if ramp and ch_v is None:
         raise ValueError("the ramp hold needs the channel of v (it ramps with u)")
+    if kinks and not ramp:
+        raise ValueError("slope jumps are removed under the ramp hold only")
     N, ns = B.shape
     m = len(measured)
     p = int(degree)
     H = tuple(N + i * m for i in range(p))
-    Na0 = N + p * m + 2
-    lay = _Layout(N=N, m=m, H=H, U1=N + p * m, UM1=N + p * m + 1, Na=Na0 + (1 if ramp else 0), R=Na0 if ramp else -1)
+    inputs_w = sorted({w for _, w in kinks})
+    Q = tuple((w, N + p * m + 2 + i * p) for i, w in enumerate(inputs_w))
+    Na0 = N + p * m + 2 + p * len(inputs_w)
+    lay = _Layout(N=N, m=m, H=H, U1=N + p * m, UM1=N + p * m + 1, Na=Na0 + (1 if ramp else 0), R=Na0 if ramp else -1,
+                  Q=Q)
     Na = lay.Na
     meas = np.asarray(measured, dtype=int)
     Phi = np.zeros((Na, Na))
@@ -211,13 +223,21 @@ def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarra
         # Row R carries delta_{k-1} over the update; the kernel then overwrites it with delta_k.
         Phi[:N, lay.R] = E[1][:, ramped].sum(axis=1) / h
         Phi[lay.R, lay.R] = 1.0
+    for w, q0 in lay.Q:
+        # I_w(k-1) = int of w over [t_{k-1}, t_k]: h w_{k-1}, plus delta_{k-1} h / 2 on the ramped u; then shift.
+        G0[q0, w] = h
+        if w == ch_u:
+            Phi[q0, lay.R] = h / 2.0
+        for i in range(1, p):
+            Phi[q0 + i, q0 + i - 1] = 1.0
 
     # 2. omega_hat_k of (S1) as a linear map of the state just updated; see _regressor_map.
     ctx = dict(A=A, B=B, Cw=Cw, Dw=Dw, h=h, meas=meas, held=[c for c in held if c != ch_u], ch_u=ch_u,
                ch_um=ch_um, lay=lay, W=taylor_weights([-float(i) for i in range(p + 1)], h))
     if ramp:
         Cw_r, Dw_r = ramp_maps(ctx, ramped)
-        return {"Phi": Phi, "G0": G0, "G1": G1, "Cw": Cw_r, "Dw": Dw_r, "N": N, "Na": Na}
+        Ku, Kp = kink_maps(ctx, kinks, ramped[-1])
+        return {"Phi": Phi, "G0": G0, "G1": G1, "Cw": Cw_r, "Dw": Dw_r, "N": N, "Na": Na, "Ku": Ku, "Kp": Kp}
     Cw_hat = np.zeros((Cw.shape[0], Na))
     Dw_hat = np.zeros_like(Dw)
     # Mean over the coming period (Simpson: exact for the cubic part of v).
@@ -282,6 +302,66 @@ def ramp_maps(ctx: dict, ramped: list[int]) -> tuple[np.ndarray, np.ndarray]:
         Cw_r[nt:] += w1 * Cm
         Dw_r[nt:] += w1 * Dm
     return Cw_r, Dw_r
+
+
+def kink_maps(ctx: dict, kinks: tuple, ch_v: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per unit ``kappa``: the corrections that remove a measured signal's slope jumps (docs, "The slope jumps").
+
+    A measured ``s_c`` of relative degree 1 to an input ``w`` that jumps at the samples (``y`` to ``u``
+    for ``n* = 1``, ``x_m`` to ``u_m``) has ``s_c = g_c + kappa_c W``, ``W(t) = int_{t_j}^t w`` from the
+    last sample ``t_j``, and ``g_c`` without the slope jumps.  The polynomial then goes through the
+    samples of ``g_c = s_c - kappa_c W`` and ``kappa_c W`` (known exactly inside every period: ``w`` is
+    held, or the ramp) is added back, in the update of the filters and in the prediction.  Both are
+    affine in ``kappa_c``, which only the run knows (``rho``, or a fit); these are the terms per unit
+    ``kappa_c``.  ``W`` at the past samples comes from the integral states ``I_w``.
+
+    Returns
+    -------
+    Ku : ndarray, shape (n_k, Na, Na + n_s)
+        The update's correction on ``[aug_{k-1}, s_{k-1}]`` (rows of the filter states only).
+    Kp : ndarray, shape (n_k, 2 n_theta, Na + n_s)
+        The mean and moment rows' correction on ``[aug_k, s_k]``; the columns of ``u`` and ``v`` are
+        coefficients of ``u_k`` and ``delta_k``, as in :func:`ramp_maps`.
+    """
+    A, B, Cw, Dw, h, lay = ctx["A"], ctx["B"], ctx["Cw"], ctx["Dw"], ctx["h"], ctx["lay"]
+    ch_u = ctx["ch_u"]
+    N, Na, ns, nt = lay.N, lay.Na, B.shape[1], Cw.shape[0]
+    p = ctx["W"].shape[0] - 1
+    q_of = dict(lay.Q)
+    Ku = np.zeros((len(kinks), Na, Na + ns))
+    Kp = np.zeros((len(kinks), 2 * nt, Na + ns))
+    _, E = polynomial_input_response(A, B, h, p)
+    W_up = taylor_weights([1.0] + [-float(i) for i in range(p)], h)   # the update's nodes t_k, ..., t_{k-p}, from t_{k-1}
+    for kk, (c, w) in enumerate(kinks):
+        q0 = q_of[w]
+        U = Ku[kk]
+        coef = [sum(W_up[j, i] * E[j][:, c] for j in range(p + 1)) for i in range(p + 1)]
+        # W from t_{k-1}: at t_k it is I_w(k-1) = h w_{k-1} (+ delta_{k-1} h / 2); at t_{k-i}, i >= 2,
+        # -(I_w(k-2) + ... + I_w(k-i)), the integral states before this update.
+        U[:N, Na + w] += -h * coef[0] + E[1][:, c]
+        if w == ch_u:
+            U[:N, lay.R] += -h / 2.0 * coef[0] + E[2][:, c] / h
+        for i in range(2, p + 1):
+            for q in range(i - 1):
+                U[:N, q0 + q] += coef[i]
+        for x, wg in zip(GAUSS_X, GAUSS_W, strict=True):
+            tau = h * (x + 1.0) / 2.0
+            _, Et = polynomial_input_response(A, B, tau, p)
+            basis = [tau ** j / math.factorial(j) for j in range(p + 1)]
+            row = np.zeros((nt, Na + ns))
+            # W from t_k: 0 at t_k, -(I_w(k-1) + ... + I_w(k-i)) at t_{k-i} (the integral states after the update).
+            for i in range(1, p + 1):
+                zc = sum(ctx["W"][j, i] * Et[j][:, c] for j in range(p + 1))
+                dc = sum(ctx["W"][j, i] * basis[j] for j in range(p + 1))
+                for q in range(i):
+                    row[:, q0 + q] += Cw @ zc + Dw[:, c] * dc
+            # kappa W over the coming period: w_k tau (+ delta_k tau^2 / (2 h) on the ramp)
+            row[:, Na + w] += Cw @ Et[1][:, c] + Dw[:, c] * tau
+            if w == ch_u:
+                row[:, Na + ch_v] += (Cw @ Et[2][:, c] + Dw[:, c] * tau * tau / 2.0) / h
+            Kp[kk, :nt] += wg / 2.0 * row
+            Kp[kk, nt:] += 12.0 * (wg * h / 2.0) * (tau - h / 2.0) / h ** 2 * row
+    return Ku, Kp
 
 
 def _regressor_map(ctx: dict, tau: float, derivative: bool) -> tuple[np.ndarray, np.ndarray]:

@@ -131,7 +131,7 @@ def _output_after(x, Phi, Gam, Gam1, c, u, delta):
 @kernel(inline=False)
 def _loop(N, vm, ny, nym, du, cond, xp, Php, Gp, cp, xm, Phm, Gm, cm, k1m, n, n_m, C0, Cm0,
           meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz, cv, nz, Gam, P, P0, gam, sgn, h, adapt, mods,
-          omega, zeta, diag, work, out, th_out, Phb, Gpb, Phmb, Gmb, ramp, Gp1, Gpb1):
+          omega, zeta, diag, work, out, th_out, Phb, Gpb, Phmb, Gmb, ramp, Gp1, Gpb1, ki, kf):
     M = Phb.shape[0]
     R = z.shape[0] - 1
     for k in range(N):
@@ -155,7 +155,7 @@ def _loop(N, vm, ny, nym, du, cond, xp, Php, Gp, cp, xm, Phm, Gm, cm, k1m, n, n_
             th_out[k, i] = theta[i]
         out[k, 7] = rho[0]
         kernels.controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz, cv, nz,
-                                Gam, P, P0, gam, sgn, h, adapt, mods, omega, zeta, diag, 0, 0.0, work)
+                                Gam, P, P0, gam, sgn, h, adapt, mods, omega, zeta, diag, 0, 0.0, work, ki, kf)
         u = diag[kernels.D_U]
         out[k, 0] = y
         out[k, 1] = y_m
@@ -257,7 +257,8 @@ def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps
         _loop(e - a, vm[a:e], ny[a:e], nym[a:e], du[a:e], cond, plant.x, plant.Phi, plant.Gam, plant.c, leader.x,
               leader.Phi, leader.Gam, leader.c, leader.k_1m, c.n, c.n_m, C0, Cm0, c.meas, c.z, c.s_prev, c.s_now, c.theta,
               c.rho, b.Phi, b.G0, b.G1, b.Cw, b.Dw, b.Cz, b.cv, b.nz, c.Gam, c.P, c.P0, float(c.gamma), float(c.sign_kp), h, adapt,
-              c.mods, c.omega, c.zeta, c.diag, work, out[a:e], th[a:e], Phb, Gpb, Phmb, Gmb, plant.ramp, plant.Gam1, Gpb1)
+              c.mods, c.omega, c.zeta, c.diag, work, out[a:e], th[a:e], Phb, Gpb, Phmb, Gmb, plant.ramp, plant.Gam1, Gpb1,
+              b.ki, c.kf)
     wall = time.perf_counter() - start
     plant.k = k0 + steps
     plant.sync_model()

@@ -94,12 +94,12 @@ class SupervisedController:
         self.counters.samples += 1
         if ok:
             self.last_good[:] = meas
-            snap = (c.theta.copy(), c.rho.copy(), c.z.copy(), c.s_prev.copy(), c.P.copy())
+            snap = (c.theta.copy(), c.rho.copy(), c.z.copy(), c.s_prev.copy(), c.P.copy(), c.kf.copy())
             u = c.step_raw(meas, adapt=True)
             if math.isfinite(u) and np.all(np.isfinite(c.theta)) and math.isfinite(c.rho[0]):
                 self.u_last = u
             else:
-                c.theta[:], c.rho[:], c.z[:], c.s_prev[:], c.P[:] = snap
+                c.theta[:], c.rho[:], c.z[:], c.s_prev[:], c.P[:], c.kf[:] = snap
                 c.k -= 1
                 self.counters.nonfinite_u += 1
                 reason = "computed u not finite"

@@ -120,10 +120,10 @@ def test_the_observer_places_lambda_and_recovers_the_state(seed):
     assert places(obs.F, Lam)                                     # Lambda(F) = 0 (Cayley-Hamilton)
     # x_hat - x decays like exp(F t) from any start, under any input: simulate both by Euler on a fine grid.
     x, w = rng.normal(size=n), np.zeros(n - n_0)
-    h = 1e-3
+    h = 5e-3                                                      # 20 s: the error falls below 1e-9 of its start
     Ti = np.linalg.inv(obs.T)
     err0 = None
-    for k in range(20000):
+    for k in range(4000):
         u = np.sin(0.7 * k * h) + 0.3
         y0 = C @ x
         x_hat = Ti @ np.r_[y0, w + obs.L @ y0]

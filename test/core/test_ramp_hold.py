@@ -38,15 +38,18 @@ def first_order_case():
 
 
 @pytest.mark.parametrize("case, rate, scheme", [(5, 10, None), (7, 100, None), ("example", 10, "sf_ym"),
-                                                ("example", 10, "of_xm"), (4, 10, None)])
+                                                ("example", 10, "of_xm"), (4, 10, None), (10, 10, None)])
 def test_the_kernel_is_the_dense_reference(case, rate, scheme):
     """The compiled step (sparse, pre-multiplied maps) and the per-sample dense reference agree to rounding,
-    at and between the samples, in output feedback, state feedback and behind a first-order leader (random 4).
+    at and between the samples, in output feedback, state feedback and behind a first-order leader (random 4
+    and 10, where the kernel removes the slope jumps of ``y`` and ``x_m`` with ``rho`` and its fit of ``b_m``:
+    the reference's ``estimated`` kinks).
     """
     plant, leader, ref = (aircraft(), UNLIKE, SINE) if case == "example" else (*random_case(case), TWO_SINES)
-    T = 15.0 if rate == 100 else 40.0          # two implementations compared: any window after the start will do
+    T = 15.0 if rate == 100 else 30.0          # two implementations compared: any window after the start will do
     ours = ramp_run(plant, leader, rate, ref=ref, scheme=scheme, T=T, t_from=T / 2)
-    theirs = ramp_reference.ramp_run(plant, leader, rate, ref=ref, p=3, scheme=scheme, T=T, t_from=T / 2)
+    kinks = {"kinks": "y,xm", "estimated": True} if leader.n == 1 else {}
+    theirs = ramp_reference.ramp_run(plant, leader, rate, ref=ref, p=3, scheme=scheme, T=T, t_from=T / 2, **kinks)
     assert ours == pytest.approx(theirs, rel=1e-6)
 
 
@@ -97,19 +100,37 @@ def test_the_ramp_is_continuous_at_the_samples_behind_a_leader_of_higher_relativ
     assert jump < 1e-3 * float(np.max(np.abs(np.diff(held.u[500:]))))
 
 
-def test_behind_a_first_order_leader_the_slope_jumps_of_the_measured_signals_are_what_is_left():
-    """Random 4 (``n* = 1``, first-order leader, ``of_xm``): the ramp stays near the held design at 10 Hz, and the dense
-    reference with the true slope jumps of ``y`` and ``x_m`` removed gets 50 times below it (docs, "kinks" table).
+def test_behind_a_first_order_leader_the_kernel_removes_the_slope_jumps():
+    """Random 4 (``n* = 1``, first-order leader, ``of_xm``): the measured ``y`` and ``x_m`` jump in slope at every
+    sample.  The dense reference that keeps them stays near the held design at 10 Hz (5.4e-4); the kernel removes
+    them with ``rho`` and its fit of ``b_m`` and gets below the target 1e-4 (7.0e-6; docs, "The slope jumps").
     """
     plant, leader = random_case(4)
-    ramp_floor = ramp_run(plant, leader, 10, T=60.0, t_from=30.0)
-    oracle = ramp_reference.ramp_run(plant, leader, 10, p=3, T=60.0, t_from=30.0, kinks="y,xm")
-    assert ramp_floor > 1e-4 and oracle < ramp_floor / 50, (ramp_floor, oracle)
-    # with what a controller could know: rho for y, and b_m from a least-squares fit of the leader's sampled model
-    estimated = ramp_reference.ramp_run(plant, leader, 10, p=3, T=40.0, t_from=30.0, kinks="y,xm", estimated=True)
-    assert estimated < 1e-4 and estimated < ramp_floor / 20, (ramp_floor, estimated)
+    c = controller(plant, leader, "sampled", 10, u_hold="ramp")
+    assert [int(ch) for _, ch in c.bank.kinks] == [5 + plant.n, 3]          # x_m by the fit, y by rho
+    ours = ramp_run(plant, leader, 10, T=40.0, t_from=30.0)
+    kept = ramp_reference.ramp_run(plant, leader, 10, p=3, T=40.0, t_from=30.0)
+    held = max(rel(run(plant, leader, "sampled", 10, T=40.0), 30.0))
+    assert ours < 1e-4 and ours < kept / 20 and kept > held / 2, (ours, kept, held)
     with pytest.raises(ValueError, match="kinks: unknown signals"):
         ramp_reference.ramp_run(plant, leader, 10, kinks="z")
+
+
+def test_the_fit_of_the_leader_finds_its_input_vector():
+    """The kernel's least-squares fit of ``x_m(k) = f x_m(k-1) + g u_m(k-1)`` gives the first-order leader's ``b_m``."""
+    plant, leader = random_case(10)
+    c = controller(plant, leader, "sampled", 10, u_hold="ramp")
+    simulate(Leader(leader, np.zeros(1), TWO_SINES, 0.1), Plant(plant, 0.1, u_hold="ramp"), c, 100)
+    assert c.kf[6] == pytest.approx(float(leader.b[0]), rel=1e-4)      # the prior FIT_P0 biases it slightly
+    assert c.kf[0] == pytest.approx(float(np.exp(leader.A[0, 0] * 0.1)), rel=1e-5)
+
+
+def test_no_slope_jump_is_removed_where_the_controller_cannot_know_it():
+    """Behind a leader of higher order (its relative degree unknown) and with the held input: no correction."""
+    plant, leader = random_case(5)
+    assert controller(plant, leader, "sampled", 10, u_hold="ramp").bank.ki.shape[0] == 0
+    plant, leader = random_case(4)
+    assert controller(plant, leader, "sampled", 10).bank.ki.shape[0] == 0
 
 
 def test_the_plant_integrates_the_ramp_exactly():
@@ -140,18 +161,22 @@ def test_the_simulator_refuses_a_plant_with_another_hold():
 
 
 def test_the_loop_check_refuses_a_rate_at_which_the_ramp_diverges():
-    """Random 4 (``n* = 1``, first-order leader): under the ramp its loop is unstable at 6 Hz (and diverges), not
-    at 8 Hz; the held design's is stable at both.
+    """Random 11 (``n* = 1``): under the ramp its loop is unstable at 5 Hz (and diverges), not at 8 Hz; the held
+    design's is stable at both.  Random 4, behind a first-order leader, is as stable under the ramp as held once
+    the slope jumps are removed (it diverged at 6 Hz while they were kept).
     """
-    plant, leader = random_case(4)
-    assert ramp_run(plant, leader, 6) == float("inf")
-    c6 = controller(plant, leader, "sampled", 6, u_hold="ramp")
-    assert sampled_loop_radius(c6, plant) > 1.0
-    with pytest.raises(AssumptionError, match=r"design: sampled with u_hold: ramp at 6 Hz .* use rate >= [0-9.]+ Hz "
+    plant, leader = random_case(11)
+    assert ramp_run(plant, leader, 5) == float("inf")
+    c5 = controller(plant, leader, "sampled", 5, u_hold="ramp")
+    assert sampled_loop_radius(c5, plant) > 1.0
+    with pytest.raises(AssumptionError, match=r"design: sampled with u_hold: ramp at 5 Hz .* use rate >= [0-9.]+ Hz "
                                               r"or u_hold: zoh$"):
-        check_sampled_loop(c6, plant)
+        check_sampled_loop(c5, plant)
     check_sampled_loop(controller(plant, leader, "sampled", 8, u_hold="ramp"), plant)
-    check_sampled_loop(controller(plant, leader, "sampled", 6), plant)
+    check_sampled_loop(controller(plant, leader, "sampled", 5), plant)
+    plant, leader = random_case(4)
+    ramped, held = (sampled_loop_radius(controller(plant, leader, "sampled", 6, u_hold=u), plant) for u in ("ramp", "zoh"))
+    assert ramped < 1.0 and ramped == pytest.approx(held, abs=0.01)
 
 
 def load_raw(name: str) -> dict:

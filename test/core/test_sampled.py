@@ -111,21 +111,16 @@ def test_nominal_floor_at_10_hz(nominal_floors):
             assert f["sampled", 10] < 5e-3, (seed, f)
 
 
-def test_the_ramp_hold_meets_the_floor_targets_behind_leaders_of_higher_relative_degree(nominal_floors):
+def test_the_ramp_hold_meets_the_floor_targets_on_every_case(nominal_floors):
     """With ``u_hold: ramp``: below 1e-4 of max |y_m| at 10 Hz and 1e-6 at 100 Hz, and 100 times or more below the
-    continuous design, for every follower whose leader has a relative degree above its own ``n*`` (``n* = 1``
-    included, where no held input can), and for every ``n* >= 2``; behind a leader of the follower's relative
-    degree 1 it is no worse than the held design (its measured signals kink at every sample: docs).
+    continuous design, on every case: ``n* = 1`` included, where no held input can, and behind first-order
+    leaders, where the kernel removes the slope jumps of ``x_m`` and ``y`` (measured: 6.5e-5 and 5.2e-8 at worst,
+    439x or more below the continuous design at 10 Hz).
     """
-    checked = 0
-    for seed, (plant, leader, f) in nominal_floors.items():
-        if leader.relative_degree > plant.relative_degree or plant.relative_degree >= 2:
-            assert f["ramp", 10] < 1e-4 and f["ramp", 100] < 1e-6, (seed, f)
-            assert f["ramp", 10] * 100 <= f["continuous", 10] and f["ramp", 100] * 100 <= f["continuous", 100]
-            checked += plant.relative_degree == 1
-        else:
-            assert f["ramp", 10] <= 1.1 * f["sampled", 10] and f["ramp", 100] <= 1.1 * f["sampled", 100], (seed, f)
-    assert checked >= 1
+    for seed, (_plant, _leader, f) in nominal_floors.items():
+        assert f["ramp", 10] < 1e-4 and f["ramp", 100] < 1e-6, (seed, f)
+        assert f["ramp", 10] * 100 <= f["continuous", 10] and f["ramp", 100] * 100 <= f["continuous", 100], (seed, f)
+    assert sum(lead.n == 1 and plant.relative_degree == 1 for plant, lead, _ in nominal_floors.values()) >= 2
 
 
 @pytest.mark.parametrize("m", [2, 3, 4])

@@ -173,6 +173,14 @@ def test_the_ramp_hold_through_the_nodes_equals_the_simulator_bit_for_bit(tmp_pa
     assert sc.u_hold == "ramp"
 
 
+def test_the_ramp_behind_a_first_order_leader_through_the_nodes_equals_the_simulator_bit_for_bit(tmp_path):
+    """config/first_order_leader.yaml, 6 s at 10 Hz: the controller node also fits the leader and removes the slope
+    jumps of x_m and y (the kernel's leader fit and its corrections), as the simulator does.
+    """
+    sc = _nodes_equal_simulator("config/first_order_leader.yaml", "fol-nodes", tmp_path, duration=6.0)
+    assert sc.u_hold == "ramp" and sc.make_controller().bank.kinks.shape[0] == 2
+
+
 def test_least_squares_through_the_nodes_equals_the_simulator_bit_for_bit(tmp_path):
     """config/unknown_leader_20_fig2.yaml (least squares from the follower's own model), 8 s in sim mode."""
     sc = _nodes_equal_simulator("config/unknown_leader_20_fig2.yaml", "ls-nodes", tmp_path)
