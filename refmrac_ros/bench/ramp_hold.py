@@ -33,6 +33,7 @@ from refmrac_ros.core.aircraft import aircraft
 from refmrac_ros.core.controller import sampled_loop_radius
 from refmrac_ros.core.laws import DEFAULT_NOISE, DEFAULT_PRIOR, AdaptiveLaw, prior_scale
 from refmrac_ros.core.lti import StateSpace
+from refmrac_ros.core.random_models import random_model
 from refmrac_ros.core.reference import Reference
 from refmrac_ros.core.simulate import SimResult
 
@@ -59,6 +60,21 @@ def _cases(quick: bool) -> list[tuple[str, StateSpace, StateSpace, Reference]]:
     return [("example", aircraft(), UNLIKE, SINE)] + [(f"random {s}", *random_case(s), TWO_SINES) for s in seeds]
 
 
+def rd1_cases(quick: bool = False) -> list[tuple[str, StateSpace, StateSpace, Reference]]:
+    """``n* = 1`` followers (of random 5 and 7) behind random leaders of relative degree 1 and order 2-4.
+
+    The 18 random cases have no such pair (their ``n* = 1`` followers are behind first-order leaders or
+    leaders of higher relative degree); behind it ``y`` and ``y_m`` both jump in slope at every sample.
+    """
+    out = []
+    for s in range(2 if quick else 4):
+        rng = np.random.default_rng(100 + s)
+        plant, _ = random_case(5 if s % 2 == 0 else 7)
+        lead = random_model(rng, int(rng.integers(2, 5)), 1)
+        out.append((f"rd1 {s} (n_m = {lead.n})", plant, lead, TWO_SINES))
+    return out
+
+
 def _f(v: float) -> str:
     return f"{v:.1e}" if np.isfinite(v) else "diverged"
 
@@ -69,11 +85,12 @@ def nominal_table(quick: bool) -> list[str]:
            "Nominal `theta*`; worst of at / between the samples (9 instants inside every period) over the last "
            "50 s of 100 s, relative to max |y_m|. \"held\": `design: sampled`; \"ramp\": `design: sampled`, "
            "`u_hold: ramp`. `of_xm` is the scheme behind a first-order leader (its measured `x_m` jumps in slope "
-           "at every sample).", "",
+           "at every sample). The \"rd1\" cases are the `n* = 1` followers of random 5 and 7 behind random leaders "
+           "of relative degree 1 and order 2-4 (none of the 18 random cases is such a pair).", "",
            "| case | n* | scheme | rate | continuous | held | ramp | continuous / ramp |",
            "|---|---|---|---|---|---|---|---|"]
     summary: dict[tuple[int, int], list[tuple[float, float, float]]] = {}
-    for name, plant, lead, ref in _cases(quick):
+    for name, plant, lead, ref in _cases(quick) + rd1_cases(quick):
         scheme = study_scheme(lead)
         for rate in (10, 100):
             fc = max(rel(run(plant, lead, "continuous", rate, ref=ref), 50))
@@ -99,7 +116,7 @@ def adaptive_table(quick: bool) -> list[str]:
            f"`law: least_squares` with the default settings; worst of at / between the samples over the last 60 s "
            f"of {T:.0f} s, relative to max |y_m|.", "",
            "| case | n* | held | ramp | held / ramp |", "|---|---|---|---|---|"]
-    for name, plant, lead, ref in _cases(quick):
+    for name, plant, lead, ref in _cases(quick) + rd1_cases(quick):
         if plant.relative_degree != 1 and name != "example":
             continue
         fs = max(rel(run(plant, lead, "sampled", rate, ref=ref, T=T, adaptive=True, scale=1.1, law=law), T - 60))
@@ -151,7 +168,7 @@ def kinks_table(quick: bool) -> list[str]:
     """
     rates = (10, 100)
     T = 60.0
-    cases = [c for c in _cases(quick) if c[0] in ("example", "random 4", "random 10", "random 5")]
+    cases = [c for c in _cases(quick) if c[0] in ("example", "random 4", "random 10", "random 5")] + rd1_cases(quick)[:1]
     out = ["### The slope jumps of the measured signals", "",
            "Nominal `theta*`, worst of at / between the samples over the last 30 s of 60 s, relative to max |y_m|. "
            "\"ramp\": `u_hold: ramp` as built, which removes the slope jumps of `x_m` (with its fit of the leader's "
@@ -170,7 +187,7 @@ def kinks_table(quick: bool) -> list[str]:
                                            ("y_m", lead.relative_degree == 1 and scheme.endswith("ym")),
                                            ("x", scheme.startswith("sf")), ("x_m", scheme.endswith("xm"))) if on]
             bank = controller(plant, lead, "sampled", rates[0], scheme=scheme, u_hold="ramp").bank
-            names = {3: "y", 5 + plant.n: "x_m"}
+            names = {3: "y", 4: "y_m", 5 + plant.n: "x_m"}
             removed = ", ".join(f"`{names[int(c)]}`" for _, c in bank.kinks) or "none"
             cells = []
             for r in rates:

@@ -47,7 +47,8 @@ def ramp_run(plant: StateSpace, leader: StateSpace, rate: float, *, ref: Referen
     ``n* = 1`` and for ``x``; ``u_m`` for ``x_m`` and for ``y_m`` of a leader of relative degree 1).  For them the
     polynomial goes through ``s - kappa int w`` instead, and ``kappa int w`` (exactly known between the samples)
     is added back, with the true ``kappa`` of the models (an oracle).  ``estimated`` uses what a controller
-    could know instead: ``rho`` for ``y`` (``rho* = k_p`` for ``n* = 1``), and for ``x_m`` the ``b_m`` of a
+    could know instead: ``rho`` for ``y`` (``rho* = k_p`` for ``n* = 1``), ``rho`` times the last entry of
+    ``theta`` for ``y_m`` (``c_m b_m = k_p theta*_34`` in ``of_ym``), and for ``x_m`` the ``b_m`` of a
     recursive least-squares fit of the leader's sampled model ``x_m(k+1) = F x_m(k) + G u_m(k)``
     (``A_m = log(F) / h``, ``b_m = A_m (F - I)^{-1} G``); 0 until the fit has ``n_m + 1`` samples.
     """
@@ -103,6 +104,8 @@ def ramp_run(plant: StateSpace, leader: StateSpace, rate: float, *, ref: Referen
             return true
         if ch == CH_Y:
             return float(rho[0])
+        if ch == CH_YM:
+            return float(rho[0] * theta[-1])      # c_m b_m = k_p theta*_34, the direct term in u_m (of_ym)
         if ch in xm_ch:
             if fitted <= n_m:
                 return 0.0

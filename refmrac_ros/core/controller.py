@@ -46,7 +46,7 @@ from refmrac_ros.validators import MAX_RATE, choice, number
 CH_U, CH_V, CH_UM, CH_Y, CH_YM = range(5)
 HOLDS = ("zoh", "foh")
 #: Where a slope jump's coefficient ``kappa`` comes from at run time (:attr:`FilterBank.kinks`).
-KAPPA_RHO, KAPPA_LEADER_FIT = 0, 1
+KAPPA_RHO, KAPPA_LEADER_FIT, KAPPA_RHO_THETA_UM = 0, 1, 2
 #: ``continuous``: the paper's continuous-time design with exactly discretised
 #: filters (Figures 1-4); ``sampled``: the hold-compensated sampled-data design
 #: of :mod:`refmrac_ros.core.sampled` (``docs/sampled_design.md``).
@@ -84,9 +84,10 @@ class FilterBank:
         kernel skips the zeros; computed on construction.
     kinks : ndarray of int64, shape (n_k, 2)
         Ramp hold only: the measured signals whose slope jumps are removed at run time, as
-        ``[source of kappa, channel]``: :data:`KAPPA_RHO` (``kappa = rho``: ``y`` of an ``n* = 1``
-        follower) or :data:`KAPPA_LEADER_FIT` (``kappa = b_m`` of the kernel's fit of a first-order
-        leader: ``x_m``).  No rows otherwise.
+        ``[source of kappa, channel]`` (:func:`slope_jumps`): :data:`KAPPA_RHO` (``kappa = rho``: ``y``
+        of an ``n* = 1`` follower), :data:`KAPPA_LEADER_FIT` (``kappa = b_m`` of the kernel's fit of a
+        first-order leader: ``x_m``) or :data:`KAPPA_RHO_THETA_UM` (``rho`` times ``theta``'s direct
+        term in ``u_m``: ``y_m`` in ``of_ym``).  No rows otherwise.
     Ku, Kp : ndarray, shapes (n_k, N, N + n_s), (n_k, 2 n_theta, N + n_s)
         Their corrections per unit ``kappa`` (:func:`refmrac_ros.core.sampled.kink_maps`).
     ki, kv : ndarray
@@ -389,18 +390,26 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
 def slope_jumps(scheme: str, n: int, n_m: int, n_star: int, measured: list[int]) -> list[tuple[int, int, int]]:
     """The measured signals whose slope jumps the ramp hold removes: ``(source of kappa, channel, input)``.
 
-    Only where the controller knows that the slope jumps and can know by how much: behind a first-order
-    leader (``n_m = 1``, measured ``x_m``), whose relative degree is then 1, ``x_m`` jumps in slope with
-    ``u_m`` by ``b_m``, which a fit of the leader's sampled model gives; and for an ``n* = 1`` follower
-    the control that tracks such a leader jumps too, so ``y`` jumps in slope with ``u`` by ``k_p``,
-    estimated by ``rho`` (docs/sampled_design.md, "The slope jumps").  Not the follower's state ``x``
-    (its ``b`` is unknown) nor ``y_m`` of a leader of higher order.
+    Only where the controller can know by how much they jump (docs/sampled_design.md, "Slope jumps"):
+
+    - ``y`` of an ``n* = 1`` follower jumps in slope with ``u`` by ``k_p``, estimated by ``rho``;
+    - behind a first-order leader (``n_m = 1``, measured ``x_m``), ``x_m`` jumps with ``u_m`` by ``b_m``,
+      which the kernel's fit of the leader's sampled model gives;
+    - in ``of_ym`` with ``n* = 1``, ``y_m`` jumps with ``u_m`` by ``c_m b_m = k_p theta*_34``: ``rho`` times
+      the last entry of ``theta``, the direct term in ``u_m`` (0 behind a leader of higher relative degree,
+      whose ``y_m`` does not jump in slope).
+
+    Not the follower's state ``x`` (its ``b`` is unknown) nor ``x_m`` of a leader of higher order.
     """
-    if n_m != 1 or not uses_leader_state(scheme) or (5 + n) not in measured:
-        return []
-    out = [(KAPPA_LEADER_FIT, 5 + n, CH_UM)]
+    out = []
     if n_star == 1 and CH_Y in measured:
         out.append((KAPPA_RHO, CH_Y, CH_U))
+    if n_m == 1 and uses_leader_state(scheme) and (5 + n) in measured:
+        out.append((KAPPA_LEADER_FIT, 5 + n, CH_UM))
+    if n_star == 1 and scheme == "of_ym" and CH_Y in measured and CH_YM in measured:
+        name, kind, ch, size, _ = regressor_layout(scheme, n, n_m)[-1]
+        assert kind == "direct" and ch == CH_UM and size == 1, name      # KAPPA_RHO_THETA_UM reads theta[-1]
+        out.append((KAPPA_RHO_THETA_UM, CH_YM, CH_UM))
     return out
 
 

@@ -203,13 +203,13 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
             acc += G0[i, j] * s_prev[j] + G1[i, j] * s_now[j]
         tmp[i] = acc
     if nk > 0:
-        _kinks_update(tmp, z, s_prev, rho, ki, kf)
+        _kinks_update(tmp, z, s_prev, rho, theta, ki, kf)
     for i in range(N):
         z[i] = tmp[i]
     nt = theta.shape[0]
     nw = Cw.shape[0]                   # n_theta, or 2 n_theta for the ramp hold (mean rows, then moment rows)
     if nk > 0:
-        _kinks_predict(work, nw, z, s_now, rho, ki, kf)
+        _kinks_predict(work, nw, z, s_now, rho, theta, ki, kf)
     u = 0.0
     du = 0.0
     dr = 0.0
@@ -349,13 +349,19 @@ def _ramp_solve(z, s_prev, s_now, theta, Cw, Dw, nz, o_w, o_d, mean0, du, dr, om
 
 
 @kernel
-def _kappa(kind, rho, kf):
-    """A slope jump's coefficient: ``rho`` (kind 0) or the fitted leader's ``b_m`` (kind 1)."""
-    return rho[0] if kind == 0 else kf[6]
+def _kappa(kind, rho, theta, kf):
+    """A slope jump's coefficient: ``rho`` (kind 0), the fitted leader's ``b_m`` (kind 1), or ``rho`` times the
+    last entry of ``theta``, the direct term in ``u_m`` (kind 2).
+    """
+    if kind == 0:
+        return rho[0]
+    if kind == 1:
+        return kf[6]
+    return rho[0] * theta[theta.shape[0] - 1]
 
 
 @kernel(inline=False)
-def _kinks_update(tmp, z, s_prev, rho, ki, kf):
+def _kinks_update(tmp, z, s_prev, rho, theta, ki, kf):
     """Add the slope-jump corrections to the update ``tmp`` of the filter states (``FilterBank.Ku``)."""
     N = z.shape[0]
     for q in range(ki.shape[0]):
@@ -363,11 +369,11 @@ def _kinks_update(tmp, z, s_prev, rho, ki, kf):
             continue
         col = ki[q, 3]
         src = z[col] if col < N else s_prev[col - N]
-        tmp[ki[q, 2]] += _kappa(ki[q, 0], rho, kf) * kf[N_FIT + q] * src
+        tmp[ki[q, 2]] += _kappa(ki[q, 0], rho, theta, kf) * kf[N_FIT + q] * src
 
 
 @kernel(inline=False)
-def _kinks_predict(work, nw, z, s_now, rho, ki, kf):
+def _kinks_predict(work, nw, z, s_now, rho, theta, ki, kf):
     """The slope-jump corrections of the regressor rows (``FilterBank.Kp``) into ``work``.
 
     ``work[r]``: the row's value; ``work[nw + r]``, ``work[2 nw + r]``: its coefficients of ``u_k`` and
@@ -381,7 +387,7 @@ def _kinks_predict(work, nw, z, s_now, rho, ki, kf):
             continue
         r = ki[q, 2]
         col = ki[q, 3]
-        val = _kappa(ki[q, 0], rho, kf) * kf[N_FIT + q]
+        val = _kappa(ki[q, 0], rho, theta, kf) * kf[N_FIT + q]
         if col < N:
             work[r] += val * z[col]
         elif col == N:

@@ -14,13 +14,13 @@ import yaml
 from scipy.integrate import solve_ivp
 
 from refmrac_ros.bench import ramp_reference
-from refmrac_ros.bench.ramp_hold import largest_jump, ramp_run
+from refmrac_ros.bench.ramp_hold import largest_jump, ramp_run, rd1_cases
 from refmrac_ros.bench.sampled import SINE, TWO_SINES, UNLIKE, controller, held_floor, random_case, rel, run
 from refmrac_ros.config import formation_from_dict, scenario_from_dict
 from refmrac_ros.core.aircraft import aircraft
 from refmrac_ros.core.controller import check_sampled_loop, sampled_loop_radius
 from refmrac_ros.core.laws import DEFAULT_NOISE, DEFAULT_PRIOR, AdaptiveLaw, prior_scale
-from refmrac_ros.core.lti import ramp
+from refmrac_ros.core.lti import StateSpace, ramp
 from refmrac_ros.core.simulate import simulate
 from refmrac_ros.core.systems import Leader, Plant
 from refmrac_ros.errors import AssumptionError, ConfigError
@@ -41,16 +41,23 @@ def first_order_case():
                                                 ("example", 10, "of_xm"), (4, 10, None), (10, 10, None)])
 def test_the_kernel_is_the_dense_reference(case, rate, scheme):
     """The compiled step (sparse, pre-multiplied maps) and the per-sample dense reference agree to rounding,
-    at and between the samples, in output feedback, state feedback and behind a first-order leader (random 4
-    and 10, where the kernel removes the slope jumps of ``y`` and ``x_m`` with ``rho`` and its fit of ``b_m``:
-    the reference's ``estimated`` kinks).
+    at and between the samples, in output feedback, state feedback and behind first-order leaders (random 4
+    and 10).  Where the kernel removes slope jumps (``y`` for ``n* = 1`` with ``rho``, ``x_m`` of a first-order
+    leader with its fit of ``b_m``, ``y_m`` with ``rho theta_34``) the reference removes the same (``estimated``).
     """
     plant, leader, ref = (aircraft(), UNLIKE, SINE) if case == "example" else (*random_case(case), TWO_SINES)
     T = 15.0 if rate == 100 else 30.0          # two implementations compared: any window after the start will do
     ours = ramp_run(plant, leader, rate, ref=ref, scheme=scheme, T=T, t_from=T / 2)
-    kinks = {"kinks": "y,xm", "estimated": True} if leader.n == 1 else {}
-    theirs = ramp_reference.ramp_run(plant, leader, rate, ref=ref, p=3, scheme=scheme, T=T, t_from=T / 2, **kinks)
+    theirs = ramp_reference.ramp_run(plant, leader, rate, ref=ref, p=3, scheme=scheme, T=T, t_from=T / 2,
+                                     **_kinks_of(plant, leader, rate, scheme))
     assert ours == pytest.approx(theirs, rel=1e-6)
+
+
+def _kinks_of(plant, leader, rate, scheme=None) -> dict:
+    """The dense reference's ``kinks`` for the slope jumps the kernel removes, with the coefficients it uses."""
+    bank = controller(plant, leader, "sampled", rate, scheme=scheme, u_hold="ramp").bank
+    names = {3: "y", 4: "ym", 5 + plant.n: "xm"}
+    return {"kinks": ",".join(names[int(c)] for _, c in bank.kinks), "estimated": True} if bank.kinks.size else {}
 
 
 def test_the_adaptive_ramp_is_the_dense_reference():
@@ -60,7 +67,8 @@ def test_the_adaptive_ramp_is_the_dense_reference():
     plant, leader = random_case(5)
     law = AdaptiveLaw("least_squares", P0_scale=prior_scale(DEFAULT_PRIOR, DEFAULT_NOISE, 1.0 / 100))
     ours = ramp_run(plant, leader, 100, T=12.0, adaptive=True, scale=1.1, law=law, t_from=6.0)
-    theirs = ramp_reference.ramp_run(plant, leader, 100, T=12.0, p=3, adaptive=True, scale=1.1, law=law, t_from=6.0)
+    theirs = ramp_reference.ramp_run(plant, leader, 100, T=12.0, p=3, adaptive=True, scale=1.1, law=law, t_from=6.0,
+                                     **_kinks_of(plant, leader, 100))
     assert ours == pytest.approx(theirs, rel=2e-2)
 
 
@@ -107,7 +115,7 @@ def test_behind_a_first_order_leader_the_kernel_removes_the_slope_jumps():
     """
     plant, leader = random_case(4)
     c = controller(plant, leader, "sampled", 10, u_hold="ramp")
-    assert [int(ch) for _, ch in c.bank.kinks] == [5 + plant.n, 3]          # x_m by the fit, y by rho
+    assert [int(ch) for _, ch in c.bank.kinks] == [3, 5 + plant.n]          # y by rho, x_m by the fit
     ours = ramp_run(plant, leader, 10, T=40.0, t_from=30.0)
     kept = ramp_reference.ramp_run(plant, leader, 10, p=3, T=40.0, t_from=30.0)
     held = max(rel(run(plant, leader, "sampled", 10, T=40.0), 30.0))
@@ -126,11 +134,29 @@ def test_the_fit_of_the_leader_finds_its_input_vector():
 
 
 def test_no_slope_jump_is_removed_where_the_controller_cannot_know_it():
-    """Behind a leader of higher order (its relative degree unknown) and with the held input: no correction."""
+    """``x_m`` of a leader of higher order (its ``b_m`` unknown), the follower's ``x`` in state feedback, and the held
+    input: no correction.  ``y`` of an ``n* = 1`` follower is corrected with ``rho``, in ``of_ym`` ``y_m`` too
+    (``rho theta_34``).
+    """
     plant, leader = random_case(5)
-    assert controller(plant, leader, "sampled", 10, u_hold="ramp").bank.ki.shape[0] == 0
+    for scheme in ("sf_ym", "sf_xm"):
+        assert controller(plant, leader, "sampled", 10, u_hold="ramp", scheme=scheme).bank.ki.shape[0] == 0, scheme
+    assert controller(plant, leader, "sampled", 10, u_hold="ramp", scheme="of_xm").bank.kinks.tolist() == [[0, 3]]
+    assert controller(plant, leader, "sampled", 10, u_hold="ramp").bank.kinks.tolist() == [[0, 3], [2, 4]]
     plant, leader = random_case(4)
     assert controller(plant, leader, "sampled", 10).bank.ki.shape[0] == 0
+    assert controller(aircraft(), UNLIKE, "sampled", 10, u_hold="ramp").bank.ki.shape[0] == 0     # n* = 2
+
+
+@pytest.mark.parametrize("name, plant, leader, ref", rd1_cases(), ids=lambda v: v if isinstance(v, str) else "")
+def test_behind_leaders_of_relative_degree_1_and_higher_order_of_ym_meets_the_targets(name, plant, leader, ref):
+    """``n* = 1`` behind a leader of relative degree 1 and order 2-4: ``y`` and ``y_m`` jump in slope with ``u`` and
+    ``u_m``; with them removed (``rho``, ``rho theta_34``) below 1e-4 at 10 Hz and 1e-6 at 100 Hz and 100 times below
+    the continuous design (measured 1.1e-5 .. 3.6e-5 and 6.8e-9 .. 1.7e-8; they kept, 1.6e-4 .. 1.5e-3 and 1.5e-5).
+    """
+    ours = ramp_run(plant, leader, 10, ref=ref)
+    assert ours < 1e-4 and 100 * ours < max(rel(run(plant, leader, "continuous", 10, ref=ref), 50)), ours
+    assert ramp_run(plant, leader, 100, ref=ref, T=40.0, t_from=20.0) < 1e-6
 
 
 def test_the_plant_integrates_the_ramp_exactly():
@@ -160,23 +186,32 @@ def test_the_simulator_refuses_a_plant_with_another_hold():
         simulate(Leader(leader, np.zeros(leader.n), TWO_SINES, 0.1), Plant(plant, 0.1), c, 10)
 
 
+#: The follower of test/corpus/configs/u_hold_ramp_loop_unstable.yaml (``n* = 1``, zeros as fast as the filters).
+FAST_ZEROS = StateSpace.from_arrays([[0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [-0.42300864, -2.52878, -4.8065, -3.7]],
+                                    [0, 0, 0, 1], [59.33194904, 71.187532, 29.0966, 4.03])
+
+
 def test_the_loop_check_refuses_a_rate_at_which_the_ramp_diverges():
-    """Random 11 (``n* = 1``): under the ramp its loop is unstable at 5 Hz (and diverges), not at 8 Hz; the held
-    design's is stable at both.  Random 4, behind a first-order leader, is as stable under the ramp as held once
-    the slope jumps are removed (it diverged at 6 Hz while they were kept).
+    """A fast-zero ``n* = 1`` follower in state feedback (``sf_ym``: its ``x`` jumps in slope with an unknown ``b``):
+    under the ramp its loop is unstable at 8 Hz (and diverges), not at 16 Hz; the held design's is stable at 8 Hz.
+    With ``of_ym`` (``y``'s slope jumps removed with ``rho``) the ramp's loop is stable at 8 Hz, as every random
+    ``n* = 1`` case's is down to 5 Hz, as stable as held (it was refused at 5-6 Hz on three of seven while they
+    were kept).
     """
-    plant, leader = random_case(11)
-    assert ramp_run(plant, leader, 5) == float("inf")
-    c5 = controller(plant, leader, "sampled", 5, u_hold="ramp")
-    assert sampled_loop_radius(c5, plant) > 1.0
-    with pytest.raises(AssumptionError, match=r"design: sampled with u_hold: ramp at 5 Hz .* use rate >= [0-9.]+ Hz "
+    plant, leader = FAST_ZEROS, UNLIKE
+    assert ramp_run(plant, leader, 8, ref=SINE, scheme="sf_ym") == float("inf")
+    c8 = controller(plant, leader, "sampled", 8, u_hold="ramp", scheme="sf_ym")
+    assert sampled_loop_radius(c8, plant) > 1.0
+    with pytest.raises(AssumptionError, match=r"design: sampled with u_hold: ramp at 8 Hz .* use rate >= [0-9.]+ Hz "
                                               r"or u_hold: zoh$"):
-        check_sampled_loop(c5, plant)
+        check_sampled_loop(c8, plant)
+    check_sampled_loop(controller(plant, leader, "sampled", 16, u_hold="ramp", scheme="sf_ym"), plant)
+    check_sampled_loop(controller(plant, leader, "sampled", 8, scheme="sf_ym"), plant)
     check_sampled_loop(controller(plant, leader, "sampled", 8, u_hold="ramp"), plant)
-    check_sampled_loop(controller(plant, leader, "sampled", 5), plant)
-    plant, leader = random_case(4)
-    ramped, held = (sampled_loop_radius(controller(plant, leader, "sampled", 6, u_hold=u), plant) for u in ("ramp", "zoh"))
-    assert ramped < 1.0 and ramped == pytest.approx(held, abs=0.01)
+    for seed in (4, 8, 11):
+        plant, leader = random_case(seed)
+        ramped, held = (sampled_loop_radius(controller(plant, leader, "sampled", 5, u_hold=u), plant) for u in ("ramp", "zoh"))
+        assert ramped < 1.0 and ramped == pytest.approx(held, abs=0.01), seed
 
 
 def load_raw(name: str) -> dict:
@@ -238,3 +273,24 @@ def test_a_star_formation_ramps_its_followers_and_tracks():
         last[u_hold] = {m.name: r.max_abs_e(m.name, 50.0) for m in fm.members}
     for name, e in last["ramp"].items():
         assert np.isfinite(e) and e <= 1.05 * last["zoh"][name], (name, last)
+
+
+@pytest.mark.parametrize("case", ["rd1", 4])
+def test_the_simulator_and_the_step_api_remove_the_slope_jumps_alike(case):
+    """The compiled loop (``simulate``) and ``AdaptiveController.step`` (the nodes' path) give the same ``u`` bit for
+    bit with every kind of slope-jump coefficient: ``rho`` and ``rho theta_34`` (an rd1 pair, ``of_ym``), ``rho``
+    and the leader fit (random 4, ``of_xm``).
+    """
+    plant, leader = rd1_cases()[0][1:3] if case == "rd1" else random_case(case)
+    h = 0.1
+    c1, c2 = (controller(plant, leader, "sampled", 10, u_hold="ramp") for _ in range(2))
+    assert c1.bank.kinks.shape[0] == 2
+    r = simulate(Leader(leader, np.zeros(leader.n), TWO_SINES, h), Plant(plant, h, u_hold="ramp"), c1, 40)
+    lead, foll, us = Leader(leader, np.zeros(leader.n), TWO_SINES, h), Plant(plant, h, u_hold="ramp"), []
+    for _ in range(40):
+        _, y_m, u_m = lead.sample()
+        us.append(c2.step(float(plant.c @ foll.x), y_m, u_m, x_m=lead.x.copy()))
+        foll.advance(us[-1], c2.slope)
+        lead.advance(u_m)
+    assert np.array_equal(np.array(us), r.u)
+    assert np.array_equal(c1.kf, c2.kf)

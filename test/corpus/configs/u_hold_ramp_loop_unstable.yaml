@@ -1,10 +1,12 @@
 # expect: rate | design: sampled with u_hold: ramp at 8 Hz makes this follower's loop unstable
-# The follower of design_sampled_loop_unstable.yaml at 8 Hz: its loop under the held sampled design
-# is stable there (from 6.25 Hz), under the ramp hold unstable (spectral radius 1.157) up to 12.5 Hz:
-# the ramp's slope is one more extrapolation fed back.
+# The follower of design_sampled_loop_unstable.yaml at 8 Hz in state feedback (sf_ym): its loop under
+# the held sampled design is stable there, under the ramp hold unstable (spectral radius 1.575) up to
+# 15.6 Hz: its state x jumps in slope at every sample by b times the ramp's jump, with b unknown to the
+# controller, and the prediction feeds that back (with of_ym the ramp removes y's slope jumps with rho,
+# and its loop is stable at 8 Hz).
 name: sampled_loop_unstable
 description: "The sampled design's rate check on the follower's own loop"
-scheme: of_ym
+scheme: sf_ym
 rate: 8.0
 duration: 60.0
 plant:
