@@ -167,17 +167,11 @@ def test_sampled_design_through_the_nodes_equals_the_simulator_bit_for_bit(tmp_p
 
 
 def test_the_ramp_hold_through_the_nodes_equals_the_simulator_bit_for_bit(tmp_path):
-    """config/unlike_leader.yaml with u_hold: ramp, 4 s: the controller sends u and its slope, the follower applies both."""
-    sc = _nodes_equal_simulator("config/unlike_leader.yaml", "ramp-nodes", tmp_path, duration=4.0,
-                                controller={"u_hold": "ramp"})
-    assert sc.u_hold == "ramp"
-
-
-def test_the_ramp_behind_a_first_order_leader_through_the_nodes_equals_the_simulator_bit_for_bit(tmp_path):
-    """config/first_order_leader.yaml, 6 s at 10 Hz: the controller node also fits the leader and removes the slope
-    jumps of x_m and y (the kernel's leader fit and its corrections), as the simulator does.
+    """config/first_order_leader.yaml (u_hold: ramp), 6 s at 10 Hz: the controller sends u and its slope, the follower
+    applies both, and the controller node also fits the leader and removes the slope jumps of x_m and y (the
+    kernel's leader fit and its corrections), as the simulator does.
     """
-    sc = _nodes_equal_simulator("config/first_order_leader.yaml", "fol-nodes", tmp_path, duration=6.0)
+    sc = _nodes_equal_simulator("config/first_order_leader.yaml", "ramp-nodes", tmp_path, duration=6.0)
     assert sc.u_hold == "ramp" and sc.make_controller().bank.kinks.shape[0] == 2
 
 

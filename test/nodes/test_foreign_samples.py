@@ -77,7 +77,9 @@ def offline_last_window(duration: float) -> float:
     return float(np.max(np.abs(np.asarray(r.e)[-1000:])))
 
 
-@pytest.mark.parametrize("clock, duration", [("sim", 20.0), ("wall", 12.0)])
+# Sim mode runs about 20 times faster than real time: 40 s leave the forger's new writer time to be discovered
+# (with 20 s a loaded machine once finished the run before it was, and nothing was sent).
+@pytest.mark.parametrize("clock, duration", [("sim", 40.0), ("wall", 12.0)])
 def test_one_future_stamped_sample_cannot_disable_the_controller(domain, tmp_path, clock, duration):
     """Within 1.2x of a clean run's max |e| over the last 10 s (the offline run: sim mode is that, bit for bit).
 
