@@ -91,9 +91,9 @@ class FilterBank:
     Ku, Kp : ndarray, shapes (n_k, N, N + n_s), (n_k, 2 n_theta, N + n_s)
         Their corrections per unit ``kappa`` (:func:`refmrac_ros.core.sampled.kink_maps`).
     ki, kv : ndarray
-        For the kernel, computed on construction: the nonzeros of ``Ku`` and ``Kp`` as ``[source of kappa,
-        0 (update) or 1 (prediction), row, column]`` with their values, and a row ``[KAPPA_LEADER_FIT, 2,
-        channel, 0]`` (value 0) naming the channel the kernel fits the leader on.
+        For the kernel, computed on construction: first a row ``[KAPPA_LEADER_FIT, 2, channel, 0]`` (value 0)
+        naming the channel the kernel fits the leader on, if any; then the nonzeros of ``Ku`` and ``Kp`` as
+        ``[source of kappa, 0 (update) or 1 (prediction), row, column]`` with their values.
     """
 
     Phi: np.ndarray
@@ -115,9 +115,9 @@ class FilterBank:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "nz", sparsity(self.Phi, self.G0, self.G1, self.Cw, self.Dw, self.Cz))
-        parts = [(self.kinks[k, 0], phase, r, c, M[k, r, c]) for phase, M in enumerate((self.Ku, self.Kp))
-                 for k, r, c in zip(*np.nonzero(M), strict=True)]
-        parts += [(KAPPA_LEADER_FIT, 2, c, 0, 0.0) for kind, c in self.kinks if kind == KAPPA_LEADER_FIT]
+        parts = [(KAPPA_LEADER_FIT, 2, c, 0, 0.0) for kind, c in self.kinks if kind == KAPPA_LEADER_FIT]
+        parts += [(self.kinks[k, 0], phase, r, c, M[k, r, c]) for phase, M in enumerate((self.Ku, self.Kp))
+                  for k, r, c in zip(*np.nonzero(M), strict=True)]
         object.__setattr__(self, "ki", np.array([q[:4] for q in parts], dtype=np.int64).reshape(-1, 4))
         object.__setattr__(self, "kv", np.array([q[4] for q in parts], dtype=float))
 
@@ -371,10 +371,9 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
         pad = m["Na"] - N
         Cz_a = np.hstack([Cz, np.zeros((n_theta, pad))])
         cv_a = np.r_[cv, np.zeros(pad)]
-        if not kinks:
-            return FilterBank(m["Phi"], m["G0"], m["G1"], m["Cw"], m["Dw"], Cz_a, cv_a, names, A, B)
         return FilterBank(m["Phi"], m["G0"], m["G1"], m["Cw"], m["Dw"], Cz_a, cv_a, names, A, B,
-                          np.array([[kind, c] for kind, c, _ in kinks], dtype=np.int64), m["Ku"], m["Kp"])
+                          np.array([[kind, c] for kind, c, _ in kinks], dtype=np.int64).reshape(-1, 2),
+                          m.get("Ku", np.zeros((0, 0, 0))), m.get("Kp", np.zeros((0, 0, 0))))
     Phi, Gz = zoh(A, B, h)
     if hold == "foh":
         _, Fa, Fb = foh(A, B, h)
@@ -716,7 +715,6 @@ def sampled_loop_radius(ctrl: AdaptiveController, plant: StateSpace, C_0=None, t
         c.z[:] = X[n:n + Na]
         c.s_prev[:] = X[n + Na:]
         c.kf[:kernels.N_FIT] = kernels.fit_state()   # the leader's fit sees only these unit vectors: afresh
-
         # leader signals (u_m, y_m, x_m, y_m0) stay zero: c.meas starts at zero and they are never given
         u = c.step(float(plant.c @ x), 0.0, 0.0, x=x, y_0=None if C_0 is None else C_0 @ x, adapt=False)
         J[:n, j] = Phi_p @ x + Gam_p[:, 0] * u + Gam1_p[:, 0] * (c.z[-1] if c.bank.ramp else 0.0)

@@ -349,27 +349,29 @@ def _ramp_solve(z, s_prev, s_now, theta, Cw, Dw, nz, o_w, o_d, mean0, du, dr, om
 
 
 @kernel
-def _kappa(kind, rho, theta, kf):
-    """A slope jump's coefficient: ``rho`` (kind 0), the fitted leader's ``b_m`` (kind 1), or ``rho`` times the
-    last entry of ``theta``, the direct term in ``u_m`` (kind 2).
+def _kappas(rho, theta, kf):
+    """The slope jumps' coefficients by source: ``rho`` (0), the fitted leader's ``b_m`` (1), and ``rho`` times the
+    last entry of ``theta``, the direct term in ``u_m`` (2).
     """
-    if kind == 0:
-        return rho[0]
-    if kind == 1:
-        return kf[6]
-    return rho[0] * theta[theta.shape[0] - 1]
+    return rho[0], kf[6], rho[0] * theta[theta.shape[0] - 1]
+
+
+@kernel
+def _pick(kind, k0, k1, k2):
+    return k0 if kind == 0 else (k1 if kind == 1 else k2)
 
 
 @kernel(inline=False)
 def _kinks_update(tmp, z, s_prev, rho, theta, ki, kf):
     """Add the slope-jump corrections to the update ``tmp`` of the filter states (``FilterBank.Ku``)."""
     N = z.shape[0]
+    k0, k1, k2 = _kappas(rho, theta, kf)
     for q in range(ki.shape[0]):
         if ki[q, 1] != 0:
             continue
         col = ki[q, 3]
         src = z[col] if col < N else s_prev[col - N]
-        tmp[ki[q, 2]] += _kappa(ki[q, 0], rho, theta, kf) * kf[N_FIT + q] * src
+        tmp[ki[q, 2]] += _pick(ki[q, 0], k0, k1, k2) * kf[N_FIT + q] * src
 
 
 @kernel(inline=False)
@@ -380,6 +382,7 @@ def _kinks_predict(work, nw, z, s_now, rho, theta, ki, kf):
     ``delta_k`` (the columns of ``u`` and ``v``, as in :func:`_regressor_row`).
     """
     N = z.shape[0]
+    k0, k1, k2 = _kappas(rho, theta, kf)
     for r in range(3 * nw):
         work[r] = 0.0
     for q in range(ki.shape[0]):
@@ -387,7 +390,7 @@ def _kinks_predict(work, nw, z, s_now, rho, theta, ki, kf):
             continue
         r = ki[q, 2]
         col = ki[q, 3]
-        val = _kappa(ki[q, 0], rho, theta, kf) * kf[N_FIT + q]
+        val = _pick(ki[q, 0], k0, k1, k2) * kf[N_FIT + q]
         if col < N:
             work[r] += val * z[col]
         elif col == N:
@@ -404,13 +407,11 @@ def _fit_leader(fit, ki, s_prev, s_now, h):
 
     ``x_m(k) = f x_m(k-1) + g u_m(k-1)`` is exact (the leader holds ``u_m``), so ``f = e^{a_m h}``,
     ``g = (f - 1) b_m / a_m`` and ``b_m = g ln(f) / (h (f - 1))`` (``g / h`` as ``f -> 1``).  ``fit[6]``
-    holds ``b_m``, 0 until two samples have been fitted or when the fit gives no finite value.  The row of
-    ``ki`` with phase 2 names the channel of ``x_m``.
+    holds ``b_m``, 0 until two samples have been fitted or when the fit gives no finite value.  The first row
+    of ``ki``, when its phase is 2, names the channel of ``x_m``; otherwise no leader is fitted.
     """
-    for j in range(ki.shape[0]):
-        if ki[j, 1] != 2:
-            continue
-        ch = ki[j, 2]
+    if ki[0, 1] == 2:
+        ch = ki[0, 2]
         a = s_prev[ch]
         b = s_prev[2]                     # u_m(k-1)
         if a != 0.0 or b != 0.0:
@@ -431,7 +432,6 @@ def _fit_leader(fit, ki, s_prev, s_now, h):
         if fit[5] >= 2.0 and f > 0.0:
             bm = fit[1] * np.log(f) / (h * (f - 1.0)) if abs(f - 1.0) > 1e-12 else fit[1] / h
         fit[6] = bm if np.isfinite(bm) else 0.0
-        return
 
 
 @kernel

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from refmrac_ros.core.controller import AdaptiveController
+from refmrac_ros.core.kernels import N_FIT
 
 #: Default bound on the magnitude of any input sample.
 MAX_ABS_INPUT = 1e6
@@ -94,12 +95,12 @@ class SupervisedController:
         self.counters.samples += 1
         if ok:
             self.last_good[:] = meas
-            snap = (c.theta.copy(), c.rho.copy(), c.z.copy(), c.s_prev.copy(), c.P.copy(), c.kf.copy())
+            snap = (c.theta.copy(), c.rho.copy(), c.z.copy(), c.s_prev.copy(), c.P.copy(), c.kf[:N_FIT].copy())
             u = c.step_raw(meas, adapt=True)
             if math.isfinite(u) and np.all(np.isfinite(c.theta)) and math.isfinite(c.rho[0]):
                 self.u_last = u
             else:
-                c.theta[:], c.rho[:], c.z[:], c.s_prev[:], c.P[:], c.kf[:] = snap
+                c.theta[:], c.rho[:], c.z[:], c.s_prev[:], c.P[:], c.kf[:N_FIT] = snap   # kf's values after N_FIT are fixed
                 c.k -= 1
                 self.counters.nonfinite_u += 1
                 reason = "computed u not finite"
