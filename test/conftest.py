@@ -24,7 +24,15 @@ import tempfile  # noqa: E402
 from concurrent.futures import Future, ThreadPoolExecutor  # noqa: E402
 
 import pytest  # noqa: E402
-from helpers import BACKGROUND_JOBS, FIGURE_2_RECORDER_STOP_S, FIGURE_RUN_S, ROOT, node_of_run, refmrac_run  # noqa: E402
+from helpers import (  # noqa: E402
+    BACKGROUND_JOBS,
+    FIGURE_2_RECORDER_STOP_MAX_S,
+    FIGURE_2_RECORDER_STOP_S,
+    FIGURE_RUN_S,
+    ROOT,
+    node_of_run,
+    refmrac_run,
+)
 
 # Relative paths in the tests ("config/fig1.yaml") mean the repository's, from any working directory.
 os.chdir(ROOT)
@@ -58,7 +66,8 @@ def figure_runs(tmp_path_factory):
     Figure 1's run also has a probe subscribed to the four sample topics (``.probe``, the
     samples by topic, as :class:`refmrac_ros.ros.testing.Probe` keeps them): the run waits for it.
     Figure 2's run is 120 s (12,000 samples, more than the writers' history) and its recorder is
-    stopped for ``FIGURE_2_RECORDER_STOP_S`` once the run has started: the run must come out
+    stopped for ``FIGURE_2_RECORDER_STOP_S`` once the run has started (longer, until the follower
+    has paused for it): the run must come out
     complete and with the offline simulator's numbers all the same.
     """
     import signal
@@ -78,8 +87,16 @@ def figure_runs(tmp_path_factory):
             def stop_recorder(d=d):
                 pid = node_of_run(d, "recorder", timeout=120)
                 os.kill(pid, signal.SIGSTOP)
+                # A stopped recorder slows the writers (here from about 2,000 to 450 samples/s), so the
+                # follower can need about as long as the stop to get 5,000 samples ahead: keep the recorder
+                # stopped until the follower has paused for it, so the test does not race the wall clock.
+                start = time.monotonic()
+                log = d / "logs" / "follower.log"
                 try:
-                    time.sleep(FIGURE_2_RECORDER_STOP_S)
+                    while time.monotonic() - start < FIGURE_2_RECORDER_STOP_MAX_S and not (
+                            time.monotonic() - start >= FIGURE_2_RECORDER_STOP_S
+                            and "waiting for the recorder" in log.read_text(errors="replace")):
+                        time.sleep(0.1)
                 finally:
                     os.kill(pid, signal.SIGCONT)
 

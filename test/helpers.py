@@ -14,8 +14,10 @@ ROOT = Path(__file__).resolve().parents[1]
 #: Duration of each figure in the shared recorded runs (the ``figure_runs`` fixture): the report's
 #: numbers are compared with the simulator's over whatever the run covers.
 FIGURE_RUN_S = {"fig1": 30.0, "fig2": 120.0, "fig3": 30.0, "fig4": 30.0}
-#: Figure 2's figure run has its recorder stopped (SIGSTOP) this long once the run has started.
+#: Figure 2's figure run has its recorder stopped (SIGSTOP) this long once the run has started, and
+#: longer if need be, until the follower has paused for it (at most FIGURE_2_RECORDER_STOP_MAX_S).
 FIGURE_2_RECORDER_STOP_S = 12.0
+FIGURE_2_RECORDER_STOP_MAX_S = 60.0
 
 
 def refmrac_run(args: list[str], domain: int | None = None, *, timeout: float = 240, check: bool = True,

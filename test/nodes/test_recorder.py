@@ -263,7 +263,8 @@ cp -a {tmp_path}/disk/run {tmp_path}/copy
 
 
 def test_a_recorder_stopped_for_12_s_in_sim_mode_still_gives_a_complete_log(figure_runs):
-    """Sim mode waits for a stalled recorder: 12,000 samples (more than the writers' 10,000-deep history), 12 s stop.
+    """Sim mode waits for a stalled recorder: 12,000 samples (more than the writers' 10,000-deep history), a stop
+    of 12 s or more (until the follower has paused).
 
     The follower, which paces every node, pauses 5,000 samples ahead of the recorder's count (its
     ``record_window``), so the writers never drop a sample from their history; the orchestrator waits
