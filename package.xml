@@ -23,6 +23,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-setproctitle</exec_depend>
   <!-- pip-only (no rosdep key): numba, mcap, mcap-ros2-support; see requirements.txt -->
 
   <test_depend>python3-pytest</test_depend>

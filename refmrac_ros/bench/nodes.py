@@ -1,6 +1,6 @@
 """Node-set benchmarks: sim-mode real-time factor and wall-mode timing.
 
-Usage: ``scripts/bench nodes [--repeat 3] [--only sim|wall] [--config config/fig1.yaml]``.
+Usage: ``scripts/bench nodes [--repeat 3] [--only sim|wall|start] [--config config/fig1.yaml]``.
 Prints figures; never a test.
 
 * sim: the Section 6 scenario (Figure 1), 100 s at 100 Hz, 4 processes
@@ -8,13 +8,18 @@ Prints figures; never a test.
 * wall: 100 Hz for 20 s and 1 kHz for 10 s: samples missed by the controller
   and the spread of the sample period of the follower and the controller
   (from the header stamps seen by an outside subscriber).
+* start: ``refmrac-run`` end to end on 1 s of the scenario (start, discovery,
+  the run, the report without figures), with the nodes forked (the default)
+  and exec-started (``REFMRAC_START=exec``), interleaved.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import statistics
+import subprocess
 import tempfile
 import time
 from pathlib import Path
@@ -78,15 +83,35 @@ def bench_wall(rate: float, duration: float, rt_priority: int = 0) -> None:
               f"({st.size} samples)")
 
 
+def bench_start(repeat: int, config: str = "config/fig1.yaml") -> None:
+    times: dict[str, list[float]] = {"fork": [], "exec": []}
+    label = {"fork": "forked", "exec": "exec-started"}
+    exe = shutil.which("refmrac-run") or "refmrac-run"
+    for _ in range(repeat):
+        for how in times:
+            with tempfile.TemporaryDirectory() as d:
+                t0 = time.perf_counter()
+                subprocess.run([exe, config, "--clock", "sim", "--duration", "1", "--no-plots", "--quiet",
+                                "--out", f"{d}/run"], check=True, capture_output=True,
+                               env=dict(os.environ, REFMRAC_START=how))
+                times[how].append(time.perf_counter() - t0)
+    print(f"refmrac-run end to end, {config}, 1 s in sim mode (5 processes, recorded, report without figures), "
+          f"{repeat} runs each")
+    for how, t in times.items():
+        print(f"  nodes {label[how]:12s} median {statistics.median(t):6.2f} s   (best {min(t):.2f} s)")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="bench-nodes", description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--only", choices=("sim", "wall"), default=None)
+    ap.add_argument("--only", choices=("sim", "wall", "start"), default=None)
     ap.add_argument("--config", default="config/fig1.yaml", help="scenario of the sim-mode runs")
     args = ap.parse_args(argv)
     if args.only in (None, "sim"):
         bench_sim(args.repeat, config=args.config)
         bench_sim(args.repeat, record=True, config=args.config)
+    if args.only in (None, "start"):
+        bench_start(max(args.repeat, 5), config=args.config)
     if args.only in (None, "wall"):
         bench_wall(100.0, 20.0)
         bench_wall(1000.0, 10.0)

@@ -90,6 +90,10 @@ class Orchestrator:
         self.layout: RunLayout = layout_of(cfg, clock, record)
         self._check_participants()
         self.children: list[Child] = []
+        #: Fork the node processes (children.py). Only a process that has never had a ROS context may:
+        #: Fast DDS leaves threads behind after its shutdown. ``refmrac-run`` (main) sets it; an
+        #: orchestrator run inside another program (a test, a benchmark) starts its nodes with exec.
+        self.fork_nodes = False
         self.run_id = run_id or secrets.token_hex(6)     # in every sample, status and the start message
         # --roles: this side runs some of the nodes, another host the rest (issue #18).
         self.every_role = parse_roles(None, record)
@@ -171,13 +175,13 @@ class Orchestrator:
             inside = [n for n in nodes if n.role != "recorder"]
             args = [a for n in inside for a in ("--node", f"{n.role}:{n.namespace}")]
             self.children.append(start_child("container", params_file, logs, env, args, role="container",
-                                             nice=self.niceness("container")))
+                                             nice=self.niceness("container"), fork=self.fork_nodes))
             nodes = [n for n in nodes if n.role == "recorder"]
         for n in nodes:
             if n.role not in self.roles:
                 continue                        # the other side's (--roles)
             self.children.append(start_child(n.key, params_file, logs, env, role=n.role, namespace=n.namespace,
-                                             nice=self.niceness(n.role)))
+                                             nice=self.niceness(n.role), fork=self.fork_nodes))
 
     def _run(self) -> RunSummary:
         sc = self.sc
@@ -205,12 +209,14 @@ class Orchestrator:
         monitor = None
         interrupted = False
         try:
+            # The nodes first, forked before this process has a ROS context (fork_nodes), then the monitor:
+            # the nodes repeat their "ready" status until the start message, so none is missed.
+            self._start_children(params_file, logs, env)
             monitor = Monitor(lease.domain_id, self.expected_graph(), self.run_id)
             if self.split:
                 from refmrac_ros.ros.peer import Peer
 
                 self.peer = Peer(monitor.node, self.run_id, self.side, self.roles, scenario_hash(self.layout.params))
-            self._start_children(params_file, logs, env)
             self._await(monitor, summary)
         except KeyboardInterrupt:
             interrupted = True
@@ -644,6 +650,7 @@ def main(argv: list[str] | None = None) -> int:
                         progress=not args.quiet, expect_subscribers=args.expect_subscribers, params_extra=rt,
                         record_timeout=args.record_timeout, compose=args.compose, keep_going=args.keep_going,
                         roles=roles if split else None, run_id=args.run_id, peers=peers)
+    orch.fork_nodes = True          # this process has had no ROS context: the one run of refmrac-run
     with RunFolder(out, args.overwrite) as folder:      # held through the report too
         return _run_and_report(orch, folder, plots=not args.no_plots)
 

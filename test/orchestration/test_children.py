@@ -1,0 +1,96 @@
+"""How refmrac-run starts its node processes: forked where safe, else exec; the same processes either way."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers import node_of_run, refmrac_run
+
+from refmrac_ros.orchestration import children
+from refmrac_ros.orchestration.children import ForkedProcess, can_fork
+from refmrac_ros.record.mcapio import open_log
+from refmrac_ros.ros.cdr import decode_joint_state
+
+
+def _forked(code: int | None = None, sleep: float = 0.0) -> ForkedProcess:
+    pid = os.fork()
+    if pid == 0:
+        time.sleep(sleep)
+        os._exit(code or 0)
+    return ForkedProcess(pid)
+
+
+def test_a_forked_process_reports_its_exit_like_popen():
+    p = _forked(3)
+    assert p.wait(timeout=10) == 3 and p.poll() == 3 and p.returncode == 3
+    p = _forked(0, sleep=30)
+    assert p.poll() is None
+    with pytest.raises(subprocess.TimeoutExpired):
+        p.wait(timeout=0.05)
+    p.send_signal(signal.SIGKILL)
+    assert p.wait(timeout=10) == -signal.SIGKILL      # as Popen: minus the signal
+    p.send_signal(signal.SIGTERM)                     # ended: nothing is sent, nothing raised
+
+
+def test_no_fork_while_another_thread_runs_or_when_exec_is_asked(monkeypatch):
+    monkeypatch.delenv(children.START_ENV, raising=False)
+    assert can_fork() == (threading.active_count() == 1)    # (the suite's background jobs are threads)
+    stop = threading.Event()
+    t = threading.Thread(target=stop.wait)
+    t.start()
+    try:
+        assert not can_fork()            # a thread's locks would be copied held
+    finally:
+        stop.set()
+        t.join()
+    monkeypatch.setattr(threading, "active_count", lambda: 1)
+    assert can_fork()
+    monkeypatch.setenv(children.START_ENV, "exec")
+    assert not can_fork()
+
+
+def _u(folder: Path) -> np.ndarray:
+    return np.array([decode_joint_state(d)[2][0] for *_, d in open_log(folder / "run.mcap").messages(["/controller/u"])])
+
+
+@pytest.mark.ros
+def test_forked_nodes_are_the_exec_started_ones(tmp_path):
+    """Forked (the default) or exec-started, a sim-mode run gives the same log, bit for bit; a forked
+    node has its command line as its title and none of the orchestrator's files.
+    """
+    seen: dict = {}
+
+    def look(d: Path) -> None:
+        pid = node_of_run(d, "controller", timeout=120)
+        fds = {os.readlink(f"/proc/{pid}/fd/{f}") for f in os.listdir(f"/proc/{pid}/fd")}
+        seen.update(cmdline=Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode().strip(),
+                    fds=fds)
+
+    out = {}
+    for how in ("fork", "exec"):
+        d = tmp_path / how
+        t = threading.Thread(target=look, args=(d,)) if how == "fork" else None
+        if t:
+            t.start()
+        refmrac_run(["config/fig1.yaml", "--clock", "sim", "--duration", "10", "--out", d],
+                    env=dict(os.environ, REFMRAC_START=how))
+        if t:
+            t.join(timeout=60)
+        out[how] = _u(d)
+    assert out["fork"].size == 1000 and np.array_equal(out["fork"], out["exec"])
+    fork = tmp_path / "fork"
+    assert seen["cmdline"].endswith(f"-m refmrac_ros.nodes.controller --ros-args --params-file {fork}/params.yaml "
+                                    "-r __node:=controller"), seen["cmdline"]
+    # Not the run folder's lock or the domain's lease: only its log and what it opened itself.
+    assert not any(f.endswith(".lock") for f in seen["fds"]), seen["fds"]
+    assert str(fork / "logs" / "controller.log") in seen["fds"]
+    # The run's environment: the nodes met the monitor on the run's own domain (on another, no sample would flow).
+    assert json.loads((fork / "summary.json").read_text())["domain_id"] != 0
