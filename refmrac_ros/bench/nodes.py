@@ -83,9 +83,13 @@ def bench_wall(rate: float, duration: float, rt_priority: int = 0) -> None:
               f"({st.size} samples)")
 
 
-def bench_start(repeat: int, config: str = "config/fig1.yaml") -> None:
-    times: dict[str, list[float]] = {"fork": [], "exec": []}
-    label = {"fork": "forked", "exec": "exec-started"}
+#: How ``refmrac-run`` starts its nodes (``REFMRAC_START``), as the start benchmark names them.
+START_MODES = {"fork": "forked", "exec": "exec-started"}
+
+
+def start_times(repeat: int, config: str = "config/fig1.yaml") -> dict[str, list[float]]:
+    """End-to-end times (s) of ``refmrac-run`` on 1 s of ``config`` in sim mode, by :data:`START_MODES`, interleaved."""
+    times: dict[str, list[float]] = {how: [] for how in START_MODES}
     exe = shutil.which("refmrac-run") or "refmrac-run"
     for _ in range(repeat):
         for how in times:
@@ -95,10 +99,15 @@ def bench_start(repeat: int, config: str = "config/fig1.yaml") -> None:
                                 "--out", f"{d}/run"], check=True, capture_output=True,
                                env=dict(os.environ, REFMRAC_START=how))
                 times[how].append(time.perf_counter() - t0)
+    return times
+
+
+def bench_start(repeat: int, config: str = "config/fig1.yaml") -> None:
+    times = start_times(repeat, config)
     print(f"refmrac-run end to end, {config}, 1 s in sim mode (5 processes, recorded, report without figures), "
           f"{repeat} runs each")
     for how, t in times.items():
-        print(f"  nodes {label[how]:12s} median {statistics.median(t):6.2f} s   (best {min(t):.2f} s)")
+        print(f"  nodes {START_MODES[how]:12s} median {statistics.median(t):6.2f} s   (best {min(t):.2f} s)")
 
 
 def main(argv=None) -> int:

@@ -102,6 +102,14 @@ def node_speed(repeat: int = 3) -> list[str]:
         walls, rtf = sim_runs(sc, repeat, record)
         what = "5 (with the recorder)" if record else "4 (orchestrator, leader, follower, controller)"
         out.append(f"| {what} | {statistics.median(walls):.2f} | {statistics.median(rtf):.1f}x |")
+    from refmrac_ros.bench.nodes import START_MODES, start_times
+
+    runs = max(repeat, 5)
+    times = start_times(runs)
+    out += ["", f"`refmrac-run` end to end on 1 s of Figure 1 in sim mode (start, discovery, the run, the report "
+                f"without figures), median of {runs} runs, interleaved (`./scripts/bench nodes --only start`): "
+            + ", ".join(f"{statistics.median(t):.2f} s with the nodes {START_MODES[how]}" for how, t in times.items())
+            + " (`REFMRAC_START=exec`)."]
     return out
 
 
