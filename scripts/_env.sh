@@ -34,4 +34,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST
 unset ROS_LOCALHOST_ONLY
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 export MPLBACKEND=Agg
+# Keep the bytecode (in the tree's __pycache__, ignored by git): an environment that forbids it makes every
+# process compile the package again and pytest rewrite every test module's asserts again (3 s a session).
+unset PYTHONDONTWRITEBYTECODE
 cd "$ROOT"

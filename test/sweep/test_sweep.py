@@ -111,7 +111,7 @@ def test_a_local_dask_cluster_gives_the_same_table(forty, tmp_path):
 
 
 def test_ctrl_c_keeps_the_finished_rows_and_resume_completes_the_table(tmp_path):
-    raw = dict(SWEEP_40, name="long", runs=250, set={"duration": 2.0})      # 500 runs of 2 s: 5 parts
+    raw = dict(SWEEP_40, name="long", runs=250, set={"duration": 1.0})      # 500 runs of 1 s: 5 parts
     f = _write(tmp_path, raw)
     exe = tool("which", "refmrac-sweep").stdout.strip() or "refmrac-sweep"
     # Started as a script's `cmd &` starts it, with SIGINT ignored on entry (`trap '' INT`): the sweep must
