@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import node_of_run, refmrac_run
+from helpers import FIGURE_RUN_S, node_of_run, refmrac_run
 
 from refmrac_ros.orchestration import children
 from refmrac_ros.orchestration.children import ForkedProcess, can_fork
@@ -62,35 +62,38 @@ def _u(folder: Path) -> np.ndarray:
 
 
 @pytest.mark.ros
-def test_forked_nodes_are_the_exec_started_ones(tmp_path):
-    """Forked (the default) or exec-started, a sim-mode run gives the same log, bit for bit; a forked
-    node has its command line as its title and none of the orchestrator's files.
-    """
+def test_exec_started_nodes_give_the_forked_ones_log_bit_for_bit(figure_runs, tmp_path):
+    """Figure 1's figure run (refmrac-run: its nodes forked) and the same run exec-started: the same ``u``."""
+    d = tmp_path / "exec"
+    refmrac_run(["config/fig1.yaml", "--clock", "sim", "--duration", str(FIGURE_RUN_S["fig1"]), "--out", d],
+                env=dict(os.environ, REFMRAC_START="exec"))
+    forked = _u(figure_runs["fig1"][0])
+    assert forked.size == 3000 and np.array_equal(_u(d), forked)
+
+
+@pytest.mark.ros
+def test_a_forked_node_has_its_command_line_and_none_of_the_orchestrators_files(tmp_path):
     seen: dict = {}
 
     def look(d: Path) -> None:
         pid = node_of_run(d, "controller", timeout=120)
-        fds = {os.readlink(f"/proc/{pid}/fd/{f}") for f in os.listdir(f"/proc/{pid}/fd")}
-        seen.update(cmdline=Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode().strip(),
-                    fds=fds)
+        try:
+            seen["fds"] = {os.readlink(f"/proc/{pid}/fd/{f}") for f in os.listdir(f"/proc/{pid}/fd")}
+            seen["cmdline"] = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode().strip()
+        except OSError as exc:      # gone already: the assertions below say so
+            seen["error"] = repr(exc)
 
-    out = {}
-    for how in ("fork", "exec"):
-        d = tmp_path / how
-        t = threading.Thread(target=look, args=(d,)) if how == "fork" else None
-        if t:
-            t.start()
-        refmrac_run(["config/fig1.yaml", "--clock", "sim", "--duration", "10", "--out", d],
-                    env=dict(os.environ, REFMRAC_START=how))
-        if t:
-            t.join(timeout=60)
-        out[how] = _u(d)
-    assert out["fork"].size == 1000 and np.array_equal(out["fork"], out["exec"])
-    fork = tmp_path / "fork"
-    assert seen["cmdline"].endswith(f"-m refmrac_ros.nodes.controller --ros-args --params-file {fork}/params.yaml "
+    d = tmp_path / "wall"
+    t = threading.Thread(target=look, args=(d,))
+    t.start()
+    # Wall mode: the nodes live for the 3 s of the run after they have started.
+    refmrac_run(["config/fig1.yaml", "--clock", "wall", "--duration", "3", "--out", d, "--no-record"])
+    t.join(timeout=60)
+    assert "cmdline" in seen, seen
+    assert seen["cmdline"].endswith(f"-m refmrac_ros.nodes.controller --ros-args --params-file {d}/params.yaml "
                                     "-r __node:=controller"), seen["cmdline"]
     # Not the run folder's lock or the domain's lease: only its log and what it opened itself.
     assert not any(f.endswith(".lock") for f in seen["fds"]), seen["fds"]
-    assert str(fork / "logs" / "controller.log") in seen["fds"]
+    assert str(d / "logs" / "controller.log") in seen["fds"]
     # The run's environment: the nodes met the monitor on the run's own domain (on another, no sample would flow).
-    assert json.loads((fork / "summary.json").read_text())["domain_id"] != 0
+    assert json.loads((d / "summary.json").read_text())["domain_id"] != 0
