@@ -18,6 +18,7 @@ from __future__ import annotations
 import ctypes
 import importlib
 import io
+import logging
 import os
 import re
 import signal
@@ -150,11 +151,16 @@ def _node_child(mod, cmd: list[str], log_fd: int, env: dict, setup: Callable[[],
     except BaseException:   # noqa: BLE001 - the child must end here, with the error in its log
         traceback.print_exc()
     finally:
-        for stream in (sys.stdout, sys.stderr):
-            try:
+        # What the interpreter's exit would do, then leave without the orchestrator's exit handlers.
+        try:
+            for t in threading.enumerate():
+                if t is not threading.main_thread() and not t.daemon:
+                    t.join()
+            logging.shutdown()
+            for stream in (sys.stdout, sys.stderr):
                 stream.flush()
-            except Exception:   # noqa: BLE001
-                pass
+        except BaseException:   # noqa: BLE001 - the exit status is the node's
+            pass
         os._exit(code)
 
 
