@@ -66,7 +66,8 @@ def sim_table(sizes: list[int], duration: float, record: bool, echo: bool = Fals
     """Markdown lines: a row per formation, size and mode (``echo``: print each row as it comes)."""
     out = [f"Sim mode, 100 Hz, {duration:g} s per run" + (", recorded" if record else ", not recorded")
            + "; CPU and memory of the node processes (the recorder apart), read from `/proc` at the end of "
-             "the run: CPU includes each process's start (imports, kernel warm-up).", "",
+             "the run: CPU includes each process's start (imports, kernel warm-up: the benchmark runs its "
+             "orchestrator in-process, which exec-starts the nodes).", "",
            "| formation | N | mode | processes | real-time factor | node CPU (s) | peak RSS per process (MB) "
            "| total PSS (MB) |", "|---|---|---|---|---|---|---|---|"]
     if echo:
