@@ -139,11 +139,12 @@ def _node_child(mod, cmd: list[str], log_fd: int, env: dict, setup: Callable[[],
         os.environ.update(env)
         signal.signal(signal.SIGINT, signal.default_int_handler)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        # New text streams on the log: the inherited ones keep the orchestrator's buffering (sys.stdin
+        # needs none, it reads fd 0, now /dev/null).
         for fd, name in ((1, "stdout"), (2, "stderr")):
             raw = io.FileIO(fd, "w", closefd=False)
             setattr(sys, name, io.TextIOWrapper(raw, encoding="utf-8", errors="backslashreplace",
                                                 line_buffering=True, write_through=True))
-        sys.stdin = io.TextIOWrapper(io.FileIO(0, "r", closefd=False), encoding="utf-8")
         sys.argv = [mod.__file__ or cmd[2], *cmd[3:]]
         code = int(mod.main(sys.argv) or 0)
     except SystemExit as exc:

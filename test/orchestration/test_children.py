@@ -17,7 +17,7 @@ from helpers import FIGURE_RUN_S, node_of_run, refmrac_run
 from refmrac_ros.orchestration import children
 from refmrac_ros.orchestration.children import ForkedProcess, can_fork
 from refmrac_ros.record.mcapio import open_log
-from refmrac_ros.ros.cdr import decode_joint_state
+from refmrac_ros.report.report import read_series
 
 
 def _forked(code: int | None = None, sleep: float = 0.0) -> ForkedProcess:
@@ -58,7 +58,7 @@ def test_no_fork_while_another_thread_runs_or_when_exec_is_asked(monkeypatch):
 
 
 def _u(folder: Path) -> np.ndarray:
-    return np.array([decode_joint_state(d)[2][0] for *_, d in open_log(folder / "run.mcap").messages(["/controller/u"])])
+    return read_series(open_log(folder / "run.mcap"), "/controller/u").channel("u")
 
 
 @pytest.mark.ros
