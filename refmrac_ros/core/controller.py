@@ -82,6 +82,8 @@ class FilterBank:
     nz : ndarray of int64
         Where the matrices above are nonzero (:func:`sparsity`), so that the
         kernel skips the zeros; computed on construction.
+    nzv : ndarray, shape (2 nz.size,)
+        Their values, aligned with ``nz`` (:func:`sparse_values`); computed on construction.
     kinks : ndarray of int64, shape (n_k, 2)
         Ramp hold only: the measured signals whose slope jumps are removed at run time, as
         ``[source of kappa, channel]`` (:func:`slope_jumps`): :data:`KAPPA_RHO` (``kappa = rho``: ``y``
@@ -110,11 +112,13 @@ class FilterBank:
     Ku: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))
     Kp: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))
     nz: np.ndarray = field(init=False, repr=False, compare=False)
+    nzv: np.ndarray = field(init=False, repr=False, compare=False)
     ki: np.ndarray = field(init=False, repr=False, compare=False)
     kv: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "nz", sparsity(self.Phi, self.G0, self.G1, self.Cw, self.Dw, self.Cz))
+        object.__setattr__(self, "nzv", sparse_values(self.nz, self.Phi, self.G0, self.G1, self.Cw, self.Dw, self.Cz))
         parts = [(KAPPA_LEADER_FIT, 2, c, 0, 0.0) for kind, c in self.kinks if kind == KAPPA_LEADER_FIT]
         parts += [(self.kinks[k, 0], phase, r, c, M[k, r, c]) for phase, M in enumerate((self.Ku, self.Kp))
                   for k, r, c in zip(*np.nonzero(M), strict=True)]
@@ -154,6 +158,28 @@ def sparsity(Phi, G0, G1, Cw, Dw, Cz) -> np.ndarray:
         parts.append(np.concatenate([ptr, idx]))
     offsets = np.cumsum([5] + [p.size for p in parts[:-1]]).astype(np.int64)
     return np.concatenate([offsets] + parts)
+
+
+def sparse_values(nz, Phi, G0, G1, Cw, Dw, Cz) -> np.ndarray:
+    """The nonzero values of a filter bank, at the positions of their column indices in ``nz``.
+
+    ``v[p]`` is the value of the term whose column is ``nz[p]`` (``G0``'s for the pattern of
+    ``G0 | G1``), ``v[nz.size + p]`` that of ``G1``; everything else is 0.  The kernel then reads one
+    array in order instead of indexing a matrix by row and column per term (about a third faster,
+    measured), and the terms and their order are those of :func:`sparsity`, so the results are the same.
+    """
+    L = nz.size
+    v = np.zeros(2 * L)
+    for k, mats in enumerate(((Phi,), (G0, G1), (Cw,), (Cz,), (Dw,))):
+        o = int(nz[k])
+        rows = mats[0].shape[0]
+        ptr = nz[o:o + rows + 1]
+        cols = nz[o + rows + 1:o + rows + 1 + ptr[-1]]
+        r = np.repeat(np.arange(rows), np.diff(ptr))
+        at = o + rows + 1 + np.arange(ptr[-1])
+        for m, M in enumerate(mats):
+            v[m * L + at] = M[r, cols]
+    return v
 
 
 def check_partial_sizes(scheme: str, n: int, n_m: int, n_0: int, n_m0: int) -> tuple[int, int]:
@@ -557,8 +583,8 @@ class AdaptiveController:
         is not delayed by compilation; the controller's state is untouched.
         """
         kernels.controller_step(self.meas.copy(), self.z.copy(), self.s_prev.copy(), self.s_now.copy(),
-                                self.theta.copy(), self.rho.copy(), self.bank.Phi, self.bank.G0, self.bank.G1,
-                                self.bank.Cw, self.bank.Dw, self.bank.Cz, self.bank.cv, self.bank.nz, self.Gam,
+                                self.theta.copy(), self.rho.copy(),
+                                self.bank.Dw, self.bank.cv, self.bank.nz, self.bank.nzv, self.Gam,
                                 self.P.copy(), self.P0, float(self.gamma), float(self.sign_kp), self.h, 1, self.mods, self.omega.copy(),
                                 self.zeta.copy(), self.diag.copy(), 0, 0.0, self.work, self.bank.ki, self.kf.copy())
 
@@ -664,8 +690,7 @@ class AdaptiveController:
         Returns the computed ``theta^T omega``.
         """
         u = kernels.controller_step(meas, self.z, self.s_prev, self.s_now, self.theta, self.rho,
-                                    self.bank.Phi, self.bank.G0, self.bank.G1, self.bank.Cw, self.bank.Dw,
-                                    self.bank.Cz, self.bank.cv, self.bank.nz, self.Gam, self.P, self.P0,
+                                    self.bank.Dw, self.bank.cv, self.bank.nz, self.bank.nzv, self.Gam, self.P, self.P0,
                                     float(self.gamma),
                                     float(self.sign_kp), self.h, 1 if adapt and self.adaptive else 0, self.mods,
                                     self.omega, self.zeta, self.diag,

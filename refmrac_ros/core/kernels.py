@@ -126,7 +126,7 @@ def fit_state() -> np.ndarray:
 
 
 @kernel
-def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz, cv, nz,
+def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
                     Gam, P, P0, gam, sgn, h, adapt, mods, omega, zeta, diag, override, u_safe, work,
                     ki, kf):
     """One sample of the unified adaptive controller (Section 5).
@@ -144,12 +144,19 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
         Parameter estimate, updated in place by eq. (4.19) (forward Euler).
     rho : ndarray, shape (1,)
         Estimate of ``rho* = k_p``, updated by eq. (4.20).
-    Phi, G0, G1 : exact discretisation of the filter bank (G1 = 0 for ZOH).
-    Cw, Dw, Cz, cv : output maps to ``omega``, ``zeta`` and ``W_m[theta^T omega]``.
+    Dw : ndarray, shape (n_w, n_s)
+        ``omega = Cw z + Dw s`` (``n_w = n_theta``, or ``2 n_theta`` with the ramp hold's moment rows);
+        its columns of ``u`` and ``v`` are read directly, everything else through ``nz`` and ``nzv``.
+    cv : ndarray, shape (N,)
+        ``W_m[theta^T omega] = cv z``.
     nz : ndarray of int64
-        Nonzero patterns of ``Phi``, ``G0|G1``, ``Cw``, ``Cz``, ``Dw``
-        (:func:`refmrac_ros.core.controller.sparsity`); only those terms are
+        Nonzero patterns of the filter bank's ``Phi``, ``G0|G1``, ``Cw``, ``Cz``, ``Dw``
+        (``z_k = Phi z_{k-1} + G0 s_{k-1} + G1 s_k``, ``zeta = Cz z``;
+        :func:`refmrac_ros.core.controller.sparsity`); only those terms are
         added, in the order of the dense products, so the result is the same.
+    nzv : ndarray, shape (2 nz.size,)
+        Their values, aligned with ``nz`` (:func:`refmrac_ros.core.controller.sparse_values`): the
+        kernel reads one array in order instead of indexing each matrix by row and column.
     Gam : ndarray, shape (n_theta, n_theta)
         Adaptation gain ``Gamma = Gamma^T > 0`` (gradient law).
     P, P0 : ndarray, shape (n_theta + 1, n_theta + 1)
@@ -193,21 +200,23 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
     if nk > 0:
         _fit_leader(kf, ki, s_prev, s_now, h)
     tmp = work
+    L = nz.shape[0]
+    b_phi = o_phi + N + 1
+    b_g = o_g + N + 1
     for i in range(N):
         acc = 0.0
-        for q in range(nz[o_phi + i], nz[o_phi + i + 1]):
-            j = nz[o_phi + N + 1 + q]
-            acc += Phi[i, j] * z[j]
-        for q in range(nz[o_g + i], nz[o_g + i + 1]):
-            j = nz[o_g + N + 1 + q]
-            acc += G0[i, j] * s_prev[j] + G1[i, j] * s_now[j]
+        for q in range(b_phi + nz[o_phi + i], b_phi + nz[o_phi + i + 1]):
+            acc += nzv[q] * z[nz[q]]
+        for q in range(b_g + nz[o_g + i], b_g + nz[o_g + i + 1]):
+            j = nz[q]
+            acc += nzv[q] * s_prev[j] + nzv[L + q] * s_now[j]
         tmp[i] = acc
     if nk > 0:
         _kinks_update(tmp, z, s_prev, rho, theta, ki, kf)
     for i in range(N):
         z[i] = tmp[i]
     nt = theta.shape[0]
-    nw = Cw.shape[0]                   # n_theta, or 2 n_theta for the ramp hold (mean rows, then moment rows)
+    nw = Dw.shape[0]                   # n_theta, or 2 n_theta for the ramp hold (mean rows, then moment rows)
     if nk > 0:
         _kinks_predict(work, nw, z, s_now, rho, theta, ki, kf)
     u = 0.0
@@ -215,8 +224,9 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
     dr = 0.0
     tz = 0.0
     zz = 0.0
+    b_z = o_z + nt + 1
     for i in range(nt):
-        acc, cu, cr = _regressor_row(Cw, Dw, nz, o_w, o_d, i, z, s_now, theta[i])
+        acc, cu, cr = _regressor_row(nz, nzv, o_w, o_d, nw, i, z, s_now, theta[i])
         if nk > 0:
             acc += work[i]
             cu += theta[i] * work[nw + i]
@@ -224,16 +234,15 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
         du += cu
         dr += cr
         accz = 0.0
-        for q in range(nz[o_z + i], nz[o_z + i + 1]):
-            j = nz[o_z + nt + 1 + q]
-            accz += Cz[i, j] * z[j]
+        for q in range(b_z + nz[o_z + i], b_z + nz[o_z + i + 1]):
+            accz += nzv[q] * z[nz[q]]
         omega[i] = acc
         zeta[i] = accz
         u += theta[i] * acc
         tz += theta[i] * accz
         zz += accz * accz
     if nw > nt:
-        u = _ramp_solve(z, s_prev, s_now, theta, Cw, Dw, nz, o_w, o_d, u, du, dr, omega, work, nk)
+        u = _ramp_solve(z, s_prev, s_now, theta, Dw, nz, nzv, o_w, o_d, u, du, dr, omega, work, nk)
     elif du != 0.0:
         # The sampled design's omega_hat depends on the u it sets (its prediction over the coming period
         # holds u_k): u = theta^T (omega_0 + d u), solved exactly; d = O(h). Far from theta* (theta^T d
@@ -270,27 +279,28 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz,
 
 
 @kernel
-def _regressor_row(Cw, Dw, nz, o_w, o_d, r, z, s_now, theta_i):
+def _regressor_row(nz, nzv, o_w, o_d, nw, r, z, s_now, theta_i):
     """Row ``r`` of ``Cw z + Dw s`` (nonzeros only), and ``theta_i`` times its coefficients of ``u`` and of the ramp's rise.
 
     The columns of ``u`` and ``v`` in ``Dw`` are the sampled design's coefficients of the ``u_k`` (and, with the
     ramp hold, the ``delta_k``) being set; ``s_now[0] = s_now[1] = 0`` while the step predicts, so they add nothing
-    to the row.  The continuous design has neither column.
+    to the row.  The continuous design has neither column.  ``nz[o_w:]`` and ``nz[o_d:]`` are the patterns of
+    ``Cw`` and ``Dw`` (``nw`` rows each), ``nzv`` their values.
     """
-    nw = Cw.shape[0]
     acc = 0.0
     cu = 0.0
     cr = 0.0
-    for q in range(nz[o_w + r], nz[o_w + r + 1]):
-        j = nz[o_w + nw + 1 + q]
-        acc += Cw[r, j] * z[j]
-    for q in range(nz[o_d + r], nz[o_d + r + 1]):
-        j = nz[o_d + nw + 1 + q]
-        acc += Dw[r, j] * s_now[j]
+    b_w = o_w + nw + 1
+    for q in range(b_w + nz[o_w + r], b_w + nz[o_w + r + 1]):
+        acc += nzv[q] * z[nz[q]]
+    b_d = o_d + nw + 1
+    for q in range(b_d + nz[o_d + r], b_d + nz[o_d + r + 1]):
+        j = nz[q]
+        acc += nzv[q] * s_now[j]
         if j == 0:
-            cu = theta_i * Dw[r, 0]
+            cu = theta_i * nzv[q]
         elif j == 1:
-            cr = theta_i * Dw[r, 1]
+            cr = theta_i * nzv[q]
     return acc, cu, cr
 
 
@@ -300,7 +310,7 @@ MIN_RAMP_DET = 0.5
 
 
 @kernel
-def _ramp_solve(z, s_prev, s_now, theta, Cw, Dw, nz, o_w, o_d, mean0, du, dr, omega, work, nk):
+def _ramp_solve(z, s_prev, s_now, theta, Dw, nz, nzv, o_w, o_d, mean0, du, dr, omega, work, nk):
     """``(u_k, delta_k)`` of the ramp hold ``u(t) = u_k + delta_k (t - t_k) / h`` (:func:`~refmrac_ros.core.sampled.ramp_maps`).
 
     The mean and the scaled first moment of ``v = theta^T omega`` predicted over the coming period are
@@ -322,7 +332,7 @@ def _ramp_solve(z, s_prev, s_now, theta, Cw, Dw, nz, o_w, o_d, mean0, du, dr, om
     mu = 0.0
     mr = 0.0
     for i in range(nt):
-        acc, cu, cr = _regressor_row(Cw, Dw, nz, o_w, o_d, nt + i, z, s_now, theta[i])
+        acc, cu, cr = _regressor_row(nz, nzv, o_w, o_d, nw, nt + i, z, s_now, theta[i])
         if nk > 0:
             acc += work[nt + i]
             cu += theta[i] * work[nw + nt + i]

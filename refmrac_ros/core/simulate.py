@@ -130,7 +130,7 @@ def _output_after(x, Phi, Gam, Gam1, c, u, delta):
 
 @kernel(inline=False)
 def _loop(N, vm, ny, nym, du, cond, xp, Php, Gp, cp, xm, Phm, Gm, cm, k1m, n, n_m, C0, Cm0,
-          meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz, cv, nz, Gam, P, P0, gam, sgn, h, adapt, mods,
+          meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv, Gam, P, P0, gam, sgn, h, adapt, mods,
           omega, zeta, diag, work, out, th_out, Phb, Gpb, Phmb, Gmb, ramp, Gp1, Gpb1, ki, kf):
     M = Phb.shape[0]
     R = z.shape[0] - 1
@@ -154,7 +154,7 @@ def _loop(N, vm, ny, nym, du, cond, xp, Php, Gp, cp, xm, Phm, Gm, cm, k1m, n, n_
         for i in range(theta.shape[0]):
             th_out[k, i] = theta[i]
         out[k, 7] = rho[0]
-        kernels.controller_step(meas, z, s_prev, s_now, theta, rho, Phi, G0, G1, Cw, Dw, Cz, cv, nz,
+        kernels.controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
                                 Gam, P, P0, gam, sgn, h, adapt, mods, omega, zeta, diag, 0, 0.0, work, ki, kf)
         u = diag[kernels.D_U]
         out[k, 0] = y
@@ -256,7 +256,7 @@ def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps
         Phb, Gpb, Gpb1 = _between_maps(plant.segments[plant.current_segment][4], h, between, plant.ramp)
         _loop(e - a, vm[a:e], ny[a:e], nym[a:e], du[a:e], cond, plant.x, plant.Phi, plant.Gam, plant.c, leader.x,
               leader.Phi, leader.Gam, leader.c, leader.k_1m, c.n, c.n_m, C0, Cm0, c.meas, c.z, c.s_prev, c.s_now, c.theta,
-              c.rho, b.Phi, b.G0, b.G1, b.Cw, b.Dw, b.Cz, b.cv, b.nz, c.Gam, c.P, c.P0, float(c.gamma), float(c.sign_kp), h, adapt,
+              c.rho, b.Dw, b.cv, b.nz, b.nzv, c.Gam, c.P, c.P0, float(c.gamma), float(c.sign_kp), h, adapt,
               c.mods, c.omega, c.zeta, c.diag, work, out[a:e], th[a:e], Phb, Gpb, Phmb, Gmb, plant.ramp, plant.Gam1, Gpb1,
               b.ki, c.kf)
     wall = time.perf_counter() - start

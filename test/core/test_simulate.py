@@ -109,3 +109,25 @@ def test_python_step_path_equals_compiled_loop():
     assert np.max(np.abs(np.array(us) - ref.u)) <= 1e-12
     assert np.max(np.abs(ctrl.theta - ref_ctrl.theta)) <= 1e-12 * np.max(np.abs(ctrl.theta))
     assert ctrl.rho[0] == pytest.approx(ref_ctrl.rho[0], rel=1e-12)
+
+
+@pytest.mark.parametrize("design,u_hold", [("continuous", "zoh"), ("sampled", "zoh"), ("sampled", "ramp")])
+@pytest.mark.parametrize("scheme", ["sf_xm", "of_ym"])
+def test_packed_values_are_the_banks_matrices(design, u_hold, scheme):
+    # The kernel reads every term of its products from (nz, nzv), not from the matrices: unpacking them must give
+    # each matrix back exactly (every nonzero in its row, at its column, and nothing else).
+    from refmrac_ros.core.controller import sparse_values, sparsity
+    raw = load_scenario("config/fig1.yaml").raw
+    sc = scenario_from_dict(dict(raw, scheme=scheme, controller=dict(raw["controller"], design=design, u_hold=u_hold)))
+    b = sc.make_controller().bank
+    nz, nzv = b.nz, b.nzv
+    assert np.array_equal(nz, sparsity(b.Phi, b.G0, b.G1, b.Cw, b.Dw, b.Cz))
+    assert np.array_equal(nzv, sparse_values(nz, b.Phi, b.G0, b.G1, b.Cw, b.Dw, b.Cz))
+    for k, mats in enumerate(((b.Phi,), (b.G0, b.G1), (b.Cw,), (b.Cz,), (b.Dw,))):
+        o, rows = int(nz[k]), mats[0].shape[0]
+        for m, M in enumerate(mats):
+            back = np.zeros_like(M)
+            for i in range(rows):
+                for p in range(o + rows + 1 + nz[o + i], o + rows + 1 + nz[o + i + 1]):
+                    back[i, nz[p]] = nzv[m * nz.size + p]
+            assert np.array_equal(back, M), (k, m)
