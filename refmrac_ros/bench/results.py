@@ -10,15 +10,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import itertools
 import os
 import platform
 import statistics
 import time
 from pathlib import Path
 
-from refmrac_ros.bench.sim import DESIGN_HOLDS
-from refmrac_ros.config import load_scenario, scenario_from_dict
+from refmrac_ros.bench.sim import STEPS, design_rates
+from refmrac_ros.config import load_scenario
 from refmrac_ros.core.schemes import SCHEMES
 from refmrac_ros.core.simulate import simulate
 
@@ -59,34 +58,15 @@ def discretisation() -> list[str]:
     return out
 
 
-def simulator_speed(repeat: int = 5) -> list[str]:
+def simulator_speed(repeat: int = 7) -> list[str]:
     out = ["## Offline simulator speed", "",
-           f"Figure 1, 10,000 steps, one core, median of {repeat} runs (closed loop only; `./scripts/bench sim`).", "",
-           "| design | law | parameters | filter states | steps/s |", "|---|---|---|---|---|"]
-    cores = os.sched_getaffinity(0) if hasattr(os, "sched_setaffinity") else None
-    if cores is not None:
-        os.sched_setaffinity(0, {sorted(cores)[0]})
-    try:
-        return _simulator_rows(out, repeat)
-    finally:
-        if cores is not None:
-            os.sched_setaffinity(0, cores)   # the node runs after this use every core (children inherit it)
-
-
-def _simulator_rows(out: list[str], repeat: int) -> list[str]:
-    base = load_scenario("config/fig1.yaml")
-    ls = scenario_from_dict(dict(base.raw, controller=dict(base.raw["controller"], law="least_squares"))).law
-    for (design, u_hold), law in itertools.product(DESIGN_HOLDS, (base.law, ls)):
-        sc = dataclasses.replace(base, controller_design=design, law=law, u_hold=u_hold)
-        simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), 10)   # compile or load the cache
-        rates = []
-        for _ in range(repeat):
-            c = sc.make_controller()
-            r = simulate(sc.make_leader(), sc.make_plant(), c, sc.steps)
-            rates.append(r.steps / r.wall_time)
-        label = f"{design}, ramp hold" if u_hold == "ramp" else design
-        out.append(f"| {label} | {law.kind} | {c.n_theta} | {c.bank.Phi.shape[0]} | "
-                   f"{statistics.median(rates):,.0f} |")
+           f"Figure 1 continued to 1,000 s ({STEPS:,} steps), one core, median of {repeat} interleaved runs "
+           "(closed loop only; `./scripts/bench sim`).", "",
+           "| design | law | parameters | filter states | steps/s | of the continuous design's |", "|---|---|---|---|---|---|"]
+    rates = design_rates(repeat=repeat)
+    cont = {r.law: r.loop for r in rates if r.design == "continuous"}
+    for r in rates:
+        out.append(f"| {r.label} | {r.law} | {r.n_theta} | {r.states} | {r.loop:,.0f} | {r.loop / cont[r.law]:.2f} |")
     return out
 
 

@@ -1,6 +1,10 @@
 """Offline simulator speed on the Section 6 scenario (steps per second, one core).
 
-Usage: ``scripts/bench sim [--config config/fig1.yaml] [--repeat 5]``
+Usage: ``scripts/bench sim [--config config/fig1.yaml] [--repeat 7] [--steps 100000]``
+
+Every design runs with both adaptive laws.  The runs are interleaved (one of each case per round), so that a
+change in the machine's speed during the benchmark falls on every case alike, and long enough (100,000 steps,
+Figure 1 continued to 1,000 s) that the timer and the caches do not count.
 """
 
 from __future__ import annotations
@@ -11,42 +15,80 @@ import itertools
 import os
 import statistics
 import time
+from typing import NamedTuple
 
 from refmrac_ros.config import load_scenario, scenario_from_dict
 from refmrac_ros.core.simulate import simulate
 
 #: The designs whose speed the benchmarks print: (``controller.design``, ``controller.u_hold``).
 DESIGN_HOLDS = (("continuous", "zoh"), ("sampled", "zoh"), ("sampled", "ramp"))
+#: Steps per run: Figure 1 at 100 Hz continued to 1,000 s.
+STEPS = 100_000
+
+
+class Rate(NamedTuple):
+    """The measured speed of one design and law."""
+
+    design: str
+    u_hold: str
+    law: str
+    n_theta: int
+    states: int
+    loop: float       #: median steps/s of the closed loop alone
+    best: float       #: best steps/s of the closed loop alone
+    total: float      #: median steps/s with the set-up (design, filter bank, the run's arrays)
+
+    @property
+    def label(self) -> str:
+        return f"{self.design}, ramp hold" if self.u_hold == "ramp" else self.design
+
+
+def design_rates(config: str = "config/fig1.yaml", repeat: int = 7, steps: int = STEPS) -> list[Rate]:
+    """Steps/s of every design of :data:`DESIGN_HOLDS` with the gradient and the least-squares law, on one core."""
+    cores = os.sched_getaffinity(0) if hasattr(os, "sched_setaffinity") else None
+    if cores is not None:
+        os.sched_setaffinity(0, {sorted(cores)[0]})   # one core
+    try:
+        base = load_scenario(config)
+        least_squares = scenario_from_dict(dict(base.raw, controller=dict(base.raw["controller"],
+                                                                          law="least_squares"))).law
+        cases = [dataclasses.replace(base, controller_design=design, law=law, u_hold=u_hold)
+                 for (design, u_hold), law in itertools.product(DESIGN_HOLDS, (base.law, least_squares))]
+        for sc in cases:
+            simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), 10)   # compile or load the cache
+        loop: list[list[float]] = [[] for _ in cases]
+        total: list[list[float]] = [[] for _ in cases]
+        for _ in range(repeat):
+            for i, sc in enumerate(cases):
+                t0 = time.perf_counter()
+                r = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), steps)
+                total[i].append(steps / (time.perf_counter() - t0))
+                loop[i].append(steps / r.wall_time)
+        c = [sc.make_controller() for sc in cases]
+        return [Rate(sc.controller_design, sc.u_hold, sc.law.kind, ci.n_theta, ci.bank.Phi.shape[0],
+                     statistics.median(lo), max(lo), statistics.median(to))
+                for sc, ci, lo, to in zip(cases, c, loop, total, strict=True)]
+    finally:
+        if cores is not None:
+            os.sched_setaffinity(0, cores)   # what runs after this uses every core again (children inherit it)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="bench-sim", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="config/fig1.yaml")
-    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--steps", type=int, default=STEPS)
     args = ap.parse_args(argv)
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})  # one core
-    base = load_scenario(args.config)
-    least_squares = scenario_from_dict(dict(base.raw, controller=dict(base.raw["controller"],
-                                                                      law="least_squares"))).law
-    for (design, u_hold), law in itertools.product(DESIGN_HOLDS, (base.law, least_squares)):
-        sc = dataclasses.replace(base, controller_design=design, law=law, u_hold=u_hold)
-        simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), 10)  # compile or load the cache
-        loop_rates, total_rates = [], []
-        for _ in range(args.repeat):
-            t0 = time.perf_counter()
-            c = sc.make_controller()
-            r = simulate(sc.make_leader(), sc.make_plant(), c, sc.steps)
-            total = time.perf_counter() - t0
-            loop_rates.append(r.steps / r.wall_time)
-            total_rates.append(r.steps / total)
-        hold = ", ramp hold" if u_hold == "ramp" else ""
-        print(f"offline simulator, scenario {sc.name} ({sc.scheme}, {design} design{hold}, {law.kind} law, "
-              f"{c.n_theta} parameters, {c.bank.Phi.shape[0]} filter states), {sc.steps} steps, one core, {args.repeat} runs")
-        print(f"  closed loop only         median {statistics.median(loop_rates):>12,.0f} steps/s  "
-              f"(best {max(loop_rates):,.0f})")
-        print(f"  with set-up (design etc) median {statistics.median(total_rates):>12,.0f} steps/s")
-    print(f"  target                   {100_000:>19,} steps/s")
+    rates = design_rates(args.config, args.repeat, args.steps)
+    print(f"offline simulator, {args.config}, {args.steps:,} steps per run, one core, {args.repeat} interleaved runs")
+    for r in rates:
+        print(f"  {r.label:<25} {r.law:<14} {r.n_theta} parameters, {r.states} filter states: "
+              f"closed loop median {r.loop:>10,.0f} steps/s (best {r.best:,.0f}), with set-up {r.total:,.0f}")
+    cont = {r.law: r.loop for r in rates if r.design == "continuous"}
+    for r in rates:
+        if r.design != "continuous":
+            print(f"  {r.label} / continuous, {r.law}: {r.loop / cont[r.law]:.2f} of the continuous design's steps/s")
+    print(f"  target {100_000:,} steps/s")
     return 0
 
 

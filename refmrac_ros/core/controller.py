@@ -82,7 +82,7 @@ class FilterBank:
     nz : ndarray of int64
         Where the matrices above are nonzero (:func:`sparsity`), so that the
         kernel skips the zeros; computed on construction.
-    nzv : ndarray, shape (2 nz.size,)
+    nzv : ndarray, shape (8 nz.size,)
         Their values, aligned with ``nz`` (:func:`sparse_values`); computed on construction.
     kinks : ndarray of int64, shape (n_k, 2)
         Ramp hold only: the measured signals whose slope jumps are removed at run time, as
@@ -117,8 +117,9 @@ class FilterBank:
     kv: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "nz", sparsity(self.Phi, self.G0, self.G1, self.Cw, self.Dw, self.Cz))
-        object.__setattr__(self, "nzv", sparse_values(self.nz, self.Phi, self.G0, self.G1, self.Cw, self.Dw, self.Cz))
+        object.__setattr__(self, "nz", sparsity(self.Phi, self.G0, self.G1, self.Cw, self.Dw, self.Cz, self.cv))
+        object.__setattr__(self, "nzv", sparse_values(self.nz, self.Phi, self.G0, self.G1, self.Cw, self.Dw, self.Cz,
+                                                      self.cv))
         parts = [(KAPPA_LEADER_FIT, 2, c, 0, 0.0) for kind, c in self.kinks if kind == KAPPA_LEADER_FIT]
         parts += [(self.kinks[k, 0], phase, r, c, M[k, r, c]) for phase, M in enumerate((self.Ku, self.Kp))
                   for k, r, c in zip(*np.nonzero(M), strict=True)]
@@ -138,47 +139,88 @@ class FilterBank:
         return self.Cw.shape[0] > self.Cz.shape[0]
 
 
-def sparsity(Phi, G0, G1, Cw, Dw, Cz) -> np.ndarray:
-    """Nonzero pattern of a filter bank, row by row, for :func:`kernels.controller_step`.
+#: Rows per slice of :func:`sparsity`: the kernel keeps one slice's rows in four accumulators, which the compiler
+#: puts in one vector register (four doubles, AVX2).
+SLICE = 4
+#: The cost model the slicing minimises (ns per slice, and per column, of a one-row and of a wider slice; measured
+#: orders of magnitude on these machines): a wider slice costs more per column but does up to four rows at once.
+SLICE_COST = ((3.0, 1.0), (5.0, 1.3))
+#: The products that add to another's rows (``G0, G1`` to ``Phi``'s, ``Dw`` to ``Cw``'s).
+KERNEL_ADDS = (1, 4)
 
-    Five row-compressed patterns packed into one int64 array: the columns of
-    ``Phi``, of ``G0`` or ``G1``, of ``Cw``, of ``Cz`` and of ``Dw``.  The
-    first 5 entries are the offsets of the five patterns; each pattern is
-    ``rows + 1`` pointers followed by the column indices, ascending (the
-    kernel then adds the same nonzero terms in the same order as a dense
-    product, so results are bit for bit those of the dense step).  ``Cw``
-    and ``Cz`` have patterns of their own: the sampled design's ``Cw`` is
-    four times denser than ``Cz``, and a shared pattern multiplied the zeros.
+
+def _slices(rows: np.ndarray) -> list[tuple[int, int, np.ndarray]]:
+    """Consecutive rows of the boolean pattern ``rows`` in slices ``(r0, r1, columns)``, every row in exactly one,
+    of least total :data:`SLICE_COST` (a dynamic programme over the rows).
     """
-    parts = []
-    for rows in ((Phi != 0), (G0 != 0) | (G1 != 0), (Cw != 0), (Cz != 0), (Dw != 0)):
-        ptr = np.zeros(rows.shape[0] + 1, dtype=np.int64)
-        ptr[1:] = np.cumsum(rows.sum(axis=1))
-        idx = np.nonzero(rows)[1].astype(np.int64)  # row-major, so row by row, columns ascending
-        parts.append(np.concatenate([ptr, idx]))
-    offsets = np.cumsum([5] + [p.size for p in parts[:-1]]).astype(np.int64)
-    return np.concatenate([offsets] + parts)
+    n = rows.shape[0]
+    best = [0.0] + [np.inf] * n
+    back = [0] * (n + 1)
+    for i in range(1, n + 1):
+        for j in range(max(0, i - SLICE), i):
+            fixed, per_col = SLICE_COST[i - j > 1]
+            c = best[j] + fixed + per_col * int(rows[j:i].any(axis=0).sum())
+            if c < best[i]:
+                best[i], back[i] = c, j
+    out = []
+    i = n
+    while i > 0:
+        j = back[i]
+        out.append((j, i, np.flatnonzero(rows[j:i].any(axis=0))))
+        i = j
+    return out[::-1]
 
 
-def sparse_values(nz, Phi, G0, G1, Cw, Dw, Cz) -> np.ndarray:
-    """The nonzero values of a filter bank, at the positions of their column indices in ``nz``.
+def sparsity(Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
+    """Where a filter bank's products have terms, in slices of rows, for :func:`kernels.controller_step`.
 
-    ``v[p]`` is the value of the term whose column is ``nz[p]`` (``G0``'s for the pattern of
-    ``G0 | G1``), ``v[nz.size + p]`` that of ``G1``; everything else is 0.  The kernel then reads one
-    array in order instead of indexing a matrix by row and column per term (about a third faster,
-    measured), and the terms and their order are those of :func:`sparsity`, so the results are the same.
+    Six products (``Phi``, ``G0`` and ``G1`` together, ``Cw``, ``Cz``, ``Dw``, ``cv`` as one row) packed into one
+    int64 array: entry ``k`` (``k < 6``) is where product ``k``'s table starts; a table is the number of slices
+    (the slices cover every row, except that those of ``G`` and ``Dw`` without columns are left out),
+    then per slice ``[r0, rows, q0, q1]``: the slice covers rows ``r0 .. r0 + rows - 1`` (at most :data:`SLICE`)
+    and the columns ``nz[q0:q1]``, ascending, where any of its rows has a nonzero.  The kernel adds each row's
+    terms in ascending column order, as a dense product does; a zero inside a slice adds an exact zero, so the
+    results are bit for bit those of the dense step.  Entries 6 and 7 point to the rows of ``Dw`` with a
+    coefficient of ``u`` and of ``v`` (the sampled design's; none in the continuous design), as
+    ``[count, rows...]``, and entry 8 to the rows with either, ascending.
+    """
+    tables, cols = [], []
+    head = 9
+    for k, rows in enumerate(((Phi != 0), (G0 != 0) | (G1 != 0), (Cw != 0), (Cz != 0), (Dw != 0), (np.atleast_2d(cv) != 0))):
+        # G and Dw add to what Phi and Cw wrote, so their empty slices are left out; the others write every row
+        tables.append([(r0, r1 - r0, c) for r0, r1, c in _slices(rows) if c.size or k not in KERNEL_ADDS])
+    lists = [np.flatnonzero(Dw[:, 0]), np.flatnonzero(Dw[:, 1]), np.flatnonzero((Dw[:, 0] != 0) | (Dw[:, 1] != 0))]
+    size = head + sum(1 + 4 * len(t) for t in tables) + sum(1 + r.size for r in lists)
+    out = [0] * head
+    at = size
+    for k, t in enumerate(tables):
+        out[k] = len(out)
+        out.append(len(t))
+        for r0, nr, c in t:
+            out += [r0, nr, at, at + c.size]
+            cols.append(c)
+            at += c.size
+    for k, r in enumerate(lists):
+        out[6 + k] = len(out)
+        out += [r.size, *r.tolist()]
+    return np.concatenate([np.array(out, dtype=np.int64)] + [c.astype(np.int64) for c in cols])
+
+
+def sparse_values(nz, Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
+    """The values of :func:`sparsity`'s slices: ``v[4 q + l]`` is row ``r0 + l``'s coefficient of column ``nz[q]``
+    (0 where the row has none, and past the slice's rows), ``v[4 nz.size + 4 q + l]`` the same for ``G1``.
+
+    The kernel reads one array in order instead of indexing each matrix by row and column.
     """
     L = nz.size
-    v = np.zeros(2 * L)
-    for k, mats in enumerate(((Phi,), (G0, G1), (Cw,), (Cz,), (Dw,))):
+    v = np.zeros(2 * SLICE * L)
+    for k, mats in enumerate(((Phi,), (G0, G1), (Cw,), (Cz,), (Dw,), (np.atleast_2d(cv),))):
         o = int(nz[k])
-        rows = mats[0].shape[0]
-        ptr = nz[o:o + rows + 1]
-        cols = nz[o + rows + 1:o + rows + 1 + ptr[-1]]
-        r = np.repeat(np.arange(rows), np.diff(ptr))
-        at = o + rows + 1 + np.arange(ptr[-1])
-        for m, M in enumerate(mats):
-            v[m * L + at] = M[r, cols]
+        for g in range(int(nz[o])):
+            r0, nr, q0, q1 = (int(x) for x in nz[o + 1 + 4 * g:o + 5 + 4 * g])
+            for m, M in enumerate(mats):
+                for q in range(q0, q1):
+                    v[m * SLICE * L + SLICE * q:m * SLICE * L + SLICE * q + nr] = M[r0:r0 + nr, nz[q]]
     return v
 
 

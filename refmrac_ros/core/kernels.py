@@ -108,8 +108,10 @@ def leader_input(x_m, k_1m, v_m):
 
 
 def work_size(N: int, n_theta: int) -> int:
-    """Length of :func:`controller_step`'s scratch array for ``N`` filter states and ``n_theta`` parameters."""
-    return max(N, 6 * (n_theta + 1))
+    """Length of :func:`controller_step`'s scratch array for ``N`` filter states and ``n_theta`` parameters
+    (the regressor rows, up to ``2 n_theta`` of them, after the ``6 (n_theta + 1)`` the other steps use).
+    """
+    return max(N, 6 * (n_theta + 1) + 2 * n_theta)
 
 
 #: Length of the leader fit's state (:func:`_fit_leader`): ``[f, g, P_00, P_01, P_11, samples, b_m]``.
@@ -195,22 +197,12 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
     s_now[0] = 0.0
     s_now[1] = 0.0
     N = z.shape[0]
-    o_phi, o_g, o_w, o_z, o_d = nz[0], nz[1], nz[2], nz[3], nz[4]
     nk = ki.shape[0]
     if nk > 0:
         _fit_leader(kf, ki, s_prev, s_now, h)
     tmp = work
-    L = nz.shape[0]
-    b_phi = o_phi + N + 1
-    b_g = o_g + N + 1
-    for i in range(N):
-        acc = 0.0
-        for q in range(b_phi + nz[o_phi + i], b_phi + nz[o_phi + i + 1]):
-            acc += nzv[q] * z[nz[q]]
-        for q in range(b_g + nz[o_g + i], b_g + nz[o_g + i + 1]):
-            j = nz[q]
-            acc += nzv[q] * s_prev[j] + nzv[L + q] * s_now[j]
-        tmp[i] = acc
+    _sliced(nz, nzv, P_PHI, z, tmp, True)              # tmp = Phi z, then + G0 s_prev + G1 s_now, row by row
+    _sliced_pair(nz, nzv, P_G, s_prev, s_now, tmp)
     if nk > 0:
         _kinks_update(tmp, z, s_prev, rho, theta, ki, kf)
     for i in range(N):
@@ -219,41 +211,48 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
     nw = Dw.shape[0]                   # n_theta, or 2 n_theta for the ramp hold (mean rows, then moment rows)
     if nk > 0:
         _kinks_predict(work, nw, z, s_now, rho, theta, ki, kf)
+    rows = work[regressor_offset(nt):regressor_offset(nt) + nw]
+    _sliced(nz, nzv, P_CW, z, rows, True)             # the regressor rows Cw z + Dw s
+    _sliced(nz, nzv, P_DW, s_now, rows, False)
+    _sliced(nz, nzv, P_CZ, z, zeta, True)
     u = 0.0
     du = 0.0
     dr = 0.0
     tz = 0.0
     zz = 0.0
-    b_z = o_z + nt + 1
     for i in range(nt):
-        acc, cu, cr = _regressor_row(nz, nzv, o_w, o_d, nw, i, z, s_now, theta[i])
+        acc = rows[i]
         if nk > 0:
+            cu, cr = _u_coefficients(Dw, i, theta[i])
             acc += work[i]
             cu += theta[i] * work[nw + i]
             cr += theta[i] * work[2 * nw + i]
-        du += cu
-        dr += cr
-        accz = 0.0
-        for q in range(b_z + nz[o_z + i], b_z + nz[o_z + i + 1]):
-            accz += nzv[q] * z[nz[q]]
+            du += cu
+            dr += cr
+        accz = zeta[i]
         omega[i] = acc
-        zeta[i] = accz
         u += theta[i] * acc
         tz += theta[i] * accz
         zz += accz * accz
+    if nk == 0:                        # the same sums over the rows that have the coefficients
+        du = _coefficient_sum(nz, N_DU, Dw, 0, theta, 0)
+        dr = _coefficient_sum(nz, N_DV, Dw, 1, theta, 0)
     if nw > nt:
-        u = _ramp_solve(z, s_prev, s_now, theta, Dw, nz, nzv, o_w, o_d, u, du, dr, omega, work, nk)
+        u = _ramp_solve(rows, s_prev, z, theta, Dw, nz, u, du, dr, omega, work, nk)
     elif du != 0.0:
         # The sampled design's omega_hat depends on the u it sets (its prediction over the coming period
         # holds u_k): u = theta^T (omega_0 + d u), solved exactly; d = O(h). Far from theta* (theta^T d
         # above MAX_U_COUPLING) the last u stands in for the coming one. The continuous design has d = 0.
         u_pred = u / (1.0 - du) if du < MAX_U_COUPLING else s_prev[0]
-        for i in range(nt):
-            omega[i] += Dw[i, 0] * u_pred
+        o = nz[N_DU]
+        for q in range(o + 1, o + 1 + nz[o]):       # the rows of omega that depend on u (nk = 0 here)
+            i = nz[q]
+            if i < nt:
+                omega[i] += Dw[i, 0] * u_pred
         u = u_pred if du < MAX_U_COUPLING else u + du * u_pred
-    wv = 0.0
-    for j in range(N):
-        wv += cv[j] * z[j]
+    wv1 = work[regressor_offset(nt):regressor_offset(nt) + 1]
+    _sliced(nz, nzv, P_CV, z, wv1, True)
+    wv = wv1[0]
     e = s_now[3] - s_now[4]
     xi = tz - wv                      # xi = theta^T zeta - W_m[theta^T omega]
     eps = e + rho[0] * xi             # eq. (4.17)
@@ -278,30 +277,121 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
     return u
 
 
-@kernel
-def _regressor_row(nz, nzv, o_w, o_d, nw, r, z, s_now, theta_i):
-    """Row ``r`` of ``Cw z + Dw s`` (nonzeros only), and ``theta_i`` times its coefficients of ``u`` and of the ramp's rise.
+#: The products of the filter bank in :func:`refmrac_ros.core.controller.sparsity`'s layout.
+P_PHI, P_G, P_CW, P_CZ, P_DW, P_CV = range(6)
+#: Where :func:`refmrac_ros.core.controller.sparsity` lists the rows of ``Dw`` with a coefficient of ``u``, of ``v``,
+#: and of either.
+N_DU, N_DV, N_DUV = 6, 7, 8
 
-    The columns of ``u`` and ``v`` in ``Dw`` are the sampled design's coefficients of the ``u_k`` (and, with the
-    ramp hold, the ``delta_k``) being set; ``s_now[0] = s_now[1] = 0`` while the step predicts, so they add nothing
-    to the row.  The continuous design has neither column.  ``nz[o_w:]`` and ``nz[o_d:]`` are the patterns of
-    ``Cw`` and ``Dw`` (``nw`` rows each), ``nzv`` their values.
+
+@kernel
+def regressor_offset(n_theta):
+    """Where the regressor rows start in :func:`controller_step`'s scratch (after what the slope-jump corrections use)."""
+    return 6 * (n_theta + 1)
+
+
+@kernel
+def _sliced(nz, nzv, p, x, out, init):
+    """Rows of product ``p`` times ``x`` into ``out``: written (``init``) or added to what ``out`` holds.
+
+    A slice of two to four rows accumulates in four scalars that the compiler vectorises; every row adds its
+    terms in ascending column order, so the sums are bit for bit those of a row-by-row product.
     """
+    o = nz[p]
+    for g in range(nz[o]):
+        b = o + 1 + 4 * g
+        r0 = nz[b]
+        nr = nz[b + 1]
+        if nr == 1:                    # one row: a plain dot product
+            acc = 0.0 if init else out[r0]
+            for q in range(nz[b + 2], nz[b + 3]):
+                acc += nzv[4 * q] * x[nz[q]]
+            out[r0] = acc
+            continue
+        a0, a1, a2, a3 = (0.0, 0.0, 0.0, 0.0) if init else _slice_rows(out, r0, nr)
+        for q in range(nz[b + 2], nz[b + 3]):
+            xj = x[nz[q]]
+            v = 4 * q
+            a0 += nzv[v] * xj
+            a1 += nzv[v + 1] * xj
+            a2 += nzv[v + 2] * xj
+            a3 += nzv[v + 3] * xj
+        _set_slice_rows(out, r0, nr, a0, a1, a2, a3)
+
+
+@kernel
+def _sliced_pair(nz, nzv, p, x, y, out):
+    """``out += A x + B y`` row by row for the pair ``(A, B)`` of product ``p`` (``G0, G1``), each column's two
+    terms added together first, as :func:`controller_step` always has.
+    """
+    o = nz[p]
+    L = 4 * nz.shape[0]
+    for g in range(nz[o]):
+        b = o + 1 + 4 * g
+        r0 = nz[b]
+        nr = nz[b + 1]
+        if nr == 1:
+            acc = out[r0]
+            for q in range(nz[b + 2], nz[b + 3]):
+                j = nz[q]
+                acc += nzv[4 * q] * x[j] + nzv[L + 4 * q] * y[j]
+            out[r0] = acc
+            continue
+        a0, a1, a2, a3 = _slice_rows(out, r0, nr)
+        for q in range(nz[b + 2], nz[b + 3]):
+            j = nz[q]
+            xj = x[j]
+            yj = y[j]
+            v = 4 * q
+            a0 += nzv[v] * xj + nzv[L + v] * yj
+            a1 += nzv[v + 1] * xj + nzv[L + v + 1] * yj
+            a2 += nzv[v + 2] * xj + nzv[L + v + 2] * yj
+            a3 += nzv[v + 3] * xj + nzv[L + v + 3] * yj
+        _set_slice_rows(out, r0, nr, a0, a1, a2, a3)
+
+
+@kernel
+def _slice_rows(out, r0, nr):
+    """The ``nr`` (2 to 4) rows of a slice from ``out``, 0 for the lanes past them."""
+    return out[r0], out[r0 + 1], (out[r0 + 2] if nr > 2 else 0.0), (out[r0 + 3] if nr > 3 else 0.0)
+
+
+@kernel
+def _set_slice_rows(out, r0, nr, a0, a1, a2, a3):
+    """Write the ``nr`` (2 to 4) rows of a slice to ``out``."""
+    out[r0] = a0
+    out[r0 + 1] = a1
+    if nr > 2:
+        out[r0 + 2] = a2
+    if nr > 3:
+        out[r0 + 3] = a3
+
+
+@kernel
+def _coefficient_sum(nz, entry, Dw, col, theta, r0):
+    """``sum_i theta_i Dw[r0 + i, col]`` over the rows ``r0 .. r0 + n_theta - 1`` listed at ``nz[entry]``, ascending."""
+    o = nz[entry]
+    nt = theta.shape[0]
     acc = 0.0
-    cu = 0.0
-    cr = 0.0
-    b_w = o_w + nw + 1
-    for q in range(b_w + nz[o_w + r], b_w + nz[o_w + r + 1]):
-        acc += nzv[q] * z[nz[q]]
-    b_d = o_d + nw + 1
-    for q in range(b_d + nz[o_d + r], b_d + nz[o_d + r + 1]):
-        j = nz[q]
-        acc += nzv[q] * s_now[j]
-        if j == 0:
-            cu = theta_i * nzv[q]
-        elif j == 1:
-            cr = theta_i * nzv[q]
-    return acc, cu, cr
+    for q in range(o + 1, o + 1 + nz[o]):
+        r = nz[q]
+        if r0 <= r < r0 + nt:
+            acc += theta[r - r0] * Dw[r, col]
+    return acc
+
+
+@kernel
+def _u_coefficients(Dw, r, theta_i):
+    """``theta_i`` times row ``r``'s coefficients of ``u`` and of the ramp's rise (``Dw``'s columns of ``u`` and
+    ``v``; 0 where there is none).
+
+    These are the sampled design's coefficients of the ``u_k`` (and, with the ramp hold, the ``delta_k``) being
+    set; ``s_now[0] = s_now[1] = 0`` while the step predicts, so they add nothing to the row itself.  The continuous
+    design has neither column.
+    """
+    d0 = Dw[r, 0]
+    d1 = Dw[r, 1]
+    return (theta_i * d0 if d0 != 0.0 else 0.0), (theta_i * d1 if d1 != 0.0 else 0.0)
 
 
 #: The ramp hold: the least determinant of its 2 x 2 solve (1 at ``theta*`` up to ``O(h)``) below which
@@ -310,7 +400,7 @@ MIN_RAMP_DET = 0.5
 
 
 @kernel
-def _ramp_solve(z, s_prev, s_now, theta, Dw, nz, nzv, o_w, o_d, mean0, du, dr, omega, work, nk):
+def _ramp_solve(rows, s_prev, z, theta, Dw, nz, mean0, du, dr, omega, work, nk):
     """``(u_k, delta_k)`` of the ramp hold ``u(t) = u_k + delta_k (t - t_k) / h`` (:func:`~refmrac_ros.core.sampled.ramp_maps`).
 
     The mean and the scaled first moment of ``v = theta^T omega`` predicted over the coming period are
@@ -319,7 +409,8 @@ def _ramp_solve(z, s_prev, s_now, theta, Dw, nz, nzv, o_w, o_d, mean0, du, dr, o
         (1 - theta^T d_u) u_k + (1/2 - theta^T d_r) delta_k = theta^T omega_bar_0
         -theta^T e_u u_k + (1 - theta^T e_r) delta_k = theta^T omega_1_0
 
-    ``mean0``, ``du``, ``dr``: the first row's terms, from the mean rows of ``Cw``, ``Dw``.  ``delta_k``
+    ``rows``: the regressor rows ``Cw z + Dw s`` (mean rows, then moment rows); ``mean0``, ``du``, ``dr``: the
+    first equation's terms, from the mean rows.  ``delta_k``
     is written to ``z[-1]`` (which holds ``delta_{k-1}`` until then), ``omega`` gets the mean regressor
     at the solution, and ``u_k`` is returned.  Far from ``theta*`` (``theta^T d_u`` above
     :data:`MAX_U_COUPLING` or the determinant below :data:`MIN_RAMP_DET`) the last ramp's end value is
@@ -332,14 +423,18 @@ def _ramp_solve(z, s_prev, s_now, theta, Dw, nz, nzv, o_w, o_d, mean0, du, dr, o
     mu = 0.0
     mr = 0.0
     for i in range(nt):
-        acc, cu, cr = _regressor_row(nz, nzv, o_w, o_d, nw, nt + i, z, s_now, theta[i])
+        acc = rows[nt + i]
         if nk > 0:
+            cu, cr = _u_coefficients(Dw, nt + i, theta[i])
             acc += work[nt + i]
             cu += theta[i] * work[nw + nt + i]
             cr += theta[i] * work[2 * nw + nt + i]
-        mu += cu
-        mr += cr
+            mu += cu
+            mr += cr
         mom += theta[i] * acc
+    if nk == 0:
+        mu = _coefficient_sum(nz, N_DU, Dw, 0, theta, nt)
+        mr = _coefficient_sum(nz, N_DV, Dw, 1, theta, nt)
     a11 = 1.0 - du
     a12 = 0.5 - dr
     a22 = 1.0 - mr
@@ -350,10 +445,17 @@ def _ramp_solve(z, s_prev, s_now, theta, Dw, nz, nzv, o_w, o_d, mean0, du, dr, o
     else:
         u_k = s_prev[0] + z[R]
         delta = 0.0
-    for i in range(nt):
-        du_i = Dw[i, 0] + (work[nw + i] if nk > 0 else 0.0)
-        dr_i = Dw[i, 1] + (work[2 * nw + i] if nk > 0 else 0.0)
-        omega[i] += du_i * u_k + dr_i * delta
+    if nk > 0:
+        for i in range(nt):
+            du_i = Dw[i, 0] + work[nw + i]
+            dr_i = Dw[i, 1] + work[2 * nw + i]
+            omega[i] += du_i * u_k + dr_i * delta
+    else:
+        o = nz[N_DUV]
+        for q in range(o + 1, o + 1 + nz[o]):   # the other rows add exact zeros
+            i = nz[q]
+            if i < nt:
+                omega[i] += (Dw[i, 0] + 0.0) * u_k + (Dw[i, 1] + 0.0) * delta
     z[R] = delta
     return u_k
 
@@ -389,7 +491,7 @@ def _kinks_predict(work, nw, z, s_now, rho, theta, ki, kf):
     """The slope-jump corrections of the regressor rows (``FilterBank.Kp``) into ``work``.
 
     ``work[r]``: the row's value; ``work[nw + r]``, ``work[2 nw + r]``: its coefficients of ``u_k`` and
-    ``delta_k`` (the columns of ``u`` and ``v``, as in :func:`_regressor_row`).
+    ``delta_k`` (the columns of ``u`` and ``v``, as in :func:`_u_coefficients`).
     """
     N = z.shape[0]
     k0, k1, k2 = _kappas(rho, theta, kf)
