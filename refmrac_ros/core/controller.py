@@ -145,82 +145,93 @@ SLICE = 4
 #: The cost model the slicing minimises (ns per slice, and per column, of a one-row and of a wider slice; measured
 #: orders of magnitude on these machines): a wider slice costs more per column but does up to four rows at once.
 SLICE_COST = ((3.0, 1.0), (5.0, 1.3))
-#: The products that add to another's rows (``G0, G1`` to ``Phi``'s, ``Dw`` to ``Cw``'s).
-KERNEL_ADDS = (1, 4)
 
 
-def _slices(rows: np.ndarray) -> list[tuple[int, int, np.ndarray]]:
-    """Consecutive rows of the boolean pattern ``rows`` in slices ``(r0, r1, columns)``, every row in exactly one,
-    of least total :data:`SLICE_COST` (a dynamic programme over the rows).
+def _slices(first: np.ndarray, second: np.ndarray) -> list[tuple[int, int, np.ndarray, np.ndarray]]:
+    """Consecutive rows of two boolean patterns with the same rows in slices ``(r0, r1, columns of the first,
+    columns of the second)``, every row in exactly one, of least total :data:`SLICE_COST` (a dynamic programme).
     """
-    n = rows.shape[0]
+    n = first.shape[0]
     best = [0.0] + [np.inf] * n
     back = [0] * (n + 1)
     for i in range(1, n + 1):
         for j in range(max(0, i - SLICE), i):
             fixed, per_col = SLICE_COST[i - j > 1]
-            c = best[j] + fixed + per_col * int(rows[j:i].any(axis=0).sum())
+            c = best[j] + fixed + per_col * int(first[j:i].any(axis=0).sum() + second[j:i].any(axis=0).sum())
             if c < best[i]:
                 best[i], back[i] = c, j
     out = []
     i = n
     while i > 0:
         j = back[i]
-        out.append((j, i, np.flatnonzero(rows[j:i].any(axis=0))))
+        out.append((j, i, np.flatnonzero(first[j:i].any(axis=0)), np.flatnonzero(second[j:i].any(axis=0))))
         i = j
     return out[::-1]
+
+
+def _products(Phi, G0, G1, Cw, Dw, Cz, cv) -> tuple[tuple[np.ndarray, ...], ...]:
+    """The kernel's four products, each as its matrices: the first is applied to the filter state ``z``, the others
+    (if any) to the signals: ``Phi`` with ``(G0, G1)``, ``Cw`` with ``Dw``, ``Cz``, ``cv`` as one row.
+    """
+    row = np.atleast_2d(cv)
+    return ((Phi, G0, G1), (Cw, Dw), (Cz,), (row,))
 
 
 def sparsity(Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
     """Where a filter bank's products have terms, in slices of rows, for :func:`kernels.controller_step`.
 
-    Six products (``Phi``, ``G0`` and ``G1`` together, ``Cw``, ``Cz``, ``Dw``, ``cv`` as one row) packed into one
-    int64 array: entry ``k`` (``k < 6``) is where product ``k``'s table starts; a table is the number of slices
-    (the slices cover every row, except that those of ``G`` and ``Dw`` without columns are left out),
-    then per slice ``[r0, rows, q0, q1]``: the slice covers rows ``r0 .. r0 + rows - 1`` (at most :data:`SLICE`)
-    and the columns ``nz[q0:q1]``, ascending, where any of its rows has a nonzero.  The kernel adds each row's
-    terms in ascending column order, as a dense product does; a zero inside a slice adds an exact zero, so the
-    results are bit for bit those of the dense step.  Entries 6 and 7 point to the rows of ``Dw`` with a
-    coefficient of ``u`` and of ``v`` (the sampled design's; none in the continuous design), as
-    ``[count, rows...]``, and entry 8 to the rows with either, ascending.
+    Four products, ``Phi z + G0 s_prev + G1 s_now``, ``Cw z + Dw s``, ``Cz z`` and ``cv z``, packed into one int64
+    array: entry ``k`` (``k < 4``, :data:`kernels.P_Z` ...) is where product ``k``'s table starts; a table is the number of
+    slices, then per slice ``[r0, rows, q0, q1, q2, q3]``: the slice covers rows ``r0 .. r0 + rows - 1`` (at most
+    :data:`SLICE`, every row in one slice), the columns ``nz[q0:q1]`` of ``z`` and ``nz[q2:q3]`` of the signals,
+    ascending, where any of its rows has a nonzero.  The kernel adds each row's terms of ``z``, then those of the
+    signals, in ascending column order, as the dense products do; a zero inside a slice adds an exact zero, so the
+    results are bit for bit those of the dense step.  Entries :data:`kernels.N_DU`, ``N_DV`` and ``N_DUV`` point
+    to the rows of ``Dw`` with a coefficient of ``u``, of ``v`` and of either (the sampled design's; none in the
+    continuous design), as ``[count, rows...]``.
     """
     tables, cols = [], []
-    head = 9
-    for k, rows in enumerate(((Phi != 0), (G0 != 0) | (G1 != 0), (Cw != 0), (Cz != 0), (Dw != 0), (np.atleast_2d(cv) != 0))):
-        # G and Dw add to what Phi and Cw wrote, so their empty slices are left out; the others write every row
-        tables.append([(r0, r1 - r0, c) for r0, r1, c in _slices(rows) if c.size or k not in KERNEL_ADDS])
+    head = 7
+    for mats in _products(Phi, G0, G1, Cw, Dw, Cz, cv):
+        first = mats[0] != 0
+        second = np.zeros((first.shape[0], 0), dtype=bool)
+        for M in mats[1:]:
+            second = (M != 0) if second.shape[1] == 0 else second | (M != 0)
+        tables.append(_slices(first, second))
     lists = [np.flatnonzero(Dw[:, 0]), np.flatnonzero(Dw[:, 1]), np.flatnonzero((Dw[:, 0] != 0) | (Dw[:, 1] != 0))]
-    size = head + sum(1 + 4 * len(t) for t in tables) + sum(1 + r.size for r in lists)
+    size = head + sum(1 + 6 * len(t) for t in tables) + sum(1 + r.size for r in lists)
     out = [0] * head
     at = size
     for k, t in enumerate(tables):
         out[k] = len(out)
         out.append(len(t))
-        for r0, nr, c in t:
-            out += [r0, nr, at, at + c.size]
-            cols.append(c)
-            at += c.size
+        for r0, r1, ca, cb in t:
+            out += [r0, r1 - r0, at, at + ca.size, at + ca.size, at + ca.size + cb.size]
+            cols += [ca, cb]
+            at += ca.size + cb.size
     for k, r in enumerate(lists):
-        out[6 + k] = len(out)
+        out[kernels.N_DU + k] = len(out)
         out += [r.size, *r.tolist()]
     return np.concatenate([np.array(out, dtype=np.int64)] + [c.astype(np.int64) for c in cols])
 
 
 def sparse_values(nz, Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
     """The values of :func:`sparsity`'s slices: ``v[4 q + l]`` is row ``r0 + l``'s coefficient of column ``nz[q]``
-    (0 where the row has none, and past the slice's rows), ``v[4 nz.size + 4 q + l]`` the same for ``G1``.
+    (of ``Phi``, ``Cw``, ``Cz``, ``cv`` for the columns of ``z``; of ``G0`` or ``Dw`` for those of the signals; 0
+    where the row has none, and past the slice's rows), ``v[4 nz.size + 4 q + l]`` the same for ``G1``.
 
     The kernel reads one array in order instead of indexing each matrix by row and column.
     """
     L = nz.size
     v = np.zeros(2 * SLICE * L)
-    for k, mats in enumerate(((Phi,), (G0, G1), (Cw,), (Cz,), (Dw,), (np.atleast_2d(cv),))):
+    for k, mats in enumerate(_products(Phi, G0, G1, Cw, Dw, Cz, cv)):
         o = int(nz[k])
         for g in range(int(nz[o])):
-            r0, nr, q0, q1 = (int(x) for x in nz[o + 1 + 4 * g:o + 5 + 4 * g])
-            for m, M in enumerate(mats):
-                for q in range(q0, q1):
-                    v[m * SLICE * L + SLICE * q:m * SLICE * L + SLICE * q + nr] = M[r0:r0 + nr, nz[q]]
+            r0, nr, q0, q1, q2, q3 = (int(x) for x in nz[o + 1 + 6 * g:o + 7 + 6 * g])
+            for m, (M, lo, hi) in enumerate([(mats[0], q0, q1)] + [(M, q2, q3) for M in mats[1:]]):
+                at = SLICE * L if m == 2 else 0      # G1's values after everything else
+                for q in range(lo, hi):
+                    v[at + SLICE * q:at + SLICE * q + nr] = M[r0:r0 + nr, nz[q]]
     return v
 
 

@@ -201,8 +201,7 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
     if nk > 0:
         _fit_leader(kf, ki, s_prev, s_now, h)
     tmp = work
-    _sliced(nz, nzv, P_PHI, z, tmp, True)              # tmp = Phi z, then + G0 s_prev + G1 s_now, row by row
-    _sliced_pair(nz, nzv, P_G, s_prev, s_now, tmp)
+    _sliced(nz, nzv, P_Z, z, s_prev, s_now, tmp, True)      # tmp = Phi z + G0 s_prev + G1 s_now
     if nk > 0:
         _kinks_update(tmp, z, s_prev, rho, theta, ki, kf)
     for i in range(N):
@@ -212,9 +211,8 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
     if nk > 0:
         _kinks_predict(work, nw, z, s_now, rho, theta, ki, kf)
     rows = work[regressor_offset(nt):regressor_offset(nt) + nw]
-    _sliced(nz, nzv, P_CW, z, rows, True)             # the regressor rows Cw z + Dw s
-    _sliced(nz, nzv, P_DW, s_now, rows, False)
-    _sliced(nz, nzv, P_CZ, z, zeta, True)
+    _sliced(nz, nzv, P_W, z, s_now, s_now, rows, False)    # the regressor rows Cw z + Dw s
+    _sliced(nz, nzv, P_CZ, z, z, z, zeta, False)
     u = 0.0
     du = 0.0
     dr = 0.0
@@ -251,7 +249,7 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
                 omega[i] += Dw[i, 0] * u_pred
         u = u_pred if du < MAX_U_COUPLING else u + du * u_pred
     wv1 = work[regressor_offset(nt):regressor_offset(nt) + 1]
-    _sliced(nz, nzv, P_CV, z, wv1, True)
+    _sliced(nz, nzv, P_CV, z, z, z, wv1, False)
     wv = wv1[0]
     e = s_now[3] - s_now[4]
     xi = tz - wv                      # xi = theta^T zeta - W_m[theta^T omega]
@@ -277,11 +275,10 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
     return u
 
 
-#: The products of the filter bank in :func:`refmrac_ros.core.controller.sparsity`'s layout.
-P_PHI, P_G, P_CW, P_CZ, P_DW, P_CV = range(6)
-#: Where :func:`refmrac_ros.core.controller.sparsity` lists the rows of ``Dw`` with a coefficient of ``u``, of ``v``,
-#: and of either.
-N_DU, N_DV, N_DUV = 6, 7, 8
+#: Where :func:`refmrac_ros.core.controller.sparsity` puts the tables of the filter bank's four products (``Phi`` with
+#: ``G0, G1``; ``Cw`` with ``Dw``; ``Cz``; ``cv``) and its lists of the rows of ``Dw`` with a coefficient of ``u``, of
+#: ``v``, and of either.
+P_Z, P_W, P_CZ, P_CV, N_DU, N_DV, N_DUV = range(7)
 
 
 @kernel
@@ -291,69 +288,61 @@ def regressor_offset(n_theta):
 
 
 @kernel
-def _sliced(nz, nzv, p, x, out, init):
-    """Rows of product ``p`` times ``x`` into ``out``: written (``init``) or added to what ``out`` holds.
+def _sliced(nz, nzv, p, z, s1, s2, out, pair):
+    """The rows of product ``p``, ``A z + B s1`` (or ``A z + B s1 + C s2`` when ``pair``), written to ``out``.
 
-    A slice of two to four rows accumulates in four scalars that the compiler vectorises; every row adds its
-    terms in ascending column order, so the sums are bit for bit those of a row-by-row product.
+    A slice of two to four rows accumulates in four scalars that the compiler vectorises.  Every row adds its terms
+    of ``z``, then those of the signals (``B`` and ``C``'s two terms of a column added together first), in
+    ascending column order, so the sums are bit for bit those of row-by-row products.
     """
     o = nz[p]
+    L = 4 * nz.shape[0]
     for g in range(nz[o]):
-        b = o + 1 + 4 * g
+        b = o + 1 + 6 * g
         r0 = nz[b]
         nr = nz[b + 1]
         if nr == 1:                    # one row: a plain dot product
-            acc = 0.0 if init else out[r0]
+            acc = 0.0
             for q in range(nz[b + 2], nz[b + 3]):
-                acc += nzv[4 * q] * x[nz[q]]
+                acc += nzv[4 * q] * z[nz[q]]
+            for q in range(nz[b + 4], nz[b + 5]):
+                j = nz[q]
+                if pair:
+                    acc += nzv[4 * q] * s1[j] + nzv[L + 4 * q] * s2[j]
+                else:
+                    acc += nzv[4 * q] * s1[j]
             out[r0] = acc
             continue
-        a0, a1, a2, a3 = (0.0, 0.0, 0.0, 0.0) if init else _slice_rows(out, r0, nr)
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        a3 = 0.0
         for q in range(nz[b + 2], nz[b + 3]):
-            xj = x[nz[q]]
+            xj = z[nz[q]]
             v = 4 * q
             a0 += nzv[v] * xj
             a1 += nzv[v + 1] * xj
             a2 += nzv[v + 2] * xj
             a3 += nzv[v + 3] * xj
-        _set_slice_rows(out, r0, nr, a0, a1, a2, a3)
-
-
-@kernel
-def _sliced_pair(nz, nzv, p, x, y, out):
-    """``out += A x + B y`` row by row for the pair ``(A, B)`` of product ``p`` (``G0, G1``), each column's two
-    terms added together first, as :func:`controller_step` always has.
-    """
-    o = nz[p]
-    L = 4 * nz.shape[0]
-    for g in range(nz[o]):
-        b = o + 1 + 4 * g
-        r0 = nz[b]
-        nr = nz[b + 1]
-        if nr == 1:
-            acc = out[r0]
-            for q in range(nz[b + 2], nz[b + 3]):
+        if pair:
+            for q in range(nz[b + 4], nz[b + 5]):
                 j = nz[q]
-                acc += nzv[4 * q] * x[j] + nzv[L + 4 * q] * y[j]
-            out[r0] = acc
-            continue
-        a0, a1, a2, a3 = _slice_rows(out, r0, nr)
-        for q in range(nz[b + 2], nz[b + 3]):
-            j = nz[q]
-            xj = x[j]
-            yj = y[j]
-            v = 4 * q
-            a0 += nzv[v] * xj + nzv[L + v] * yj
-            a1 += nzv[v + 1] * xj + nzv[L + v + 1] * yj
-            a2 += nzv[v + 2] * xj + nzv[L + v + 2] * yj
-            a3 += nzv[v + 3] * xj + nzv[L + v + 3] * yj
+                xj = s1[j]
+                yj = s2[j]
+                v = 4 * q
+                a0 += nzv[v] * xj + nzv[L + v] * yj
+                a1 += nzv[v + 1] * xj + nzv[L + v + 1] * yj
+                a2 += nzv[v + 2] * xj + nzv[L + v + 2] * yj
+                a3 += nzv[v + 3] * xj + nzv[L + v + 3] * yj
+        else:
+            for q in range(nz[b + 4], nz[b + 5]):
+                xj = s1[nz[q]]
+                v = 4 * q
+                a0 += nzv[v] * xj
+                a1 += nzv[v + 1] * xj
+                a2 += nzv[v + 2] * xj
+                a3 += nzv[v + 3] * xj
         _set_slice_rows(out, r0, nr, a0, a1, a2, a3)
-
-
-@kernel
-def _slice_rows(out, r0, nr):
-    """The ``nr`` (2 to 4) rows of a slice from ``out``, 0 for the lanes past them."""
-    return out[r0], out[r0 + 1], (out[r0 + 2] if nr > 2 else 0.0), (out[r0 + 3] if nr > 3 else 0.0)
 
 
 @kernel

@@ -115,33 +115,36 @@ def test_python_step_path_equals_compiled_loop():
 @pytest.mark.parametrize("scheme", ["sf_xm", "of_ym"])
 def test_packed_slices_are_the_banks_matrices(design, u_hold, scheme):
     # The kernel reads every term of its products from (nz, nzv), not from the matrices: unpacking them must give
-    # each matrix back exactly, every row in one slice (the products that write their rows) and in ascending columns.
-    from refmrac_ros.core.controller import KERNEL_ADDS, SLICE, sparse_values, sparsity
+    # each matrix back exactly, every row in one slice, and the columns of each slice ascending.
+    from refmrac_ros.core import kernels
+    from refmrac_ros.core.controller import SLICE, sparse_values, sparsity
     raw = load_scenario("config/fig1.yaml").raw
     sc = scenario_from_dict(dict(raw, scheme=scheme, controller=dict(raw["controller"], design=design, u_hold=u_hold)))
     b = sc.make_controller().bank
     nz, nzv, L = b.nz, b.nzv, SLICE * b.nz.size
     assert np.array_equal(nz, sparsity(b.Phi, b.G0, b.G1, b.Cw, b.Dw, b.Cz, b.cv))
     assert np.array_equal(nzv, sparse_values(nz, b.Phi, b.G0, b.G1, b.Cw, b.Dw, b.Cz, b.cv))
-    for k, mats in enumerate(((b.Phi,), (b.G0, b.G1), (b.Cw,), (b.Cz,), (b.Dw,), (b.cv[None, :],))):
+    products = {kernels.P_Z: (b.Phi, b.G0, b.G1), kernels.P_W: (b.Cw, b.Dw), kernels.P_CZ: (b.Cz,), kernels.P_CV: (b.cv[None, :],)}
+    for k, mats in products.items():
         o = int(nz[k])
         backs = [np.zeros_like(M) for M in mats]
         covered = np.zeros(mats[0].shape[0], dtype=int)
         for g in range(nz[o]):
-            r0, nr, q0, q1 = nz[o + 1 + 4 * g:o + 5 + 4 * g]
-            assert 1 <= nr <= SLICE and np.all(np.diff(nz[q0:q1]) > 0)
+            r0, nr, q0, q1, q2, q3 = nz[o + 1 + 6 * g:o + 7 + 6 * g]
+            assert 1 <= nr <= SLICE and q1 == q2 and np.all(np.diff(nz[q0:q1]) > 0) and np.all(np.diff(nz[q2:q3]) > 0)
             covered[r0:r0 + nr] += 1
-            for m, back in enumerate(backs):
-                for q in range(q0, q1):
-                    back[r0:r0 + nr, nz[q]] = nzv[m * L + SLICE * q:m * L + SLICE * q + nr]
-                    assert not nzv[m * L + SLICE * q + nr:m * L + SLICE * (q + 1)].any()   # the lanes past the slice add 0
+            for m, back in enumerate(backs):   # z's matrix, then the signals' (G1 after all the others)
+                lo, hi, at = (q0, q1, 0) if m == 0 else (q2, q3, L if m == 2 else 0)
+                for q in range(lo, hi):
+                    back[r0:r0 + nr, nz[q]] = nzv[at + SLICE * q:at + SLICE * q + nr]
+                    assert not nzv[at + SLICE * q + nr:at + SLICE * (q + 1)].any()   # the lanes past the slice add 0
         for M, back in zip(mats, backs, strict=True):
             assert np.array_equal(back, M), k
-        assert covered.max() <= 1 and (k in KERNEL_ADDS or covered.min() == 1), k
+        assert covered.min() == covered.max() == 1, k
     # the rows with coefficients of u and of the ramp's rise: of_ym's sampled regressor filters u (sf_xm's does not)
     d_u, d_v = b.Dw[:, 0] != 0, b.Dw[:, 1] != 0
     of = scheme == "of_ym"
-    for entry, has, expected in ((6, d_u, of and design == "sampled"), (7, d_v, of and u_hold == "ramp"),
-                                 (8, d_u | d_v, of and design == "sampled")):
+    for entry, has, expected in ((kernels.N_DU, d_u, of and design == "sampled"), (kernels.N_DV, d_v, of and u_hold == "ramp"),
+                                 (kernels.N_DUV, d_u | d_v, of and design == "sampled")):
         o = nz[entry]
         assert np.array_equal(nz[o + 1:o + 1 + nz[o]], np.flatnonzero(has)) and bool(has.any()) == expected, entry
