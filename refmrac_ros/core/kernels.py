@@ -313,17 +313,7 @@ def _sliced(nz, nzv, p, z, s1, s2, out, pair):
                     acc += nzv[4 * q] * s1[j]
             out[r0] = acc
             continue
-        a0 = 0.0
-        a1 = 0.0
-        a2 = 0.0
-        a3 = 0.0
-        for q in range(nz[b + 2], nz[b + 3]):
-            xj = z[nz[q]]
-            v = 4 * q
-            a0 += nzv[v] * xj
-            a1 += nzv[v + 1] * xj
-            a2 += nzv[v + 2] * xj
-            a3 += nzv[v + 3] * xj
+        a0, a1, a2, a3 = _slice_terms(nz, nzv, nz[b + 2], nz[b + 3], z, 0.0, 0.0, 0.0, 0.0)
         if pair:
             for q in range(nz[b + 4], nz[b + 5]):
                 j = nz[q]
@@ -335,14 +325,21 @@ def _sliced(nz, nzv, p, z, s1, s2, out, pair):
                 a2 += nzv[v + 2] * xj + nzv[L + v + 2] * yj
                 a3 += nzv[v + 3] * xj + nzv[L + v + 3] * yj
         else:
-            for q in range(nz[b + 4], nz[b + 5]):
-                xj = s1[nz[q]]
-                v = 4 * q
-                a0 += nzv[v] * xj
-                a1 += nzv[v + 1] * xj
-                a2 += nzv[v + 2] * xj
-                a3 += nzv[v + 3] * xj
+            a0, a1, a2, a3 = _slice_terms(nz, nzv, nz[b + 4], nz[b + 5], s1, a0, a1, a2, a3)
         _set_slice_rows(out, r0, nr, a0, a1, a2, a3)
+
+
+@kernel
+def _slice_terms(nz, nzv, q0, q1, x, a0, a1, a2, a3):
+    """The four accumulators of a slice plus its terms of the columns ``nz[q0:q1]`` of ``x``, in that order."""
+    for q in range(q0, q1):
+        xj = x[nz[q]]
+        v = 4 * q
+        a0 += nzv[v] * xj
+        a1 += nzv[v + 1] * xj
+        a2 += nzv[v + 2] * xj
+        a3 += nzv[v + 3] * xj
+    return a0, a1, a2, a3
 
 
 @kernel
