@@ -16,7 +16,7 @@ import statistics
 import time
 from pathlib import Path
 
-from refmrac_ros.bench.sim import STEPS, design_rates
+from refmrac_ros.bench.sim import STEPS, combined, process_rates
 from refmrac_ros.config import load_scenario
 from refmrac_ros.core.schemes import SCHEMES
 from refmrac_ros.core.simulate import simulate
@@ -58,15 +58,17 @@ def discretisation() -> list[str]:
     return out
 
 
-def simulator_speed(repeat: int = 7) -> list[str]:
+def simulator_speed(repeat: int = 7, processes: int = 5) -> list[str]:
     out = ["## Offline simulator speed", "",
-           f"Figure 1 continued to 1,000 s ({STEPS:,} steps), one core, median of {repeat} interleaved runs "
-           "(closed loop only; `./scripts/bench sim`).", "",
+           f"Figure 1 continued to 1,000 s ({STEPS:,} steps), one core, {repeat} interleaved runs in each of {processes} "
+           "processes, medians over the processes (closed loop only; `./scripts/bench sim`); the last column's range is "
+           "over the processes.", "",
            "| design | law | parameters | filter states | steps/s | of the continuous design's |", "|---|---|---|---|---|---|"]
-    rates = design_rates(repeat=repeat)
-    cont = {r.law: r.loop for r in rates if r.design == "continuous"}
+    rates, ratios = combined(process_rates(processes, repeat=repeat))
     for r in rates:
-        out.append(f"| {r.label} | {r.law} | {r.n_theta} | {r.states} | {r.loop:,.0f} | {r.loop / cont[r.law]:.2f} |")
+        q = ratios.get((r.label, r.law, r.design))
+        share = "1" if q is None else f"{statistics.median(q):.2f} ({min(q):.2f} to {max(q):.2f})"
+        out.append(f"| {r.label} | {r.law} | {r.n_theta} | {r.states} | {r.loop:,.0f} | {share} |")
     return out
 
 

@@ -1,10 +1,14 @@
 """Offline simulator speed on the Section 6 scenario (steps per second, one core).
 
-Usage: ``scripts/bench sim [--config config/fig1.yaml] [--repeat 7] [--steps 100000]``
+Usage: ``scripts/bench sim [--config config/fig1.yaml] [--repeat 7] [--steps 100000] [--processes 5]``
 
 Every design runs with both adaptive laws.  The runs are interleaved (one of each case per round), so that a
 change in the machine's speed during the benchmark falls on every case alike, and long enough (100,000 steps,
-Figure 1 continued to 1,000 s) that the timer and the caches do not count.
+Figure 1 continued to 1,000 s) that the timer and the caches do not count.  The whole measurement is repeated
+in ``--processes`` fresh processes: the speed of one design moves by up to 15 % from one process to the next
+while the designs alternate within each (measured: the ratio of the sampled to the continuous design's time per
+step ranged over 1.06 to 1.33 in eight processes of the same code; the cause is not established), so one process
+alone does not decide a comparison.
 """
 
 from __future__ import annotations
@@ -12,8 +16,11 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import itertools
+import json
 import os
 import statistics
+import subprocess
+import sys
 import time
 from typing import NamedTuple
 
@@ -73,21 +80,50 @@ def design_rates(config: str = "config/fig1.yaml", repeat: int = 7, steps: int =
             os.sched_setaffinity(0, cores)   # what runs after this uses every core again (children inherit it)
 
 
+def process_rates(processes: int, config: str = "config/fig1.yaml", repeat: int = 7, steps: int = STEPS) -> list[list[Rate]]:
+    """:func:`design_rates` measured in ``processes`` fresh interpreters, one after another."""
+    out = []
+    for _ in range(processes):
+        cmd = [sys.executable, "-m", "refmrac_ros.bench.sim", "--json", "--config", config, "--repeat", str(repeat),
+               "--steps", str(steps)]
+        done = subprocess.run(cmd, check=True, capture_output=True, text=True)
+        out.append([Rate(*r) for r in json.loads(done.stdout)])
+    return out
+
+
+def combined(runs: list[list[Rate]]) -> tuple[list[Rate], dict[tuple[str, str, str], list[float]]]:
+    """The median over processes of each case's rates, and each case's ratio to the continuous design per process."""
+    rates = [Rate(*case[0][:5], statistics.median(r.loop for r in case), max(r.best for r in case),
+                  statistics.median(r.total for r in case)) for case in zip(*runs, strict=True)]
+    ratios: dict[tuple[str, str, str], list[float]] = {}
+    for run in runs:
+        cont = {r.law: r.loop for r in run if r.design == "continuous"}
+        for r in run:
+            if r.design != "continuous":
+                ratios.setdefault((r.label, r.law, r.design), []).append(r.loop / cont[r.law])
+    return rates, ratios
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="bench-sim", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="config/fig1.yaml")
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--steps", type=int, default=STEPS)
+    ap.add_argument("--processes", type=int, default=5)
+    ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)   # one process's rates, for the parent
     args = ap.parse_args(argv)
-    rates = design_rates(args.config, args.repeat, args.steps)
-    print(f"offline simulator, {args.config}, {args.steps:,} steps per run, one core, {args.repeat} interleaved runs")
+    if args.json:
+        print(json.dumps([list(r) for r in design_rates(args.config, args.repeat, args.steps)]))
+        return 0
+    rates, ratios = combined(process_rates(args.processes, args.config, args.repeat, args.steps))
+    print(f"offline simulator, {args.config}, {args.steps:,} steps per run, one core, {args.repeat} interleaved runs "
+          f"in each of {args.processes} processes (medians over the processes)")
     for r in rates:
         print(f"  {r.label:<25} {r.law:<14} {r.n_theta} parameters, {r.states} filter states: "
-              f"closed loop median {r.loop:>10,.0f} steps/s (best {r.best:,.0f}), with set-up {r.total:,.0f}")
-    cont = {r.law: r.loop for r in rates if r.design == "continuous"}
-    for r in rates:
-        if r.design != "continuous":
-            print(f"  {r.label} / continuous, {r.law}: {r.loop / cont[r.law]:.2f} of the continuous design's steps/s")
+              f"closed loop {r.loop:>10,.0f} steps/s (best {r.best:,.0f}), with set-up {r.total:,.0f}")
+    for (label, law, _), q in ratios.items():
+        print(f"  {label} / continuous, {law}: {statistics.median(q):.2f} of the continuous design's steps/s "
+              f"(processes: {min(q):.2f} to {max(q):.2f})")
     print(f"  target {100_000:,} steps/s")
     return 0
 
