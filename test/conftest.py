@@ -33,6 +33,7 @@ from helpers import (  # noqa: E402
     node_of_run,
     refmrac_run,
 )
+from netns import remove_faketime_leftovers  # noqa: E402
 
 # Relative paths in the tests ("config/fig1.yaml") mean the repository's, from any working directory.
 os.chdir(ROOT)
@@ -146,6 +147,11 @@ def pytest_sessionfinish(session):
         fut.cancel()
         if fut.done():
             shutil.rmtree(ws, ignore_errors=True)
+    # The fault tests kill nodes with signals: their Fast DDS shared memory stays in /dev/shm unless removed.
+    from refmrac_ros.orchestration.shm import remove_dead_owner_files
+
+    remove_dead_owner_files()
+    remove_faketime_leftovers()
 
 
 @pytest.fixture

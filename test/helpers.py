@@ -145,3 +145,18 @@ def wall_runs_at_once(base: Path, names, args: list[str]):
                 p.wait()
         for lease in leases.values():
             lease.close()
+
+
+def shm_files_of(pid: int) -> set[str]:
+    """The Fast DDS files in /dev/shm of process ``pid``: those it has open (its locks and ports), and the segments
+    its lock files guard.  (It also maps the segments of the participants it talks to: those are theirs.)
+    """
+    import contextlib
+
+    names = set()
+    for fd in os.listdir(f"/proc/{pid}/fd"):
+        with contextlib.suppress(OSError):
+            target = os.readlink(f"/proc/{pid}/fd/{fd}")
+            if target.startswith("/dev/shm/fastrtps_"):
+                names.add(os.path.basename(target))
+    return names | {n[:-3] for n in names if n.endswith(("_el", "_sl"))}

@@ -13,6 +13,7 @@ says why in one line: the tests then fail with it, never skip.
 
 from __future__ import annotations
 
+import contextlib
 import glob
 import os
 import signal
@@ -38,6 +39,23 @@ def faketime_env(offset_s: float) -> dict:
     # The monotonic clock is shifted by the same constant (libfaketime 0.9.10's sleep wrappers fail with
     # EINVAL when it is left alone): only differences of it matter, so nothing else changes.
     return {"LD_PRELOAD": libs[0], "FAKETIME": f"{offset_s:+g}", "FAKETIME_NO_CACHE": "1"}
+
+
+def remove_faketime_leftovers(shm_dir: str = "/dev/shm") -> int:
+    """Remove libfaketime's ``faketime_shm_<pid>`` and ``sem.faketime_sem_<pid>`` of processes that are gone.
+
+    libfaketime 0.9.10 makes them in every process it starts in and removes them at a normal exit only, so the
+    two-host tests' nodes that are stopped by a signal leave them (8 bytes and a semaphore each).
+    """
+    removed = 0
+    for name in os.listdir(shm_dir):
+        for prefix in ("faketime_shm_", "sem.faketime_sem_"):
+            pid = name[len(prefix):]
+            if name.startswith(prefix) and pid.isdigit() and not os.path.exists(f"/proc/{pid}"):
+                with contextlib.suppress(OSError):
+                    os.unlink(os.path.join(shm_dir, name))
+                    removed += 1
+    return removed
 
 
 class HostPair:

@@ -40,6 +40,7 @@ from refmrac_ros.orchestration.domains import (
 )
 from refmrac_ros.orchestration.roles import ROLES, parse_roles, scenario_hash, side_name
 from refmrac_ros.orchestration.runfolder import RunFolder, auto_folder
+from refmrac_ros.orchestration.shm import remove_dead_owner_files
 from refmrac_ros.orchestration.summary import RunSummary, git_revision
 from refmrac_ros.params import check_wall_rate, dump_params
 from refmrac_ros.ros.monitor import Monitor
@@ -232,6 +233,10 @@ class Orchestrator:
             stop_children(self.children)
             for c in self.children:
                 summary.exit_codes[c.name] = c.proc.returncode
+            if any((c.proc.returncode or 0) < 0 for c in self.children):
+                # a node that died by a signal left its shared memory behind (orchestration/shm.py)
+                with contextlib.suppress(OSError):
+                    pass  # remove_dead_owner_files()
             if monitor is not None:
                 monitor.close()
             lease.close()

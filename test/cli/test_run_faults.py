@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers import node_of_run, wall_runs_at_once
+from helpers import node_of_run, shm_files_of, wall_runs_at_once
 
 from refmrac_ros.cli.run import Orchestrator
 from refmrac_ros.config import load_scenario
@@ -116,21 +116,25 @@ def killed_runs(tmp_path_factory):
                                            "--quiet"]) as procs:
         pids = {v: node_of_run(base / v, v, timeout=120) for v in VICTIMS}
         time.sleep(2.5)      # >= 2 s of samples in every run (the first started no later than the last)
+        segments = {}
         for v in VICTIMS:
+            segments[v] = {n for n in shm_files_of(pids[v]) if not n.startswith("fastrtps_port")}
             os.kill(pids[v], signal.SIGKILL)
         errs = {v: procs[v].communicate(timeout=90)[1] for v in VICTIMS}
     time.sleep(0.5)
     return {v: (procs[v].returncode, errs[v], base / v,
-                subprocess.run(["pgrep", "-f", str(base / v)], capture_output=True, text=True).stdout.split())
+                subprocess.run(["pgrep", "-f", str(base / v)], capture_output=True, text=True).stdout.split(),
+                segments[v])
             for v in VICTIMS}
 
 
 @pytest.mark.parametrize("victim", VICTIMS)
 def test_killing_any_node_stops_the_run_cleanly(killed_runs, victim):
-    rc, err, out, left = killed_runs[victim]
+    rc, err, out, left, segments = killed_runs[victim]
     assert rc == 1, err
     assert f"node '{victim}' was killed by signal 9" in err and err.strip().count("\n") == 0, err
     assert left == []                                            # no orphan
+    assert segments and not [n for n in segments if os.path.exists(f"/dev/shm/{n}")]  # nor its shared memory
     if victim == "recorder":
         with pytest.raises(IncompleteLogError):
             open_log(out / "run.mcap")                          # killed writer: says how to recover
