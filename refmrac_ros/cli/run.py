@@ -236,7 +236,7 @@ class Orchestrator:
             if any((c.proc.returncode or 0) < 0 for c in self.children):
                 # a node that died by a signal left its shared memory behind (orchestration/shm.py)
                 with contextlib.suppress(OSError):
-                    pass  # remove_dead_owner_files()
+                    remove_dead_owner_files()
             if monitor is not None:
                 monitor.close()
             lease.close()
