@@ -54,9 +54,12 @@ def domain(monkeypatch):
 
 
 class FigureRuns(dict):
-    """``{fig: (folder, process)}``, and ``probe``: what an outside subscriber got of Figure 1's run."""
+    """``{fig: (folder, process)}``, ``probe``: what an outside subscriber got of Figure 1's run, and
+    ``recorder_stop_s``: how long Figure 2's recorder was stopped (s).
+    """
 
     probe: dict
+    recorder_stop_s: float = 0.0
 
 
 @pytest.fixture(scope="session")
@@ -68,7 +71,7 @@ def figure_runs(tmp_path_factory):
     samples by topic, as :class:`refmrac_ros.ros.testing.Probe` keeps them): the run waits for it.
     Figure 2's run is 120 s (12,000 samples, more than the writers' history) and its recorder is
     stopped for ``FIGURE_2_RECORDER_STOP_S`` once the run has started (longer, until the follower
-    has paused for it): the run must come out
+    has paused for it; beyond Fast DDS's default participant lease of 20 s): the run must come out
     complete and with the offline simulator's numbers all the same.
     """
     import signal
@@ -100,6 +103,7 @@ def figure_runs(tmp_path_factory):
                         time.sleep(0.1)
                 finally:
                     os.kill(pid, signal.SIGCONT)
+                    out.recorder_stop_s = time.monotonic() - start
 
             stopper = threading.Thread(target=stop_recorder, daemon=True)
             stopper.start()

@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 FIGURE_RUN_S = {"fig1": 30.0, "fig2": 120.0, "fig3": 30.0, "fig4": 30.0}
 #: Figure 2's figure run has its recorder stopped (SIGSTOP) this long once the run has started, and
 #: longer if need be, until the follower has paused for it (at most FIGURE_2_RECORDER_STOP_MAX_S).
-FIGURE_2_RECORDER_STOP_S = 12.0
+FIGURE_2_RECORDER_STOP_S = 22.0
 FIGURE_2_RECORDER_STOP_MAX_S = 60.0
 
 

@@ -9,7 +9,9 @@
   stale most of the time. Transport: UDPv4 only. Shared memory never carries
   anything between hosts, and two runs on one machine in separate network
   namespaces (the tests' hosts) share /dev/shm: with it they found each
-  other's segments and stopped hearing their own peers.
+  other's segments and stopped hearing their own peers. The participant
+  lease is 120 s, as in fastdds_profile.xml (see there why): a side that
+  loses its link is noticed by refmrac-run's own heartbeat, not by the lease.
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
@@ -30,6 +32,7 @@
             <count>30</count>
             <period><nanosec>100000000</nanosec></period>
           </initialAnnouncements>
+          <leaseDuration><sec>120</sec></leaseDuration>
         </discovery_config>
       </builtin>
     </rtps>

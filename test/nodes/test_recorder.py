@@ -262,18 +262,20 @@ cp -a {tmp_path}/disk/run {tmp_path}/copy
     assert n > 50, (n, (tmp_path / "size_at_fill").read_text(), p.stdout)
 
 
-def test_a_recorder_stopped_for_12_s_in_sim_mode_still_gives_a_complete_log(figure_runs):
+def test_a_recorder_stopped_for_22_s_in_sim_mode_still_gives_a_complete_log(figure_runs):
     """Sim mode waits for a stalled recorder: 12,000 samples (more than the writers' 10,000-deep history), a stop
-    of 12 s or more (until the follower has paused).
+    of 22 s or more (until the follower has paused), longer than Fast DDS's default participant lease (20 s).
 
     The follower, which paces every node, pauses 5,000 samples ahead of the recorder's count (its
     ``record_window``), so the writers never drop a sample from their history; the orchestrator waits
     at the end. Every published sample is in the log and the run exits 0. (Without the pause the
-    writers overwrote about 1,800 samples of each topic.) The run is Figure 2's figure run, whose
+    writers overwrote about 1,800 samples of each topic. With the default lease the other nodes dropped the
+    stopped recorder, and in 2 of 7 runs with a 25 s stop it never matched them again: no sample logged after
+    the stop; refmrac-run's profile sets 120 s.) The run is Figure 2's figure run, whose
     numbers the report tests compare with the offline simulator's.
     """
     out, proc = figure_runs["fig2"]
-    assert FIGURE_2_RECORDER_STOP_S == 12.0
+    assert figure_runs.recorder_stop_s >= FIGURE_2_RECORDER_STOP_S > 20.0, figure_runs.recorder_stop_s
     assert proc.returncode == 0, proc.stderr[-2000:]
     s = json.loads((out / "summary.json").read_text())
     counts = open_log(out / "run.mcap").counts
