@@ -201,11 +201,6 @@ class Orchestrator:
         # The monitor's rclpy context reads the discovery range and the DDS profile from the
         # environment: give it the children's for the run and put the caller's back afterwards.
         saved_env = {k: os.environ.get(k) for k in RUN_ENV_VARS}
-        for k in RUN_ENV_VARS:
-            if k in env:
-                os.environ[k] = env[k]
-            else:
-                os.environ.pop(k, None)
         old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         monitor = None
         interrupted = False
@@ -213,6 +208,14 @@ class Orchestrator:
             # The nodes first, forked before this process has a ROS context (fork_nodes), then the monitor:
             # the nodes repeat their "ready" status until the start message, so none is missed.
             self._start_children(params_file, logs, env)
+            # Only now: a forked node sets its title in the space of this process's original environment
+            # strings, and a variable set here before the fork moves out of that space and cuts it short
+            # (seen: with a caller's own FASTRTPS_DEFAULT_PROFILES_FILE, ps showed every node as refmrac-run).
+            for k in RUN_ENV_VARS:
+                if k in env:
+                    os.environ[k] = env[k]
+                else:
+                    os.environ.pop(k, None)
             monitor = Monitor(lease.domain_id, self.expected_graph(), self.run_id)
             if self.split:
                 from refmrac_ros.ros.peer import Peer

@@ -16,6 +16,7 @@ from helpers import FIGURE_RUN_S, node_of_run, refmrac_run
 
 from refmrac_ros.orchestration import children
 from refmrac_ros.orchestration.children import ForkedProcess, can_fork
+from refmrac_ros.orchestration.domains import FASTDDS_PROFILE
 from refmrac_ros.record.mcapio import open_log
 from refmrac_ros.report.report import read_series
 
@@ -73,6 +74,10 @@ def test_exec_started_nodes_give_the_forked_ones_log_bit_for_bit(figure_runs, tm
 
 @pytest.mark.ros
 def test_a_forked_node_has_its_command_line_and_none_of_the_orchestrators_files(tmp_path):
+    """Also when the variables the orchestrator sets for its own node come first in its environment (here a
+    caller's own Fast DDS profile): setting one before the fork cut the space a node's title takes (ps showed
+    every node as refmrac-run).
+    """
     seen: dict = {}
 
     def look(d: Path) -> None:
@@ -87,7 +92,11 @@ def test_a_forked_node_has_its_command_line_and_none_of_the_orchestrators_files(
     t = threading.Thread(target=look, args=(d,))
     t.start()
     # Wall mode: the nodes live for the 3 s of the run after they have started.
-    refmrac_run(["config/fig1.yaml", "--clock", "wall", "--duration", "3", "--out", d, "--no-record"])
+    own = tmp_path / "profile.xml"
+    own.write_bytes(FASTDDS_PROFILE.read_bytes())
+    first = {"FASTRTPS_DEFAULT_PROFILES_FILE": str(own), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    env = dict(first, **{k: v for k, v in os.environ.items() if k not in first})
+    refmrac_run(["config/fig1.yaml", "--clock", "wall", "--duration", "3", "--out", d, "--no-record"], env=env)
     t.join(timeout=60)
     assert "cmdline" in seen, seen
     assert seen["cmdline"].endswith(f"-m refmrac_ros.nodes.controller --ros-args --params-file {d}/params.yaml "
