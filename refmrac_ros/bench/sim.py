@@ -9,6 +9,9 @@ in ``--processes`` fresh processes: the speed of one design moves by up to 15 % 
 while the designs alternate within each (measured: the ratio of the sampled to the continuous design's time per
 step ranged over 1.06 to 1.33 in eight processes of the same code; the cause is not established), so one process
 alone does not decide a comparison.
+
+Then the cost of accuracy (:func:`accuracy_costs`): on the issue's example, both designs' tracking floor and wall
+time per simulated second at 10, 100 and 1,000 Hz, since a design that does more per step can need far fewer steps.
 """
 
 from __future__ import annotations
@@ -23,6 +26,8 @@ import subprocess
 import sys
 import time
 from typing import NamedTuple
+
+import numpy as np
 
 from refmrac_ros.config import load_scenario, scenario_from_dict
 from refmrac_ros.core.simulate import simulate
@@ -104,6 +109,74 @@ def combined(runs: list[list[Rate]]) -> tuple[list[Rate], dict[tuple[str, str, s
     return rates, ratios
 
 
+class Cost(NamedTuple):
+    """What one design costs for the tracking it gives on the issue's example (:func:`accuracy_costs`)."""
+
+    design: str
+    rate: float
+    floor: float          #: max |e| over the last 50 s of 100 s, at the samples and between them (rad)
+    loop: float           #: median steps/s of the closed loop alone
+
+    @property
+    def wall_per_s(self) -> float:
+        """Wall time per simulated second (s)."""
+        return self.rate / self.loop
+
+
+#: The rates :func:`accuracy_costs` compares at.
+ACCURACY_RATES = (10.0, 100.0, 1000.0)
+
+
+def accuracy_costs(repeat: int = 3, rates=ACCURACY_RATES) -> list[Cost]:
+    """Floor and speed of both designs on the issue's example (aircraft follower, second-order leader unlike it,
+    ``theta*``; :mod:`refmrac_ros.bench.sampled`) at each of ``rates``, on one core.
+
+    Steps/s alone favour the design that does less per step; what a user pays for a given tracking error is the wall
+    time per simulated second at the rate that reaches it.
+    """
+    from refmrac_ros.bench.sampled import SINE, UNLIKE, controller, run
+    from refmrac_ros.core.aircraft import aircraft
+    from refmrac_ros.core.systems import Leader, Plant
+
+    plant = aircraft()
+    cases = [(d, rate) for rate in rates for d in ("continuous", "sampled")]
+    floors = {}
+    for d, rate in cases:
+        r = run(plant, UNLIKE, d, rate, ref=SINE)
+        floors[d, rate] = max(r.max_abs_e(50.0), r.max_abs_e_between(50.0))
+    cores = os.sched_getaffinity(0) if hasattr(os, "sched_setaffinity") else None
+    if cores is not None:
+        os.sched_setaffinity(0, {sorted(cores)[0]})
+    try:
+        loop: dict[tuple[str, float], list[float]] = {c: [] for c in cases}
+        for _ in range(repeat):
+            for d, rate in cases:
+                steps = int(100.0 * rate)
+                r = simulate(Leader(UNLIKE, np.zeros(UNLIKE.n), SINE, 1 / rate), Plant(plant, 1 / rate),
+                             controller(plant, UNLIKE, d, rate), steps)
+                loop[d, rate].append(steps / r.wall_time)
+    finally:
+        if cores is not None:
+            os.sched_setaffinity(0, cores)
+    return [Cost(d, rate, floors[d, rate], statistics.median(loop[d, rate])) for d, rate in cases]
+
+
+def print_accuracy_costs(costs: list[Cost]) -> None:
+    """The table of :func:`accuracy_costs`, and what the sampled design saves against the continuous design's best."""
+    print("issue's example (aircraft, second-order leader unlike it, theta*), 100 s, one core: floor = max |e| over "
+          "the last 50 s at and between the samples")
+    for c in costs:
+        print(f"  {c.design:<11} {c.rate:>6g} Hz: floor {c.floor:.1e} rad, {c.loop:>10,.0f} steps/s, "
+              f"{1e6 * c.wall_per_s:.1f} us per simulated second")
+    best = min((c for c in costs if c.design == "continuous"), key=lambda c: c.floor)
+    match = [c for c in costs if c.design == "sampled" and c.floor <= best.floor]
+    if match:
+        cheap = min(match, key=lambda c: c.wall_per_s)
+        print(f"  the sampled design at {cheap.rate:g} Hz tracks to {cheap.floor:.1e} rad, below the continuous "
+              f"design's {best.floor:.1e} at {best.rate:g} Hz, in {best.wall_per_s / cheap.wall_per_s:.0f} times less "
+              "wall time per simulated second")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="bench-sim", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="config/fig1.yaml")
@@ -125,6 +198,7 @@ def main(argv=None) -> int:
         print(f"  {label} / continuous, {law}: {statistics.median(q):.2f} of the continuous design's steps/s "
               f"(processes: {min(q):.2f} to {max(q):.2f})")
     print(f"  target {100_000:,} steps/s")
+    print_accuracy_costs(accuracy_costs())
     return 0
 
 
