@@ -12,6 +12,7 @@ from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Header, String
 
 from refmrac_ros.orchestration.domains import RunError
+from refmrac_ros.orchestration.owners import describe_owner, gid_host_pid16
 from refmrac_ros.ros.messages import lost_notice, run_statuses, set_stamp
 from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, LATCHED_QOS, LOST_TOPIC, START_TOPIC
 
@@ -70,9 +71,20 @@ class Monitor:
         return "; ".join(out) or "nothing"
 
     def publisher_names(self, topic: str) -> list[str]:
-        """Fully qualified names of the nodes publishing ``topic``."""
-        return sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+        """Fully qualified names of the nodes publishing ``topic``, each with its process where this machine has it
+        (:func:`refmrac_ros.orchestration.owners.describe_owner`).
+        """
+        host = self._host_id()
+        return sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}{describe_owner(i.endpoint_gid, host)}"
                       for i in self.node.get_publishers_info_by_topic(topic))
+
+    def _host_id(self) -> bytes | None:
+        """The id of this machine in a Fast DDS GUID, read off this node's own subscription to the statuses."""
+        for i in self.node.get_subscriptions_info_by_topic(DIAGNOSTICS_TOPIC):
+            if i.node_name == self.node.get_name():
+                hp = gid_host_pid16(i.endpoint_gid)
+                return hp[0] if hp else None
+        return None
 
     def start(self, at_ns: int, topic: str = START_TOPIC) -> None:
         """The start message: start at ``at_ns`` (the nodes' clock; 0 in sim mode), on ``topic``."""

@@ -1,6 +1,7 @@
 """Trust inside the domain: a forged future stamp, an extra publisher and a replayed log never take over a run."""
 
 import json
+import os
 import shutil
 import subprocess
 import threading
@@ -121,6 +122,8 @@ def test_a_second_publisher_on_a_sample_topic_is_named_and_refused(domain, tmp_p
         rclpy.try_shutdown(context=ctx)
     assert p.returncode == 1
     assert "/controller/u has 2 publishers, expected 1" in p.stderr and "/impostor" in p.stderr, p.stderr
+    # with its process: this one (the GUID's low 16 bits of the process id, looked up on this machine)
+    assert f"/impostor (pid {os.getpid()}: " in p.stderr, p.stderr
 
 
 def _first_done_status(path) -> float:
