@@ -51,7 +51,8 @@ def describe_owner(gid, host: bytes | None, width: int = 100) -> str:
     procs = processes_with_pid16(hp[1])
     if not procs:
         return f" (a process that has ended, pid {hp[1]} modulo 65536)"
-    return " (" + "; ".join(f"pid {pid}: {_shortened(cmd, width)}" for pid, cmd in procs[:3]) + ")"
+    return " (" + "; ".join(f"pid {pid}: {_shortened(cmd, width)}" if cmd else f"pid {pid}"
+                            for pid, cmd in procs[:3]) + ")"
 
 
 def _shortened(cmd: str, width: int) -> str:

@@ -22,8 +22,10 @@ def test_the_prefix_gives_the_host_and_the_low_bits_of_the_process_id():
 
 
 def test_a_live_process_is_named_with_its_command_line_and_an_ended_one_said_so():
-    p = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)", "marker-of-this-test"])
+    p = subprocess.Popen([sys.executable, "-c", "import time; print('up', flush=True); time.sleep(30)",
+                          "marker-of-this-test"], stdout=subprocess.PIPE, text=True)
     try:
+        assert p.stdout.readline().strip() == "up"      # past its exec: /proc has its command line
         assert any(pid == p.pid for pid, _ in processes_with_pid16(p.pid & 0xFFFF))
         text = describe_owner(_gid(p.pid), b"\x78\xfd")
         assert f"pid {p.pid}: " in text and "marker-of-this-test" in text, text
@@ -31,6 +33,7 @@ def test_a_live_process_is_named_with_its_command_line_and_an_ended_one_said_so(
     finally:
         p.kill()
         p.wait()
+        p.stdout.close()
     assert f"pid {p.pid}: " not in describe_owner(_gid(p.pid), b"\x78\xfd")
     free = next(c for c in range(65_535, 0, -1) if not processes_with_pid16(c))
     assert describe_owner(_gid(free), b"\x78\xfd") == f" (a process that has ended, pid {free} modulo 65536)"
