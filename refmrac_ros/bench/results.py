@@ -16,7 +16,7 @@ import statistics
 import time
 from pathlib import Path
 
-from refmrac_ros.bench.sim import STEPS, accuracy_costs, combined, process_rates
+from refmrac_ros.bench.sim import STEPS, accuracy_costs, accuracy_saving, combined, process_rates
 from refmrac_ros.config import load_scenario
 from refmrac_ros.core.schemes import SCHEMES
 from refmrac_ros.core.simulate import simulate
@@ -69,11 +69,9 @@ def simulator_speed(repeat: int = 7, processes: int = 5) -> list[str]:
         q = ratios.get((r.label, r.law, r.design))
         share = "1" if q is None else f"{statistics.median(q):.2f} ({min(q):.2f} to {max(q):.2f})"
         out.append(f"| {r.label} | {r.law} | {r.n_theta} | {r.states} | {r.loop:,.0f} | {share} |")
-    costs = {(c.design, c.rate): c for c in accuracy_costs()}
-    best = min((c for c in costs.values() if c.design == "continuous"), key=lambda c: c.floor)
-    cheap = min((c for c in costs.values() if c.design == "sampled" and c.floor <= best.floor),
-                key=lambda c: c.wall_per_s, default=None)
-    if cheap is not None:
+    saving = accuracy_saving(accuracy_costs())
+    if saving is not None:
+        best, cheap = saving
         out += ["", f"Per simulated second at a given tracking error the order turns: on the issue's example the sampled "
                     f"design at {cheap.rate:g} Hz tracks to {cheap.floor:.1e} rad, {best.floor / cheap.floor:.0f} times "
                     f"below the continuous design at {best.rate:g} Hz ({best.floor:.1e}), in "

@@ -17,6 +17,7 @@ time per simulated second at 10, 100 and 1,000 Hz, since a design that does more
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import itertools
 import json
@@ -25,6 +26,7 @@ import statistics
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from typing import NamedTuple
 
 import numpy as np
@@ -55,12 +57,22 @@ class Rate(NamedTuple):
         return f"{self.design}, ramp hold" if self.u_hold == "ramp" else self.design
 
 
-def design_rates(config: str = "config/fig1.yaml", repeat: int = 7, steps: int = STEPS) -> list[Rate]:
-    """Steps/s of every design of :data:`DESIGN_HOLDS` with the gradient and the least-squares law, on one core."""
+@contextlib.contextmanager
+def one_core() -> Iterator[None]:
+    """Run the block on this process's first allowed core, then on all of them again (children inherit it)."""
     cores = os.sched_getaffinity(0) if hasattr(os, "sched_setaffinity") else None
     if cores is not None:
-        os.sched_setaffinity(0, {sorted(cores)[0]})   # one core
+        os.sched_setaffinity(0, {sorted(cores)[0]})
     try:
+        yield
+    finally:
+        if cores is not None:
+            os.sched_setaffinity(0, cores)
+
+
+def design_rates(config: str = "config/fig1.yaml", repeat: int = 7, steps: int = STEPS) -> list[Rate]:
+    """Steps/s of every design of :data:`DESIGN_HOLDS` with the gradient and the least-squares law, on one core."""
+    with one_core():
         base = load_scenario(config)
         least_squares = scenario_from_dict(dict(base.raw, controller=dict(base.raw["controller"],
                                                                           law="least_squares"))).law
@@ -80,9 +92,6 @@ def design_rates(config: str = "config/fig1.yaml", repeat: int = 7, steps: int =
         return [Rate(sc.controller_design, sc.u_hold, sc.law.kind, ci.n_theta, ci.bank.Phi.shape[0],
                      statistics.median(lo), max(lo), statistics.median(to))
                 for sc, ci, lo, to in zip(cases, c, loop, total, strict=True)]
-    finally:
-        if cores is not None:
-            os.sched_setaffinity(0, cores)   # what runs after this uses every core again (children inherit it)
 
 
 def process_rates(processes: int, config: str = "config/fig1.yaml", repeat: int = 7, steps: int = STEPS) -> list[list[Rate]]:
@@ -144,21 +153,24 @@ def accuracy_costs(repeat: int = 3, rates=ACCURACY_RATES) -> list[Cost]:
     for d, rate in cases:
         r = run(plant, UNLIKE, d, rate, ref=SINE)
         floors[d, rate] = max(r.max_abs_e(50.0), r.max_abs_e_between(50.0))
-    cores = os.sched_getaffinity(0) if hasattr(os, "sched_setaffinity") else None
-    if cores is not None:
-        os.sched_setaffinity(0, {sorted(cores)[0]})
-    try:
-        loop: dict[tuple[str, float], list[float]] = {c: [] for c in cases}
+    loop: dict[tuple[str, float], list[float]] = {c: [] for c in cases}
+    with one_core():
         for _ in range(repeat):
             for d, rate in cases:
                 steps = int(100.0 * rate)
                 r = simulate(Leader(UNLIKE, np.zeros(UNLIKE.n), SINE, 1 / rate), Plant(plant, 1 / rate),
                              controller(plant, UNLIKE, d, rate), steps)
                 loop[d, rate].append(steps / r.wall_time)
-    finally:
-        if cores is not None:
-            os.sched_setaffinity(0, cores)
     return [Cost(d, rate, floors[d, rate], statistics.median(loop[d, rate])) for d, rate in cases]
+
+
+def accuracy_saving(costs: list[Cost]) -> tuple[Cost, Cost] | None:
+    """``(best, cheap)``: the continuous design's lowest floor, and the sampled design's cheapest rate (wall time per
+    simulated second) that tracks at least as well; None when no rate of the sampled design does.
+    """
+    best = min((c for c in costs if c.design == "continuous"), key=lambda c: c.floor)
+    match = [c for c in costs if c.design == "sampled" and c.floor <= best.floor]
+    return (best, min(match, key=lambda c: c.wall_per_s)) if match else None
 
 
 def print_accuracy_costs(costs: list[Cost]) -> None:
@@ -168,10 +180,9 @@ def print_accuracy_costs(costs: list[Cost]) -> None:
     for c in costs:
         print(f"  {c.design:<11} {c.rate:>6g} Hz: floor {c.floor:.1e} rad, {c.loop:>10,.0f} steps/s, "
               f"{1e6 * c.wall_per_s:.1f} us per simulated second")
-    best = min((c for c in costs if c.design == "continuous"), key=lambda c: c.floor)
-    match = [c for c in costs if c.design == "sampled" and c.floor <= best.floor]
-    if match:
-        cheap = min(match, key=lambda c: c.wall_per_s)
+    saving = accuracy_saving(costs)
+    if saving is not None:
+        best, cheap = saving
         print(f"  the sampled design at {cheap.rate:g} Hz tracks to {cheap.floor:.1e} rad, below the continuous "
               f"design's {best.floor:.1e} at {best.rate:g} Hz, in {best.wall_per_s / cheap.wall_per_s:.0f} times less "
               "wall time per simulated second")

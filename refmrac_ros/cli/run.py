@@ -237,9 +237,7 @@ class Orchestrator:
             for c in self.children:
                 summary.exit_codes[c.name] = c.proc.returncode
             if any((c.proc.returncode or 0) < 0 for c in self.children):
-                # a node that died by a signal left its shared memory behind (orchestration/shm.py)
-                with contextlib.suppress(OSError):
-                    remove_dead_owner_files()
+                remove_dead_owner_files()   # a node that died by a signal left its shared memory behind
             if monitor is not None:
                 monitor.close()
             lease.close()
