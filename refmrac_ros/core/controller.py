@@ -177,6 +177,21 @@ def _products(Phi, G0, G1, Cw, Dw, Cz, cv) -> tuple[tuple[np.ndarray, ...], ...]
     return ((Phi, G0, G1), (Cw, Dw), (Cz,), (row,))
 
 
+def copy_rows(Phi, G0, G1) -> list[tuple[int, int, int]]:
+    """The rows of the update ``Phi z + G0 s_prev + G1 s_now`` that copy one entry: ``(row, source, index)`` with
+    ``source`` 0 for ``z``, 1 for ``s_prev``, 2 for ``s_now``.
+
+    Such a row has a single coefficient, 1: the sampled design's history of the measured signals and of the held
+    inputs (a shift register), which the kernel copies instead of multiplying out (the same value).
+    """
+    out = []
+    for r in range(Phi.shape[0]):
+        terms = [(src, j) for src, M in enumerate((Phi, G0, G1)) for j in np.flatnonzero(M[r])]
+        if len(terms) == 1 and (Phi, G0, G1)[terms[0][0]][r, terms[0][1]] == 1.0:
+            out.append((r, terms[0][0], int(terms[0][1])))
+    return out
+
+
 def sparsity(Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
     """Where a filter bank's products have terms, in slices of rows, for :func:`kernels.controller_step`.
 
@@ -188,18 +203,28 @@ def sparsity(Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
     signals, in ascending column order, as the dense products do; a zero inside a slice adds an exact zero, so the
     results are bit for bit those of the dense step.  Entries :data:`kernels.N_DU`, ``N_DV`` and ``N_DUV`` point
     to the rows of ``Dw`` with a coefficient of ``u``, of ``v`` and of either (the sampled design's; none in the
-    continuous design), as ``[count, rows...]``.
+    continuous design), as ``[count, rows...]``.  The rows of the first product that copy one entry
+    (:func:`copy_rows`) are in no slice: entry :data:`kernels.N_COPY` points to ``[count, (row, source, index)...]``.
     """
     tables, cols = [], []
-    head = 7
-    for mats in _products(Phi, G0, G1, Cw, Dw, Cz, cv):
+    head = 8
+    copies = copy_rows(Phi, G0, G1)
+    for k, mats in enumerate(_products(Phi, G0, G1, Cw, Dw, Cz, cv)):
         first = mats[0] != 0
         second = np.zeros((first.shape[0], 0), dtype=bool)
         for M in mats[1:]:
             second = (M != 0) if second.shape[1] == 0 else second | (M != 0)
-        tables.append(_slices(first, second))
+        sliced = np.ones(first.shape[0], dtype=bool)
+        if k == 0:
+            sliced[[r for r, _, _ in copies]] = False
+        table = []
+        for run in np.split(np.flatnonzero(sliced), np.flatnonzero(np.diff(np.flatnonzero(sliced)) > 1) + 1):
+            if run.size:       # a run of consecutive rows, sliced on its own
+                a, b = int(run[0]), int(run[-1]) + 1
+                table += [(a + r0, a + r1, ca, cb) for r0, r1, ca, cb in _slices(first[a:b], second[a:b])]
+        tables.append(table)
     lists = [np.flatnonzero(Dw[:, 0]), np.flatnonzero(Dw[:, 1]), np.flatnonzero((Dw[:, 0] != 0) | (Dw[:, 1] != 0))]
-    size = head + sum(1 + 6 * len(t) for t in tables) + sum(1 + r.size for r in lists)
+    size = head + sum(1 + 6 * len(t) for t in tables) + sum(1 + r.size for r in lists) + 1 + 3 * len(copies)
     out = [0] * head
     at = size
     for k, t in enumerate(tables):
@@ -212,6 +237,8 @@ def sparsity(Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
     for k, r in enumerate(lists):
         out[kernels.N_DU + k] = len(out)
         out += [r.size, *r.tolist()]
+    out[kernels.N_COPY] = len(out)
+    out += [len(copies), *(v for c in copies for v in c)]
     return np.concatenate([np.array(out, dtype=np.int64)] + [c.astype(np.int64) for c in cols])
 
 

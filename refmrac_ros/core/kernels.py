@@ -202,6 +202,7 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
         _fit_leader(kf, ki, s_prev, s_now, h)
     tmp = work
     _sliced(nz, nzv, P_Z, z, s_prev, s_now, tmp, True)      # tmp = Phi z + G0 s_prev + G1 s_now
+    _copies(nz, z, s_prev, s_now, tmp)
     if nk > 0:
         _kinks_update(tmp, z, s_prev, rho, theta, ki, kf)
     for i in range(N):
@@ -218,8 +219,13 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
     dr = 0.0
     tz = 0.0
     zz = 0.0
+    # The sampled design's theta^T d (d: Dw's column of u) summed with theta^T omega_0, so that the two chains run
+    # side by side; the rows without a coefficient add exact zeros. The ramp hold and the corrections sum their own.
+    coupled = nk == 0 and nw == nt and nz[nz[N_DU]] > 0
     for i in range(nt):
         acc = rows[i]
+        if coupled:
+            du += theta[i] * Dw[i, 0]
         if nk > 0:
             cu, cr = _u_coefficients(Dw, i, theta[i])
             acc += work[i]
@@ -232,7 +238,7 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
         u += theta[i] * acc
         tz += theta[i] * accz
         zz += accz * accz
-    if nk == 0:                        # the same sums over the rows that have the coefficients
+    if nk == 0 and nw > nt:            # the same sums over the rows that have the coefficients
         du = _coefficient_sum(nz, N_DU, Dw, 0, theta, 0)
         dr = _coefficient_sum(nz, N_DV, Dw, 1, theta, 0)
     if nw > nt:
@@ -243,10 +249,10 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
         # above MAX_U_COUPLING) the last u stands in for the coming one. The continuous design has d = 0.
         u_pred = u / (1.0 - du) if du < MAX_U_COUPLING else s_prev[0]
         o = nz[N_DU]
-        for q in range(o + 1, o + 1 + nz[o]):       # the rows of omega that depend on u (nk = 0 here)
-            i = nz[q]
-            if i < nt:
-                omega[i] += Dw[i, 0] * u_pred
+        for q in range(U(o + 1), U(o + 1 + nz[o])):   # the rows of omega that depend on u (nk = 0 here)
+            r = U(nz[q])
+            if r < nt:
+                omega[r] += Dw[r, U(0)] * u_pred
         u = u_pred if du < MAX_U_COUPLING else u + du * u_pred
     wv1 = work[regressor_offset(nt):regressor_offset(nt) + 1]
     _sliced(nz, nzv, P_CV, z, z, z, wv1, False)
@@ -276,9 +282,22 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
 
 
 #: Where :func:`refmrac_ros.core.controller.sparsity` puts the tables of the filter bank's four products (``Phi`` with
-#: ``G0, G1``; ``Cw`` with ``Dw``; ``Cz``; ``cv``) and its lists of the rows of ``Dw`` with a coefficient of ``u``, of
-#: ``v``, and of either.
-P_Z, P_W, P_CZ, P_CV, N_DU, N_DV, N_DUV = range(7)
+#: ``G0, G1``; ``Cw`` with ``Dw``; ``Cz``; ``cv``), its lists of the rows of ``Dw`` with a coefficient of ``u``, of
+#: ``v``, and of either, and the rows of the first product that copy one entry (:func:`_copies`).
+P_Z, P_W, P_CZ, P_CV, N_DU, N_DV, N_DUV, N_COPY = range(8)
+
+
+@kernel
+def _copies(nz, z, s_prev, s_now, out):
+    """The update's rows that copy one entry of ``z``, ``s_prev`` or ``s_now`` (the sampled design's shift register
+    of past samples; :func:`refmrac_ros.core.controller.copy_rows`), written to ``out``.
+    """
+    o = nz[N_COPY]
+    for c in range(nz[o]):
+        q = U(o + 1 + 3 * c)
+        src = nz[q + ONE]
+        j = U(nz[q + TWO])
+        out[U(nz[q])] = z[j] if src == 0 else (s_prev[j] if src == 1 else s_now[j])
 
 
 @kernel
@@ -291,54 +310,62 @@ def regressor_offset(n_theta):
 def _sliced(nz, nzv, p, z, s1, s2, out, pair):
     """The rows of product ``p``, ``A z + B s1`` (or ``A z + B s1 + C s2`` when ``pair``), written to ``out``.
 
-    A slice of two to four rows accumulates in four scalars that the compiler vectorises.  Every row adds its terms
-    of ``z``, then those of the signals (``B`` and ``C``'s two terms of a column added together first), in
-    ascending column order, so the sums are bit for bit those of row-by-row products.
+    A slice of two to four rows accumulates in four scalars.  Every row adds its terms of ``z``, then those of the
+    signals (``B`` and ``C``'s two terms of a column added together first), in ascending column order, so the sums
+    are bit for bit those of row-by-row products.  The indices are unsigned (:data:`U`): numba then has no negative
+    index to wrap around, which made the loops a third slower (measured: 120 -> 78 ns for 72 columns).
     """
     o = nz[p]
-    L = 4 * nz.shape[0]
+    L = U(4 * nz.shape[0])
     for g in range(nz[o]):
         b = o + 1 + 6 * g
         r0 = nz[b]
         nr = nz[b + 1]
         if nr == 1:                    # one row: a plain dot product
             acc = 0.0
-            for q in range(nz[b + 2], nz[b + 3]):
-                acc += nzv[4 * q] * z[nz[q]]
-            for q in range(nz[b + 4], nz[b + 5]):
-                j = nz[q]
+            for q in range(U(nz[b + 2]), U(nz[b + 3])):
+                acc += nzv[FOUR * q] * z[U(nz[q])]
+            for q in range(U(nz[b + 4]), U(nz[b + 5])):
+                j = U(nz[q])
                 if pair:
-                    acc += nzv[4 * q] * s1[j] + nzv[L + 4 * q] * s2[j]
+                    acc += nzv[FOUR * q] * s1[j] + nzv[L + FOUR * q] * s2[j]
                 else:
-                    acc += nzv[4 * q] * s1[j]
+                    acc += nzv[FOUR * q] * s1[j]
             out[r0] = acc
             continue
         a0, a1, a2, a3 = _slice_terms(nz, nzv, nz[b + 2], nz[b + 3], z, 0.0, 0.0, 0.0, 0.0)
         if pair:
-            for q in range(nz[b + 4], nz[b + 5]):
-                j = nz[q]
+            for q in range(U(nz[b + 4]), U(nz[b + 5])):
+                j = U(nz[q])
                 xj = s1[j]
                 yj = s2[j]
-                v = 4 * q
-                a0 += nzv[v] * xj + nzv[L + v] * yj
-                a1 += nzv[v + 1] * xj + nzv[L + v + 1] * yj
-                a2 += nzv[v + 2] * xj + nzv[L + v + 2] * yj
-                a3 += nzv[v + 3] * xj + nzv[L + v + 3] * yj
+                v = FOUR * q
+                w = L + v
+                a0 += nzv[v] * xj + nzv[w] * yj
+                a1 += nzv[v + ONE] * xj + nzv[w + ONE] * yj
+                a2 += nzv[v + TWO] * xj + nzv[w + TWO] * yj
+                a3 += nzv[v + THREE] * xj + nzv[w + THREE] * yj
         else:
             a0, a1, a2, a3 = _slice_terms(nz, nzv, nz[b + 4], nz[b + 5], s1, a0, a1, a2, a3)
         _set_slice_rows(out, r0, nr, a0, a1, a2, a3)
 
 
+#: Unsigned index type of the products' loops (:func:`_sliced`), and its constants: arithmetic that mixes it
+#: with a signed integer would give a float.
+U = np.uint64
+ONE, TWO, THREE, FOUR = U(1), U(2), U(3), U(4)
+
+
 @kernel
 def _slice_terms(nz, nzv, q0, q1, x, a0, a1, a2, a3):
     """The four accumulators of a slice plus its terms of the columns ``nz[q0:q1]`` of ``x``, in that order."""
-    for q in range(q0, q1):
-        xj = x[nz[q]]
-        v = 4 * q
+    for q in range(U(q0), U(q1)):
+        xj = x[U(nz[q])]
+        v = FOUR * q
         a0 += nzv[v] * xj
-        a1 += nzv[v + 1] * xj
-        a2 += nzv[v + 2] * xj
-        a3 += nzv[v + 3] * xj
+        a1 += nzv[v + ONE] * xj
+        a2 += nzv[v + TWO] * xj
+        a3 += nzv[v + THREE] * xj
     return a0, a1, a2, a3
 
 
@@ -359,10 +386,10 @@ def _coefficient_sum(nz, entry, Dw, col, theta, r0):
     o = nz[entry]
     nt = theta.shape[0]
     acc = 0.0
-    for q in range(o + 1, o + 1 + nz[o]):
+    for q in range(U(o + 1), U(o + 1 + nz[o])):
         r = nz[q]
         if r0 <= r < r0 + nt:
-            acc += theta[r - r0] * Dw[r, col]
+            acc += theta[U(r - r0)] * Dw[U(r), col]
     return acc
 
 
@@ -438,10 +465,10 @@ def _ramp_solve(rows, s_prev, z, theta, Dw, nz, mean0, du, dr, omega, work, nk):
             omega[i] += du_i * u_k + dr_i * delta
     else:
         o = nz[N_DUV]
-        for q in range(o + 1, o + 1 + nz[o]):   # the other rows add exact zeros
-            i = nz[q]
-            if i < nt:
-                omega[i] += (Dw[i, 0] + 0.0) * u_k + (Dw[i, 1] + 0.0) * delta
+        for q in range(U(o + 1), U(o + 1 + nz[o])):   # the other rows add exact zeros
+            r = U(nz[q])
+            if r < nt:
+                omega[r] += (Dw[r, 0] + 0.0) * u_k + (Dw[r, 1] + 0.0) * delta
     z[R] = delta
     return u_k
 
