@@ -219,13 +219,17 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
     dr = 0.0
     tz = 0.0
     zz = 0.0
-    # The sampled design's theta^T d (d: Dw's column of u) summed with theta^T omega_0, so that the two chains run
-    # side by side; the rows without a coefficient add exact zeros. The ramp hold and the corrections sum their own.
-    coupled = nk == 0 and nw == nt and nz[nz[N_DU]] > 0
+    # The sampled design's theta^T d (d: Dw's column of u; with the ramp hold also its column of the rise) summed
+    # with theta^T omega_0, so that the chains run side by side; the rows without a coefficient add exact zeros.
+    # With slope-jump corrections (nk > 0) the coefficients come with the corrections' terms.
+    coupled = nk == 0 and nz[nz[N_DUV]] > 0
+    ramp = nw > nt
     for i in range(nt):
         acc = rows[i]
         if coupled:
             du += theta[i] * Dw[i, 0]
+            if ramp:
+                dr += theta[i] * Dw[i, 1]
         if nk > 0:
             cu, cr = _u_coefficients(Dw, i, theta[i])
             acc += work[i]
@@ -238,10 +242,7 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
         u += theta[i] * acc
         tz += theta[i] * accz
         zz += accz * accz
-    if nk == 0 and nw > nt:            # the same sums over the rows that have the coefficients
-        du = _coefficient_sum(nz, N_DU, Dw, 0, theta, 0)
-        dr = _coefficient_sum(nz, N_DV, Dw, 1, theta, 0)
-    if nw > nt:
+    if ramp:
         u = _ramp_solve(rows, s_prev, z, theta, Dw, nz, u, du, dr, omega, work, nk)
     elif du != 0.0:
         # The sampled design's omega_hat depends on the u it sets (its prediction over the coming period
@@ -381,19 +382,6 @@ def _set_slice_rows(out, r0, nr, a0, a1, a2, a3):
 
 
 @kernel
-def _coefficient_sum(nz, entry, Dw, col, theta, r0):
-    """``sum_i theta_i Dw[r0 + i, col]`` over the rows ``r0 .. r0 + n_theta - 1`` listed at ``nz[entry]``, ascending."""
-    o = nz[entry]
-    nt = theta.shape[0]
-    acc = 0.0
-    for q in range(U(o + 1), U(o + 1 + nz[o])):
-        r = nz[q]
-        if r0 <= r < r0 + nt:
-            acc += theta[U(r - r0)] * Dw[U(r), col]
-    return acc
-
-
-@kernel
 def _u_coefficients(Dw, r, theta_i):
     """``theta_i`` times row ``r``'s coefficients of ``u`` and of the ramp's rise (``Dw``'s columns of ``u`` and
     ``v``; 0 where there is none).
@@ -437,7 +425,10 @@ def _ramp_solve(rows, s_prev, z, theta, Dw, nz, mean0, du, dr, omega, work, nk):
     mr = 0.0
     for i in range(nt):
         acc = rows[nt + i]
-        if nk > 0:
+        if nk == 0:                    # as in controller_step: the rows without a coefficient add exact zeros
+            mu += theta[i] * Dw[nt + i, 0]
+            mr += theta[i] * Dw[nt + i, 1]
+        else:
             cu, cr = _u_coefficients(Dw, nt + i, theta[i])
             acc += work[nt + i]
             cu += theta[i] * work[nw + nt + i]
@@ -445,9 +436,6 @@ def _ramp_solve(rows, s_prev, z, theta, Dw, nz, mean0, du, dr, omega, work, nk):
             mu += cu
             mr += cr
         mom += theta[i] * acc
-    if nk == 0:
-        mu = _coefficient_sum(nz, N_DU, Dw, 0, theta, nt)
-        mr = _coefficient_sum(nz, N_DV, Dw, 1, theta, nt)
     a11 = 1.0 - du
     a12 = 0.5 - dr
     a22 = 1.0 - mr
