@@ -249,11 +249,8 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
         # holds u_k): u = theta^T (omega_0 + d u), solved exactly; d = O(h). Far from theta* (theta^T d
         # above MAX_U_COUPLING) the last u stands in for the coming one. The continuous design has d = 0.
         u_pred = u / (1.0 - du) if du < MAX_U_COUPLING else s_prev[0]
-        o = nz[N_DU]
-        for q in range(U(o + 1), U(o + 1 + nz[o])):   # the rows of omega that depend on u (nk = 0 here)
-            r = U(nz[q])
-            if r < nt:
-                omega[r] += Dw[r, U(0)] * u_pred
+        for i in range(nt):            # every row in one pass (nk = 0 here): a row without a coefficient adds 0
+            omega[i] = rows[i] + Dw[i, 0] * u_pred
         u = u_pred if du < MAX_U_COUPLING else u + du * u_pred
     wv1 = work[regressor_offset(nt):regressor_offset(nt) + 1]
     _sliced(nz, nzv, P_CV, z, z, z, wv1, False)
