@@ -201,13 +201,13 @@ def sparsity(Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
     :data:`SLICE`, every row in one slice), the columns ``nz[q0:q1]`` of ``z`` and ``nz[q2:q3]`` of the signals,
     ascending, where any of its rows has a nonzero.  The kernel adds each row's terms of ``z``, then those of the
     signals, in ascending column order, as the dense products do; a zero inside a slice adds an exact zero, so the
-    results are bit for bit those of the dense step.  Entries :data:`kernels.N_DU`, ``N_DV`` and ``N_DUV`` point
-    to the rows of ``Dw`` with a coefficient of ``u``, of ``v`` and of either (the sampled design's; none in the
-    continuous design), as ``[count, rows...]``.  The rows of the first product that copy one entry
+    results are bit for bit those of the dense step.  Entry :data:`kernels.N_DUV` points to the rows of ``Dw`` with
+    a coefficient of ``u`` or of ``v`` (the sampled design's; none in the continuous design), as
+    ``[count, rows...]``; the kernel reads those two columns of ``Dw`` itself.  The rows of the first product that copy one entry
     (:func:`copy_rows`) are in no slice: entry :data:`kernels.N_COPY` points to ``[count, (row, source, index)...]``.
     """
     tables, cols = [], []
-    head = 8
+    head = 6
     copies = copy_rows(Phi, G0, G1)
     for k, mats in enumerate(_products(Phi, G0, G1, Cw, Dw, Cz, cv)):
         first = mats[0] != 0
@@ -223,8 +223,8 @@ def sparsity(Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
                 a, b = int(run[0]), int(run[-1]) + 1
                 table += [(a + r0, a + r1, ca, cb) for r0, r1, ca, cb in _slices(first[a:b], second[a:b])]
         tables.append(table)
-    lists = [np.flatnonzero(Dw[:, 0]), np.flatnonzero(Dw[:, 1]), np.flatnonzero((Dw[:, 0] != 0) | (Dw[:, 1] != 0))]
-    size = head + sum(1 + 6 * len(t) for t in tables) + sum(1 + r.size for r in lists) + 1 + 3 * len(copies)
+    coupled = np.flatnonzero((Dw[:, 0] != 0) | (Dw[:, 1] != 0))
+    size = head + sum(1 + 6 * len(t) for t in tables) + 1 + coupled.size + 1 + 3 * len(copies)
     out = [0] * head
     at = size
     for k, t in enumerate(tables):
@@ -234,9 +234,8 @@ def sparsity(Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
             out += [r0, r1 - r0, at, at + ca.size, at + ca.size, at + ca.size + cb.size]
             cols += [ca, cb]
             at += ca.size + cb.size
-    for k, r in enumerate(lists):
-        out[kernels.N_DU + k] = len(out)
-        out += [r.size, *r.tolist()]
+    out[kernels.N_DUV] = len(out)
+    out += [coupled.size, *coupled.tolist()]
     out[kernels.N_COPY] = len(out)
     out += [len(copies), *(v for c in copies for v in c)]
     return np.concatenate([np.array(out, dtype=np.int64)] + [c.astype(np.int64) for c in cols])

@@ -280,9 +280,9 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
 
 
 #: Where :func:`refmrac_ros.core.controller.sparsity` puts the tables of the filter bank's four products (``Phi`` with
-#: ``G0, G1``; ``Cw`` with ``Dw``; ``Cz``; ``cv``), its lists of the rows of ``Dw`` with a coefficient of ``u``, of
-#: ``v``, and of either, and the rows of the first product that copy one entry (:func:`_copies`).
-P_Z, P_W, P_CZ, P_CV, N_DU, N_DV, N_DUV, N_COPY = range(8)
+#: ``G0, G1``; ``Cw`` with ``Dw``; ``Cz``; ``cv``), the rows of ``Dw`` with a coefficient of ``u`` or of ``v``, and
+#: the rows of the first product that copy one entry (:func:`_copies`).
+P_Z, P_W, P_CZ, P_CV, N_DUV, N_COPY = range(6)
 
 
 @kernel
@@ -449,11 +449,8 @@ def _ramp_solve(rows, s_prev, z, theta, Dw, nz, mean0, du, dr, omega, work, nk):
             dr_i = Dw[i, 1] + work[2 * nw + i]
             omega[i] += du_i * u_k + dr_i * delta
     else:
-        o = nz[N_DUV]
-        for q in range(U(o + 1), U(o + 1 + nz[o])):   # the other rows add exact zeros
-            r = U(nz[q])
-            if r < nt:
-                omega[r] += (Dw[r, 0] + 0.0) * u_k + (Dw[r, 1] + 0.0) * delta
+        for i in range(nt):            # every row in one pass: a row without a coefficient adds 0
+            omega[i] += (Dw[i, 0] + 0.0) * u_k + (Dw[i, 1] + 0.0) * delta
     z[R] = delta
     return u_k
 

@@ -153,7 +153,6 @@ def test_packed_slices_are_the_banks_matrices(design, u_hold, scheme):
     # the rows with coefficients of u and of the ramp's rise: of_ym's sampled regressor filters u (sf_xm's does not)
     d_u, d_v = b.Dw[:, 0] != 0, b.Dw[:, 1] != 0
     of = scheme == "of_ym"
-    for entry, has, expected in ((kernels.N_DU, d_u, of and design == "sampled"), (kernels.N_DV, d_v, of and u_hold == "ramp"),
-                                 (kernels.N_DUV, d_u | d_v, of and design == "sampled")):
-        o = nz[entry]
-        assert np.array_equal(nz[o + 1:o + 1 + nz[o]], np.flatnonzero(has)) and bool(has.any()) == expected, entry
+    assert d_u.any() == (of and design == "sampled") and d_v.any() == (of and u_hold == "ramp")
+    o = nz[kernels.N_DUV]
+    assert np.array_equal(nz[o + 1:o + 1 + nz[o]], np.flatnonzero(d_u | d_v))
