@@ -218,7 +218,8 @@ def sparsity(Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
         if k == 0:
             sliced[[r for r, _, _ in copies]] = False
         table = []
-        for run in np.split(np.flatnonzero(sliced), np.flatnonzero(np.diff(np.flatnonzero(sliced)) > 1) + 1):
+        rows = np.flatnonzero(sliced)
+        for run in np.split(rows, np.flatnonzero(np.diff(rows) > 1) + 1):
             if run.size:       # a run of consecutive rows, sliced on its own
                 a, b = int(run[0]), int(run[-1]) + 1
                 table += [(a + r0, a + r1, ca, cb) for r0, r1, ca, cb in _slices(first[a:b], second[a:b])]

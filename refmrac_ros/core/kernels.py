@@ -243,7 +243,7 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
         tz += theta[i] * accz
         zz += accz * accz
     if ramp:
-        u = _ramp_solve(rows, s_prev, z, theta, Dw, nz, u, du, dr, omega, work, nk)
+        u = _ramp_solve(rows, s_prev, z, theta, Dw, u, du, dr, omega, work, nk)
     elif du != 0.0:
         # The sampled design's omega_hat depends on the u it sets (its prediction over the coming period
         # holds u_k): u = theta^T (omega_0 + d u), solved exactly; d = O(h). Far from theta* (theta^T d
@@ -398,7 +398,7 @@ MIN_RAMP_DET = 0.5
 
 
 @kernel
-def _ramp_solve(rows, s_prev, z, theta, Dw, nz, mean0, du, dr, omega, work, nk):
+def _ramp_solve(rows, s_prev, z, theta, Dw, mean0, du, dr, omega, work, nk):
     """``(u_k, delta_k)`` of the ramp hold ``u(t) = u_k + delta_k (t - t_k) / h`` (:func:`~refmrac_ros.core.sampled.ramp_maps`).
 
     The mean and the scaled first moment of ``v = theta^T omega`` predicted over the coming period are
