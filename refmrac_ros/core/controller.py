@@ -29,7 +29,7 @@ from refmrac_ros.core.lti import (
     zoh,
 )
 from refmrac_ros.core.robust import PAPER, RobustLaw
-from refmrac_ros.core.sampled import MEASURED_DEGREE, sampled_matrices
+from refmrac_ros.core.sampled import MEASURED_DEGREE, in_basis, regressor_basis, sampled_matrices, similar
 from refmrac_ros.core.schemes import (
     check_scheme,
     is_baseline,
@@ -51,6 +51,8 @@ KAPPA_RHO, KAPPA_LEADER_FIT, KAPPA_RHO_THETA_UM = 0, 1, 2
 #: filters (Figures 1-4); ``sampled``: the hold-compensated sampled-data design
 #: of :mod:`refmrac_ros.core.sampled` (``docs/sampled_design.md``).
 DESIGNS = ("continuous", "sampled")
+#: Coordinates of the sampled design's filter blocks (:func:`build_filter_bank`).
+BASES = ("regressor", "companion")
 
 
 @dataclass(frozen=True)
@@ -332,7 +334,7 @@ def regressor_layout(scheme: str, n: int, n_m: int, n_0: int = 0, n_m0: int = 0)
 @memo_by_value()
 def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None, Lambda_e=None,
                       hold: str = "zoh", diff_tau: float | None = None, design: str = "continuous",
-                      n_0: int = 0, n_m0: int = 0, u_hold: str = "zoh") -> FilterBank:
+                      n_0: int = 0, n_m0: int = 0, u_hold: str = "zoh", basis: str = "regressor") -> FilterBank:
     """Filter bank of ``scheme`` for sample period ``h`` (s).
 
     Parameters
@@ -363,9 +365,14 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
         ``n_m - n_m0``).  0 for the other schemes.
     u_hold : {"zoh", "ramp"}
         The hold on ``u``; ``ramp`` (``design: sampled`` only) sets a slope with every ``u_k``.
+    basis : {"regressor", "companion"}
+        ``design: sampled`` only: the coordinates of its filter blocks
+        (:func:`refmrac_ros.core.sampled.regressor_basis`); ``companion``, those of the continuous design,
+        computes the same signals with more terms per step.
     """
     choice(design, "design", DESIGNS)
     choice(u_hold, "u_hold", U_HOLDS)
+    choice(basis, "basis", BASES)
     if u_hold == "ramp" and design != "sampled":
         raise ConfigError("u_hold", "u_hold: ramp needs design: sampled (add it: the continuous design holds u)")
     choice(hold, "hold", HOLDS)
@@ -477,6 +484,11 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
         pad = m["Na"] - N
         Cz_a = np.hstack([Cz, np.zeros((n_theta, pad))])
         cv_a = np.r_[cv, np.zeros(pad)]
+        if basis == "regressor":
+            T = regressor_basis(Cw, [(off, F.shape[0], [r for cc, num, r in rows_w if cc == c and not isinstance(num, str)])
+                                     for c, F, _g, off, _den in blocks], n_star, m["Na"])
+            m, Cz_a, cv_a = in_basis(T, m, Cz_a, cv_a)
+            A, B = similar(T[:N, :N], A, np.linalg.inv(T[:N, :N])), T[:N, :N] @ B
         return FilterBank(m["Phi"], m["G0"], m["G1"], m["Cw"], m["Dw"], Cz_a, cv_a, names, A, B,
                           np.array([[kind, c] for kind, c, _ in kinks], dtype=np.int64).reshape(-1, 2),
                           m.get("Ku", np.zeros((0, 0, 0))), m.get("Kp", np.zeros((0, 0, 0))))

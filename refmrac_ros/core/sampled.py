@@ -428,6 +428,83 @@ def _regressor_map(ctx: dict, tau: float, derivative: bool) -> tuple[np.ndarray,
     return Cw @ (A @ Za + B @ Sa) + Dw @ Sa_dot, Cw @ (A @ Zs + B @ Sd) + Dw @ Sd_dot
 
 
+#: The largest condition number of a filter block's change of basis (:func:`regressor_basis`); a block above it
+#: keeps its companion coordinates.
+MAX_BASIS_CONDITION = 1e6
+
+
+def regressor_basis(Cw: np.ndarray, blocks: list[tuple[int, int, list[int]]], n_star: int, Na: int) -> np.ndarray:
+    """The change of basis ``z' = T z`` that makes each filter block's regressor entries states of their own.
+
+    A block of the continuous bank realises ``1 / (Lambda(s) P_m(s))`` of one signal in companion form,
+    ``z_1, ..., z_d`` with ``z_{i+1} = dz_i/dt`` and ``d = deg Lambda + n*``.  Its regressor entries
+    ``omega_j = s^(j-1) / Lambda(s)`` of the signal are ``P_m(d/dt) z_j``, rows of ``Cw`` banded over
+    ``n* + 1`` states, and ``zeta_j = W_m[omega_j] = z_j``.  The entries span an invariant subspace of
+    the block: ``d omega_j / dt = omega_(j+1)`` and ``Lambda(d/dt) omega_1`` is the signal.  In the
+    coordinates ``[omega_1, ..., omega_(d - n*), z_1, ..., z_n*]`` the prediction of ``omega`` over the
+    coming period (what the sampled design's regressor rows compute) therefore reads the block's
+    ``deg Lambda`` regressor states instead of all ``d`` of its states, and the update of those states
+    reads only them; the same maps cost the kernel the columns of the continuous design's products
+    (Figure 1: 96 in both).  Every quantity the kernel computes is the same up to rounding.
+
+    Parameters
+    ----------
+    Cw : ndarray, shape (n_theta, N)
+        The continuous regressor map ``omega = Cw z + Dw s``.
+    blocks : list of (offset, size, rows)
+        Each filter block's first state, its size ``d``, and the rows of ``Cw`` that filter its signal.
+    n_star : int
+        Degree of ``P_m``.
+    Na : int
+        States of the sampled bank (``N`` filter states, then the sample history, left as they are).
+
+    Returns
+    -------
+    ndarray, shape (Na, Na)
+        ``T``, block diagonal; the identity on a block with no regressor rows, or whose rows do not make
+        a basis with condition number at most :data:`MAX_BASIS_CONDITION`.
+    """
+    T = np.eye(Na)
+    for off, d, rows in blocks:
+        if not rows or len(rows) != d - n_star:
+            continue
+        Tb = np.vstack([Cw[rows, off:off + d], np.eye(d)[:n_star]])
+        if np.linalg.cond(Tb) <= MAX_BASIS_CONDITION:
+            T[off:off + d, off:off + d] = Tb
+    return T
+
+
+def similar(L: np.ndarray, M: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """``L M R`` with the entries below their own rounding bound set to exact zeros.
+
+    A change of basis that makes a map sparse in exact arithmetic leaves rounding residue where the zeros
+    are (1e-22 against entries of order 1); the kernel would multiply it out.  An entry no larger than
+    ``16 n eps (|L| |M| |R|)`` (``n``: the inner dimension) cannot be told from zero in the computed product.
+    """
+    out = L @ M @ R
+    bound = 16 * max(M.shape) * np.finfo(float).eps * (np.abs(L) @ np.abs(M) @ np.abs(R))
+    out[np.abs(out) <= bound] = 0.0
+    return out
+
+
+def in_basis(T: np.ndarray, m: dict, Cz: np.ndarray, cv: np.ndarray) -> tuple[dict, np.ndarray, np.ndarray]:
+    """The sampled bank ``m`` of :func:`sampled_matrices` (with ``Cz``, ``cv`` padded to its states) in the
+    coordinates ``z' = T z`` (:func:`regressor_basis`): ``Phi' = T Phi T^-1``, ``G' = T G``, ``C' = C T^-1``,
+    and the slope-jump corrections ``Ku``, ``Kp`` likewise (their columns of the state by ``T^-1``).
+    """
+    Ti = np.linalg.inv(T)
+    Na = T.shape[0]
+    ns = m["G0"].shape[1]
+    right = np.eye(Na + ns)
+    right[:Na, :Na] = Ti
+    out = dict(m, Phi=similar(T, m["Phi"], Ti), G0=similar(T, m["G0"], np.eye(ns)),
+               G1=similar(T, m["G1"], np.eye(ns)), Cw=similar(np.eye(m["Cw"].shape[0]), m["Cw"], Ti))
+    if "Ku" in m:
+        out["Ku"] = np.array([similar(T, K, right) for K in m["Ku"]]).reshape(m["Ku"].shape)
+        out["Kp"] = np.array([similar(np.eye(K.shape[0]), K, right) for K in m["Kp"]]).reshape(m["Kp"].shape)
+    return out, similar(np.eye(Cz.shape[0]), Cz, Ti), similar(np.eye(1), cv[None, :], Ti)[0]
+
+
 def held_input_floor(k_p: float, slope: float, h: float, n_star: int) -> float:
     """The least max ``|e(t)|`` over one period that *any* input held over the period leaves.
 

@@ -268,16 +268,56 @@ def test_random_per_component_starts_on_figure_2():
 
 def test_sampled_bank_runs_the_same_kernel_with_a_few_history_states():
     cont = build_filter_bank("of_ym", 4, 4, [1, 2, 1], 0.01, [1, 6, 12, 8], [1, 6, 12, 8], "foh")
-    samp = build_filter_bank("of_ym", 4, 4, [1, 2, 1], 0.01, [1, 6, 12, 8], [1, 6, 12, 8], "foh", design="sampled")
+    samp = build_filter_bank("of_ym", 4, 4, [1, 2, 1], 0.01, [1, 6, 12, 8], [1, 6, 12, 8], "foh", design="sampled",
+                             basis="companion")
     n_hist = samp.Phi.shape[0] - cont.Phi.shape[0]
     assert n_hist == 3 * 2 + 2                   # s_{k-1}, s_{k-2}, s_{k-3} of y, y_m; u_{k-1}, u_m(k-1)
     assert samp.n_theta == cont.n_theta and samp.names == cont.names
-    # zeta and W_m[u] are exact samples of the continuous filters in both designs
+    # zeta and W_m[u] are exact samples of the continuous filters in both designs (in the continuous design's
+    # coordinates; test_the_regressor_basis_... for the sampled design's own)
     assert np.array_equal(samp.Cz[:, :cont.Phi.shape[0]], cont.Cz)
     assert np.array_equal(samp.cv[:cont.Phi.shape[0]], cont.cv)
     assert not samp.Dw[:, 1].any()              # v is unknown when u is computed
     # omega_hat depends on the u_k it sets (held over the coming period) by O(h): the kernel solves for it
     assert 0 < np.max(np.abs(samp.Dw[:, 0])) < 0.05 and not cont.Dw[:, 0].any()
+
+
+def _product_columns(bank):
+    """Columns the kernel's four products touch, summed over their slices (kernels._sliced), and the copies."""
+    from refmrac_ros.core import kernels
+    nz = bank.nz
+    cols = 0
+    for p in (kernels.P_Z, kernels.P_W, kernels.P_CZ, kernels.P_CV):
+        o = int(nz[p])
+        for g in range(nz[o]):
+            _, _, q0, q1, q2, q3 = nz[o + 1 + 6 * g:o + 7 + 6 * g]
+            cols += int(q1 - q0 + q3 - q2)
+    return cols, int(nz[nz[kernels.N_COPY]])
+
+
+@pytest.mark.parametrize("fig", ["fig1", "fig3"])
+def test_the_regressor_basis_computes_the_same_signals_with_the_continuous_designs_columns(fig):
+    """In the regressor basis (core.sampled.regressor_basis) the sampled design's products touch no more columns
+    than the continuous design's (Figure 1: 96 each; 112 in the continuous design's coordinates), and u, e, theta
+    are those of the companion coordinates up to rounding, adapting from theta(0) = 1.1 theta*.
+    """
+    sc = load_scenario(f"config/{fig}.yaml").with_overrides(duration=20.0)
+    cont = sc.make_controller().bank
+    s = dataclasses.replace(sc, controller_design="sampled")
+    runs, columns = {}, {}
+    for basis in ("regressor", "companion"):
+        c = s.make_controller()
+        c.bank = build_filter_bank(c.scheme, c.n, c.n_m, c.P_m, c.h, c.Lambda, c.Lambda_e, c.hold, c.diff_tau,
+                                   "sampled", basis=basis)
+        columns[basis] = _product_columns(c.bank)
+        runs[basis] = simulate(s.make_leader(), s.make_plant(), c, s.steps, between=4)
+    assert columns["regressor"][0] <= _product_columns(cont)[0] < columns["companion"][0]
+    assert columns["regressor"][1] == columns["companion"][1] == 8           # the history: copies, not products
+    a, b = runs["regressor"], runs["companion"]
+    scale = np.max(np.abs(b.u))
+    assert np.max(np.abs(a.u - b.u)) < 1e-11 * scale
+    assert np.max(np.abs(a.theta - b.theta)) < 1e-11 * np.max(np.abs(b.theta))
+    assert np.max(np.abs(a.e_between - b.e_between)) < 1e-12 and np.max(np.abs(a.e - b.e)) < 1e-12
 
 
 def _sampled_controller(theta_scale=1.0):
