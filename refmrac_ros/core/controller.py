@@ -206,7 +206,8 @@ def sparsity(Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
     results are bit for bit those of the dense step.  Entry :data:`kernels.N_DUV` points to the rows of ``Dw`` with
     a coefficient of ``u`` or of ``v`` (the sampled design's; none in the continuous design), as
     ``[count, rows...]``; the kernel reads those two columns of ``Dw`` itself.  The rows of the first product that copy one entry
-    (:func:`copy_rows`) are in no slice: entry :data:`kernels.N_COPY` points to ``[count, (row, source, index)...]``.
+    (:func:`copy_rows`) are in no slice: entry :data:`kernels.N_COPY` points to their counts by source (``z``,
+    ``s_prev``, ``s_now``), then to ``(row, index)`` of each, by source.
     """
     tables, cols = [], []
     head = 6
@@ -227,7 +228,7 @@ def sparsity(Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
                 table += [(a + r0, a + r1, ca, cb) for r0, r1, ca, cb in _slices(first[a:b], second[a:b])]
         tables.append(table)
     coupled = np.flatnonzero((Dw[:, 0] != 0) | (Dw[:, 1] != 0))
-    size = head + sum(1 + 6 * len(t) for t in tables) + 1 + coupled.size + 1 + 3 * len(copies)
+    size = head + sum(1 + 6 * len(t) for t in tables) + 1 + coupled.size + 3 + 2 * len(copies)
     out = [0] * head
     at = size
     for k, t in enumerate(tables):
@@ -240,7 +241,8 @@ def sparsity(Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
     out[kernels.N_DUV] = len(out)
     out += [coupled.size, *coupled.tolist()]
     out[kernels.N_COPY] = len(out)
-    out += [len(copies), *(v for c in copies for v in c)]
+    out += [sum(1 for c in copies if c[1] == src) for src in range(3)]
+    out += [v for src in range(3) for row, s, j in copies if s == src for v in (row, j)]
     return np.concatenate([np.array(out, dtype=np.int64)] + [c.astype(np.int64) for c in cols])
 
 

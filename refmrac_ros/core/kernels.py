@@ -288,14 +288,23 @@ P_Z, P_W, P_CZ, P_CV, N_DUV, N_COPY = range(6)
 @kernel
 def _copies(nz, z, s_prev, s_now, out):
     """The update's rows that copy one entry of ``z``, ``s_prev`` or ``s_now`` (the sampled design's shift register
-    of past samples; :func:`refmrac_ros.core.controller.copy_rows`), written to ``out``.
+    of past samples; :func:`refmrac_ros.core.controller.copy_rows`), written to ``out``: one loop per source, so
+    that no copy waits on a branch.
     """
-    o = nz[N_COPY]
-    for c in range(nz[o]):
-        q = U(o + 1 + 3 * c)
-        src = nz[q + ONE]
-        j = U(nz[q + TWO])
-        out[U(nz[q])] = z[j] if src == 0 else (s_prev[j] if src == 1 else s_now[j])
+    o = U(nz[N_COPY])
+    q = o + THREE
+    q = _copy_from(nz, q, nz[o], z, out)
+    q = _copy_from(nz, q, nz[o + ONE], s_prev, out)
+    _copy_from(nz, q, nz[o + TWO], s_now, out)
+
+
+@kernel
+def _copy_from(nz, q, count, x, out):
+    """``out[row] = x[index]`` for the ``count`` pairs ``(row, index)`` from ``nz[q]`` on; returns where they end."""
+    for _ in range(count):
+        out[U(nz[q])] = x[U(nz[q + ONE])]
+        q += TWO
+    return q
 
 
 @kernel

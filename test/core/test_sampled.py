@@ -292,7 +292,8 @@ def _product_columns(bank):
         for g in range(nz[o]):
             _, _, q0, q1, q2, q3 = nz[o + 1 + 6 * g:o + 7 + 6 * g]
             cols += int(q1 - q0 + q3 - q2)
-    return cols, int(nz[nz[kernels.N_COPY]])
+    o = int(nz[kernels.N_COPY])
+    return cols, int(nz[o:o + 3].sum())
 
 
 @pytest.mark.parametrize("fig", ["fig1", "fig3"])

@@ -131,13 +131,15 @@ def test_packed_slices_are_the_banks_matrices(design, u_hold, scheme):
         covered = np.zeros(mats[0].shape[0], dtype=int)
         if k == kernels.P_Z:             # the rows that copy one entry are in the copy table, in no slice
             c = int(nz[kernels.N_COPY])
-            for row, source, index in nz[c + 1:c + 1 + 3 * nz[c]].reshape(-1, 3):
+            sources = np.repeat([0, 1, 2], nz[c:c + 3])       # the counts by source, then (row, index) by source
+            pairs = nz[c + 3:c + 3 + 2 * sources.size].reshape(-1, 2)
+            for source, (row, index) in zip(sources, pairs, strict=True):
                 backs[source][row, index] = 1.0
                 covered[row] += 1
             # the sampled design's history of the measured signals, of u, u_m (and the ramp's last rise): every row
             # after the filters'; no row of a filter, and none in the continuous design
             history = set(range(b.A.shape[0], b.Phi.shape[0])) if design == "sampled" else set()
-            assert set(nz[c + 1:c + 1 + 3 * nz[c]:3].tolist()) == history
+            assert set(pairs[:, 0].tolist()) == history
         for g in range(nz[o]):
             r0, nr, q0, q1, q2, q3 = nz[o + 1 + 6 * g:o + 7 + 6 * g]
             assert 1 <= nr <= SLICE and q1 == q2 and np.all(np.diff(nz[q0:q1]) > 0) and np.all(np.diff(nz[q2:q3]) > 0)
