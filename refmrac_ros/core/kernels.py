@@ -219,39 +219,54 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
     dr = 0.0
     tz = 0.0
     zz = 0.0
-    # The sampled design's theta^T d (d: Dw's column of u; with the ramp hold also its column of the rise) summed
-    # with theta^T omega_0, so that the chains run side by side; the rows without a coefficient add exact zeros.
-    # With slope-jump corrections (nk > 0) the coefficients come with the corrections' terms.
-    coupled = nk == 0 and nz[nz[N_DUV]] > 0
+    coupled = nz[nz[N_DUV]] > 0       # the sampled design's regressor has a coefficient of the u it sets
     ramp = nw > nt
-    for i in range(nt):
-        acc = rows[i]
+    if nk == 0 and not ramp:
+        # The held designs, each in a loop of its own (no branch inside).  The sampled design's omega_hat depends
+        # on the u it sets (its prediction over the coming period holds u_k): u = theta^T (omega_0 + d u), solved
+        # exactly, d = O(h); theta^T d is summed beside theta^T omega_0.  Far from theta* (theta^T d above
+        # MAX_U_COUPLING) the last u stands in for the coming one.  The continuous design has d = 0.
         if coupled:
-            du += theta[i] * Dw[i, 0]
-            if ramp:
+            for i in range(nt):
+                t = theta[i]
+                accz = zeta[i]
+                du += t * Dw[i, 0]
+                u += t * rows[i]
+                tz += t * accz
+                zz += accz * accz
+            u_pred = u / (1.0 - du) if du < MAX_U_COUPLING else s_prev[0]
+            for i in range(nt):        # every row: a row without a coefficient adds 0
+                omega[i] = rows[i] + Dw[i, 0] * u_pred
+            u = u_pred if du < MAX_U_COUPLING else u + du * u_pred
+        else:
+            for i in range(nt):
+                acc = rows[i]
+                accz = zeta[i]
+                omega[i] = acc
+                u += theta[i] * acc
+                tz += theta[i] * accz
+                zz += accz * accz
+    else:
+        # The ramp hold: theta^T d_u and theta^T d_r (Dw's columns of u and of the rise) summed with theta^T omega_0;
+        # with slope-jump corrections (nk > 0) the coefficients come with the corrections' terms.
+        for i in range(nt):
+            acc = rows[i]
+            if nk == 0:
+                du += theta[i] * Dw[i, 0]
                 dr += theta[i] * Dw[i, 1]
-        if nk > 0:
-            cu, cr = _u_coefficients(Dw, i, theta[i])
-            acc += work[i]
-            cu += theta[i] * work[nw + i]
-            cr += theta[i] * work[2 * nw + i]
-            du += cu
-            dr += cr
-        accz = zeta[i]
-        omega[i] = acc
-        u += theta[i] * acc
-        tz += theta[i] * accz
-        zz += accz * accz
-    if ramp:
+            else:
+                cu, cr = _u_coefficients(Dw, i, theta[i])
+                acc += work[i]
+                cu += theta[i] * work[nw + i]
+                cr += theta[i] * work[2 * nw + i]
+                du += cu
+                dr += cr
+            accz = zeta[i]
+            omega[i] = acc
+            u += theta[i] * acc
+            tz += theta[i] * accz
+            zz += accz * accz
         u = _ramp_solve(rows, s_prev, z, theta, Dw, u, du, dr, omega, work, nk)
-    elif du != 0.0:
-        # The sampled design's omega_hat depends on the u it sets (its prediction over the coming period
-        # holds u_k): u = theta^T (omega_0 + d u), solved exactly; d = O(h). Far from theta* (theta^T d
-        # above MAX_U_COUPLING) the last u stands in for the coming one. The continuous design has d = 0.
-        u_pred = u / (1.0 - du) if du < MAX_U_COUPLING else s_prev[0]
-        for i in range(nt):            # every row in one pass (nk = 0 here): a row without a coefficient adds 0
-            omega[i] = rows[i] + Dw[i, 0] * u_pred
-        u = u_pred if du < MAX_U_COUPLING else u + du * u_pred
     wv1 = work[regressor_offset(nt):regressor_offset(nt) + 1]
     _sliced(nz, nzv, P_CV, z, z, z, wv1, False)
     wv = wv1[0]
