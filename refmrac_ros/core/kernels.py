@@ -219,33 +219,31 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
     dr = 0.0
     tz = 0.0
     zz = 0.0
-    coupled = nz[nz[N_DUV]] > 0       # the sampled design's regressor has a coefficient of the u it sets
+    o = nz[N_DUV]
+    coupled = nz[o] > 0                # the sampled design's regressor has a coefficient of the u it sets
     ramp = nw > nt
     if nk == 0 and not ramp:
-        # The held designs, each in a loop of its own (no branch inside).  The sampled design's omega_hat depends
-        # on the u it sets (its prediction over the coming period holds u_k): u = theta^T (omega_0 + d u), solved
-        # exactly, d = O(h); theta^T d is summed beside theta^T omega_0.  Far from theta* (theta^T d above
-        # MAX_U_COUPLING) the last u stands in for the coming one.  The continuous design has d = 0.
+        # The held designs.  The sampled design's omega_hat depends on the u it sets (its prediction over the coming
+        # period holds u_k): u = theta^T (omega_0 + d u), solved exactly, d = O(h) (Dw's column of u).  Only the rows
+        # from the first to the last with a coefficient are summed and corrected: the others would add exact zeros.
+        # Far from theta* (theta^T d above MAX_U_COUPLING) the last u stands in for the coming one.  The continuous
+        # design has d = 0.
+        r0 = nz[o + 1] if coupled else 0
+        r1 = nz[o + nz[o]] + 1 if coupled else 0
+        for i in range(r0, r1):
+            du += theta[i] * Dw[i, 0]
+        for i in range(nt):
+            acc = rows[i]
+            accz = zeta[i]
+            omega[i] = acc
+            u += theta[i] * acc
+            tz += theta[i] * accz
+            zz += accz * accz
         if coupled:
-            for i in range(nt):
-                t = theta[i]
-                accz = zeta[i]
-                du += t * Dw[i, 0]
-                u += t * rows[i]
-                tz += t * accz
-                zz += accz * accz
             u_pred = u / (1.0 - du) if du < MAX_U_COUPLING else s_prev[0]
-            for i in range(nt):        # every row: a row without a coefficient adds 0
+            for i in range(r0, r1):
                 omega[i] = rows[i] + Dw[i, 0] * u_pred
             u = u_pred if du < MAX_U_COUPLING else u + du * u_pred
-        else:
-            for i in range(nt):
-                acc = rows[i]
-                accz = zeta[i]
-                omega[i] = acc
-                u += theta[i] * acc
-                tz += theta[i] * accz
-                zz += accz * accz
     else:
         # The ramp hold: theta^T d_u and theta^T d_r (Dw's columns of u and of the rise) summed with theta^T omega_0;
         # with slope-jump corrections (nk > 0) the coefficients come with the corrections' terms.
