@@ -205,7 +205,8 @@ def sparsity(Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
     signals, in ascending column order, as the dense products do; a zero inside a slice adds an exact zero, so the
     results are bit for bit those of the dense step.  Entry :data:`kernels.N_DUV` points to the rows of ``Dw`` with
     a coefficient of ``u`` or of ``v`` (the sampled design's; none in the continuous design), as
-    ``[count, rows...]``; the kernel reads those two columns of ``Dw`` itself.  The rows of the first product that copy one entry
+    ``[count, rows...]``, ascending; the kernel reads those two columns of ``Dw`` itself, the held design over the
+    rows from the first listed to the last.  The rows of the first product that copy one entry
     (:func:`copy_rows`) are in no slice: entry :data:`kernels.N_COPY` points to their counts by source (``z``,
     ``s_prev``, ``s_now``), then to ``(row, index)`` of each, by source.
     """
