@@ -12,7 +12,9 @@ stamp="$VENV/.refmrac-installed"
 want="$(cat "$ROOT/requirements.txt" "$ROOT/requirements-test.txt" "$ROOT/setup.py" "$ROOT/setup.cfg" "$ROOT/package.xml" | sha256sum | cut -d' ' -f1)"
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   echo "[setup] installing dependencies into $VENV (first run takes a few minutes)" >&2
-  "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$ROOT/requirements.txt" -r "$ROOT/requirements-test.txt" 2> >(grep -v "^WARNING: Location" >&2)
+  # --no-compile: pip would byte-compile every module of every package (half of its minute here); Python compiles
+  # the few the package imports, once, on first use.
+  "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-compile -r "$ROOT/requirements.txt" -r "$ROOT/requirements-test.txt" 2> >(grep -v "^WARNING: Location" >&2)
   "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps -e "$ROOT" 2> >(grep -v "^WARNING: Location" >&2)
   echo "$want" > "$stamp"
 fi

@@ -20,6 +20,7 @@ if not any(os.environ.get(k) for k in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDD
 os.environ["PATH"] = os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", "")
 
 import shutil  # noqa: E402
+import subprocess  # noqa: E402
 import tempfile  # noqa: E402
 from concurrent.futures import Future, ThreadPoolExecutor  # noqa: E402
 
@@ -72,58 +73,104 @@ def figure_runs(tmp_path_factory):
     Figure 2's run is 120 s (12,000 samples, more than the writers' history) and its recorder is
     stopped for ``FIGURE_2_RECORDER_STOP_S`` once the run has started (longer, until the follower
     has paused for it; beyond Fast DDS's default participant lease of 20 s): the run must come out
-    complete and with the offline simulator's numbers all the same.
+    complete and with the offline simulator's numbers all the same. Figures 2-4 start at collection
+    (:func:`pytest_collection_finish`) and run beside the ROS-free tests; Figure 1 runs when first asked for.
     """
-    import signal
-    import threading
     import time
 
     from refmrac_ros.orchestration.domains import lease_domain
     from refmrac_ros.ros.testing import Probe
     from refmrac_ros.ros.topics import sample_topics
 
+    global _FIGURES
+    jobs, _FIGURES = _FIGURES or _start_figure_runs(tmp_path_factory.mktemp("figures"), dict(os.environ)), None
     out = FigureRuns()
     t = sample_topics()
-    for fig, dur in FIGURE_RUN_S.items():
-        d = tmp_path_factory.mktemp(fig)
-        args = [f"config/{fig}.yaml", "--clock", "sim", "--out", str(d), "--duration", str(dur)]
+    # Figure 1's run has this process's probe on its topics: it runs here, not beside the ROS-free tests.
+    d = tmp_path_factory.mktemp("fig1")
+    lease = lease_domain()
+    probe = Probe(lease.domain_id, [t["leader"], t["follower"], t["u"], t["diagnostics"]])
+    try:
+        out["fig1"] = (d, refmrac_run([*_figure_args("fig1", d), "--expect-subscribers", "1"], lease.domain_id,
+                                      timeout=300, plots=True, env=dict(os.environ, **lease.env())))
+    finally:
+        time.sleep(0.5)
+        probe.close()
+        lease.close()
+    out.probe = probe.samples
+    for fig, job in jobs.items():
+        out[fig], stop_s = job.result(timeout=900)
         if fig == "fig2":
-            def stop_recorder(d=d):
-                pid = node_of_run(d, "recorder", timeout=120)
-                os.kill(pid, signal.SIGSTOP)
-                # A stopped recorder slows the writers (here from about 2,000 to 450 samples/s), so the
-                # follower can need about as long as the stop to get 5,000 samples ahead: keep the recorder
-                # stopped until the follower has paused for it, so the test does not race the wall clock.
-                start = time.monotonic()
-                log = d / "logs" / "follower.log"
-                try:
-                    while time.monotonic() - start < FIGURE_2_RECORDER_STOP_MAX_S and not (
-                            time.monotonic() - start >= FIGURE_2_RECORDER_STOP_S
-                            and "waiting for the recorder" in log.read_text(errors="replace")):
-                        time.sleep(0.1)
-                finally:
-                    os.kill(pid, signal.SIGCONT)
-                    out.recorder_stop_s = time.monotonic() - start
+            out.recorder_stop_s = stop_s
+    ordered = FigureRuns({fig: out[fig] for fig in FIGURE_RUN_S})       # the tests iterate in this order
+    ordered.probe, ordered.recorder_stop_s = out.probe, out.recorder_stop_s
+    return ordered
 
-            stopper = threading.Thread(target=stop_recorder, daemon=True)
-            stopper.start()
-            out[fig] = (d, refmrac_run(args, timeout=300, check=False))
-            stopper.join(timeout=60)
-            continue
-        if fig != "fig1":
-            out[fig] = (d, refmrac_run(args, timeout=300))
-            continue
-        lease = lease_domain()
-        probe = Probe(lease.domain_id, [t["leader"], t["follower"], t["u"], t["diagnostics"]])
+
+def _figure_args(fig: str, d: Path) -> list[str]:
+    return [f"config/{fig}.yaml", "--clock", "sim", "--out", str(d), "--duration", str(FIGURE_RUN_S[fig])]
+
+
+#: Figures 2-4's runs of :func:`figure_runs`, started at collection when a test asks for them.
+_FIGURES: dict[str, Future] | None = None
+
+
+def _start_figure_runs(base: Path, env: dict) -> dict[str, Future]:
+    """Start Figures 2-4's runs, in two threads of their own: ``{fig: future ((folder, process), recorder_stop_s)}``.
+
+    Their domains are leased, and the environment taken, now: the tests running meanwhile may change
+    ``os.environ`` (monkeypatch). Figure 2's recorder is stopped for ``FIGURE_2_RECORDER_STOP_S`` once the run
+    has started, and longer, until the follower has paused for it.
+    """
+    import signal
+    import threading
+    import time
+
+    from refmrac_ros.orchestration.domains import lease_domain
+
+    leases = {fig: lease_domain() for fig in ("fig2", "fig3", "fig4")}
+
+    def run(fig: str) -> tuple[tuple[Path, subprocess.CompletedProcess], float]:
+        d = base / fig
+        d.mkdir()
+        stop = {"s": 0.0}
+
+        def stop_recorder():
+            pid = node_of_run(d, "recorder", timeout=120)
+            os.kill(pid, signal.SIGSTOP)
+            # A stopped recorder slows the writers (here from about 2,000 to 450 samples/s), so the
+            # follower can need about as long as the stop to get 5,000 samples ahead: keep the recorder
+            # stopped until the follower has paused for it, so the test does not race the wall clock.
+            start = time.monotonic()
+            log = d / "logs" / "follower.log"
+            try:
+                while time.monotonic() - start < FIGURE_2_RECORDER_STOP_MAX_S and not (
+                        time.monotonic() - start >= FIGURE_2_RECORDER_STOP_S
+                        and "waiting for the recorder" in log.read_text(errors="replace")):
+                    time.sleep(0.1)
+            finally:
+                os.kill(pid, signal.SIGCONT)
+                stop["s"] = time.monotonic() - start
+
+        stopper = threading.Thread(target=stop_recorder, daemon=True) if fig == "fig2" else None
         try:
-            out[fig] = (d, refmrac_run([*args, "--expect-subscribers", "1"], lease.domain_id, timeout=300, plots=True,
-                                       env=dict(os.environ, **lease.env())))
+            if stopper:
+                stopper.start()
+            p = refmrac_run(_figure_args(fig, d), leases[fig].domain_id, timeout=300, check=False,
+                            env=dict(env, **leases[fig].env()))
         finally:
-            time.sleep(0.5)
-            probe.close()
-            lease.close()
-        out.probe = probe.samples
-    return out
+            if stopper:
+                stopper.join(timeout=60)
+            leases[fig].close()
+        return (d, p), stop["s"]
+
+    # Figure 2's run mostly waits on its stopped recorder: Figures 3 and 4 run meanwhile, one after the other.
+    fig2 = ThreadPoolExecutor(1, thread_name_prefix="refmrac-figure-2")
+    others = ThreadPoolExecutor(1, thread_name_prefix="refmrac-figures-3-4")
+    jobs = {"fig2": fig2.submit(run, "fig2"), "fig3": others.submit(run, "fig3"), "fig4": others.submit(run, "fig4")}
+    fig2.shutdown(wait=False)
+    others.shutdown(wait=False)
+    return jobs
 
 
 def pytest_collection_modifyitems(config, items):
@@ -135,7 +182,16 @@ def pytest_collection_modifyitems(config, items):
 _BACKGROUND: dict[str, tuple[Future, Path]] = {}
 
 
+#: Where the figure runs started at collection write (removed at the end of the session).
+_FIGURES_DIR: list[Path] = []
+
+
 def pytest_collection_finish(session):
+    global _FIGURES
+    if any("figure_runs" in getattr(item, "fixturenames", ()) for item in session.items):
+        # Figures 2-4 through the nodes take half a minute, most of it waiting: they run beside the ROS-free tier.
+        _FIGURES_DIR.append(Path(tempfile.mkdtemp(prefix="refmrac-figures-")))
+        _FIGURES = _start_figure_runs(_FIGURES_DIR[0], dict(os.environ))
     names = {item.originalname for item in session.items}
     jobs = [n for n in BACKGROUND_JOBS if n in names]
     if jobs:
@@ -151,6 +207,11 @@ def pytest_sessionfinish(session):
         fut.cancel()
         if fut.done():
             shutil.rmtree(ws, ignore_errors=True)
+    for job in (_FIGURES or {}).values():
+        job.cancel()
+    if all(job.done() for job in (_FIGURES or {}).values()):
+        for d in _FIGURES_DIR:
+            shutil.rmtree(d, ignore_errors=True)
     # The fault tests kill nodes with signals: their Fast DDS shared memory stays in /dev/shm unless removed.
     from refmrac_ros.orchestration.shm import remove_dead_owner_files
 

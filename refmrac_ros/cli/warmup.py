@@ -2,16 +2,22 @@
 
 The set-up step of ``./scripts/demo`` and ``./scripts/test`` runs it, so that
 the first simulation, node or test after a fresh clone does not pay for the
-compilation (about 40 s on the reference machine). It runs a few steps of
+compilation (87 s on these 2 cores one after the other, 49 s as below). It runs a few steps of
 every shipped scenario, with each adaptive law and design, through both the
 offline loop and the nodes' per-sample step code, and of followers behind
 leaders of first and second order without a loop of their own (the shapes
 numba specialises on that no shipped scenario has: no ``Lambda_e`` for a
 first-order leader).
+
+Most of the time goes to two compilations of the offline loop (about 35 s each): one for leaders of first order
+(no ``Lambda_e``) and one for all the others.  They are independent, so the first-order part runs in a child process, on the
+second core, while this process compiles the rest; a last pass over everything then loads what both cached
+(about a second), and compiles whatever one of the two did not leave in the cache.
 """
 
 from __future__ import annotations
 
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -24,13 +30,25 @@ from refmrac_ros.errors import RefmracError
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
 
 
-def warm(config_dir: Path = CONFIG_DIR, steps: int = 20) -> int:
-    """Run ``steps`` samples of each scenario in ``config_dir``; the number of scenarios run."""
+#: The parts the compilation splits into (:func:`main`): leaders of first order, and the others.
+PARTS = ("first_order", "others")
+
+
+def _in_part(leader_order: int, part: str | None) -> bool:
+    return part is None or (leader_order == 1) == (part == "first_order")
+
+
+def warm(config_dir: Path = CONFIG_DIR, steps: int = 20, part: str | None = None) -> int:
+    """Run ``steps`` samples of each scenario in ``config_dir`` (those of ``part`` of :data:`PARTS`, or all);
+    the number of scenarios run.
+    """
     n = 0
     for path in sorted(config_dir.glob("*.yaml")):
         if path.name.endswith(".params.yaml"):
             continue
         sc = load_config(path)
+        if not _in_part(sc.make_leader().x.size, part):
+            continue
         if isinstance(sc, Formation):                        # every pair's kernels
             simulate_formation(sc.make_leader(), sc.make_followers(), steps)
             n += 1
@@ -50,9 +68,9 @@ def warm(config_dir: Path = CONFIG_DIR, steps: int = 20) -> int:
     return n
 
 
-def warm_unlike_leaders(steps: int = 20) -> int:
+def warm_unlike_leaders(steps: int = 20, part: str | None = None) -> int:
     """A few steps behind random leaders of order 1 (``of_xm``) and 2 (``of_ym``), both designs (the sampled one with
-    both holds on ``u``) and both laws.
+    both holds on ``u``) and both laws (those of ``part`` of :data:`PARTS`, or all).
     """
     import numpy as np
 
@@ -72,6 +90,8 @@ def warm_unlike_leaders(steps: int = 20) -> int:
         leader = random_model(rng, n_m, 1)
         P_m, Lam = poly_from_roots([-1.0]), poly_from_roots([-2.0] * (plant.n - 1))
         Lam_e = poly_from_roots([-2.0] * (n_m - 1)) if n_m >= 2 else None
+        if not _in_part(n_m, part):
+            continue
         nd = nominal_design(scheme, plant, leader, P_m, Lam, Lam_e)
         for design, u_hold in (("continuous", "zoh"), ("sampled", "zoh"), ("sampled", "ramp")):
             for law in (GRADIENT, LEAST_SQUARES):
@@ -86,8 +106,26 @@ def warm_unlike_leaders(steps: int = 20) -> int:
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["--part"] and len(argv) == 2 and argv[1] in PARTS:     # the child of the call below
+        warm(part=argv[1])
+        warm_unlike_leaders(part=argv[1])
+        return 0
+    if argv:
+        print(f"refmrac_ros.cli.warmup: takes no arguments, got {' '.join(argv)}", file=sys.stderr)
+        return 2
     t0 = time.monotonic()
-    n = warm()
+    child = subprocess.Popen([sys.executable, "-m", "refmrac_ros.cli.warmup", "--part", PARTS[0]])
+    try:
+        warm(part=PARTS[1])
+        warm_unlike_leaders(part=PARTS[1])
+    finally:
+        code = child.wait()
+    if code:
+        print(f"refmrac_ros.cli.warmup: compiling the first-order leaders' kernels failed (exit {code})",
+              file=sys.stderr)
+        return 1
+    n = warm()                 # loads both parts' kernels, and compiles what one of them did not cache
     warm_unlike_leaders()
     print(f"[setup] numba kernels compiled and cached ({n} scenarios, {time.monotonic() - t0:.1f} s)",
           file=sys.stderr)

@@ -38,12 +38,17 @@ def shipped_runs(tmp_path_factory):
     100 s of the shipped 200 s: every follower has settled below the bounds asserted (the slowest, f4,
     to 4.1e-4 rad over the last 10 s against 5e-4), and the suite saves half a minute.
     """
-    runs = {}
-    for kind, (cfg, extra) in SHIPPED.items():
+    from concurrent.futures import ThreadPoolExecutor
+
+    def run(kind: str):
+        cfg, extra = SHIPPED[kind]
         d = tmp_path_factory.mktemp(kind)
-        runs[kind] = (d, refmrac_run([cfg, "--clock", "sim", "--duration", str(SHIPPED_S), "--out", str(d), *extra],
-                                     timeout=400, check=False))
-    return runs
+        return d, refmrac_run([cfg, "--clock", "sim", "--duration", str(SHIPPED_S), "--out", str(d), *extra],
+                              timeout=400, check=False)
+
+    # Both at once, each on its own domain: the star's processes wait on each other for much of each sample.
+    with ThreadPoolExecutor(len(SHIPPED)) as pool:
+        return dict(zip(SHIPPED, pool.map(run, SHIPPED), strict=True))
 
 
 @pytest.fixture(scope="module")
