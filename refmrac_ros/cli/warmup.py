@@ -9,10 +9,10 @@ leaders of first and second order without a loop of their own (the shapes
 numba specialises on that no shipped scenario has: no ``Lambda_e`` for a
 first-order leader).
 
-Most of the time goes to two compilations of the offline loop (about 35 s each): one for leaders of first order
-(no ``Lambda_e``) and one for all the others.  They are independent, so the first-order part runs in a child process, on the
-second core, while this process compiles the rest; a last pass over everything then loads what both cached
-(about a second), and compiles whatever one of the two did not leave in the cache.
+Most of the time goes to two compilations: the offline loop (about 35 s) and the nodes' step (about 20 s).
+They are independent, so the nodes' part runs in a child process, on the second core, while this process
+compiles the offline loops; a last pass over everything then loads what both cached (about a second), and
+compiles whatever one of the two did not leave in the cache.
 """
 
 from __future__ import annotations
@@ -30,27 +30,22 @@ from refmrac_ros.errors import RefmracError
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
 
 
-#: The parts the compilation splits into (:func:`main`): leaders of first order, and the others.
-PARTS = ("first_order", "others")
-
-
-def _in_part(leader_order: int, part: str | None) -> bool:
-    return part is None or (leader_order == 1) == (part == "first_order")
+#: The parts the compilation splits into (:func:`main`): the nodes' per-sample step code, and the offline loops.
+PARTS = ("nodes", "offline")
 
 
 def warm(config_dir: Path = CONFIG_DIR, steps: int = 20, part: str | None = None) -> int:
-    """Run ``steps`` samples of each scenario in ``config_dir`` (those of ``part`` of :data:`PARTS`, or all);
-    the number of scenarios run.
+    """Run ``steps`` samples of each scenario in ``config_dir`` through the offline loop and the nodes' step code
+    (with ``part`` of :data:`PARTS`, through that one only); the number of scenarios run.
     """
     n = 0
     for path in sorted(config_dir.glob("*.yaml")):
         if path.name.endswith(".params.yaml"):
             continue
         sc = load_config(path)
-        if not _in_part(sc.make_leader().x.size, part):
-            continue
         if isinstance(sc, Formation):                        # every pair's kernels
-            simulate_formation(sc.make_leader(), sc.make_followers(), steps)
+            if part != "nodes":
+                simulate_formation(sc.make_leader(), sc.make_followers(), steps)
             n += 1
             continue
         variants = [sc]
@@ -60,17 +55,19 @@ def warm(config_dir: Path = CONFIG_DIR, steps: int = 20, part: str | None = None
             pass          # e.g. a rate too low for the sampled design: the continuous one still compiles
         for variant in variants:
             ctrl = variant.make_controller()
-            simulate(variant.make_leader(), variant.make_plant(), ctrl, steps, between=2)
-            ctrl.warm_up()
-            variant.make_plant().warm_up()
-            variant.make_leader().warm_up()
+            if part != "nodes":
+                simulate(variant.make_leader(), variant.make_plant(), ctrl, steps, between=2)
+            if part != "offline":
+                ctrl.warm_up()
+                variant.make_plant().warm_up()
+                variant.make_leader().warm_up()
         n += 1
     return n
 
 
 def warm_unlike_leaders(steps: int = 20, part: str | None = None) -> int:
     """A few steps behind random leaders of order 1 (``of_xm``) and 2 (``of_ym``), both designs (the sampled one with
-    both holds on ``u``) and both laws (those of ``part`` of :data:`PARTS`, or all).
+    both holds on ``u``) and both laws (with ``part`` of :data:`PARTS`, through that one's code only).
     """
     import numpy as np
 
@@ -90,8 +87,6 @@ def warm_unlike_leaders(steps: int = 20, part: str | None = None) -> int:
         leader = random_model(rng, n_m, 1)
         P_m, Lam = poly_from_roots([-1.0]), poly_from_roots([-2.0] * (plant.n - 1))
         Lam_e = poly_from_roots([-2.0] * (n_m - 1)) if n_m >= 2 else None
-        if not _in_part(n_m, part):
-            continue
         nd = nominal_design(scheme, plant, leader, P_m, Lam, Lam_e)
         for design, u_hold in (("continuous", "zoh"), ("sampled", "zoh"), ("sampled", "ramp")):
             for law in (GRADIENT, LEAST_SQUARES):
@@ -99,8 +94,11 @@ def warm_unlike_leaders(steps: int = 20, part: str | None = None) -> int:
                                        sign_kp=int(np.sign(nd.rho)), theta0=nd.theta, rho0=nd.rho, Lambda=Lam,
                                        Lambda_e=Lam_e, hold="foh", design=design, law=law, u_hold=u_hold)
                 p = Plant(plant, 0.01, u_hold=u_hold)
-                p.warm_up()
-                simulate(Leader(leader, np.zeros(n_m), ref, 0.01), p, c, steps, between=10)
+                if part != "offline":
+                    p.warm_up()
+                    c.warm_up()
+                if part != "nodes":
+                    simulate(Leader(leader, np.zeros(n_m), ref, 0.01), p, c, steps, between=10)
                 n += 1
     return n
 
@@ -122,7 +120,7 @@ def main(argv=None) -> int:
     finally:
         code = child.wait()
     if code:
-        print(f"refmrac_ros.cli.warmup: compiling the first-order leaders' kernels failed (exit {code})",
+        print(f"refmrac_ros.cli.warmup: compiling the nodes' kernels failed (exit {code})",
               file=sys.stderr)
         return 1
     n = warm()                 # loads both parts' kernels, and compiles what one of them did not cache
