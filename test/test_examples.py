@@ -70,38 +70,30 @@ SLOW_FIRST = ("docs/interface.md", "README.md", "docs/sweeps.md", "docs/conditio
 @pytest.mark.ros
 def test_every_example_runs_as_written(tmp_path):
     """Each file's blocks in order in a workspace of its own, two files at a time (nodes started by hand on
-    the lane's own domain). Most of an example's time is process start-up and discovery: two lanes share
+    the block's own domain). Most of an example's time is process start-up and discovery: two lanes share
     the two cores well.
     """
-    import queue
     from concurrent.futures import ThreadPoolExecutor
 
     from refmrac_ros.orchestration.domains import lease_domain
 
-    leases: queue.Queue = queue.Queue()
-    held = [lease_domain() for _ in range(2)]
-    for lease in held:
-        leases.put(lease)
-
     def run_file(file: str) -> str:
-        lease = leases.get()
-        try:
-            ws = workspace(tmp_path / file.replace("/", "_"))
-            env = dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-            env.pop("ROS_LOCALHOST_ONLY", None)
-            for b in [b for b in blocks() if b.file == file]:
+        ws = workspace(tmp_path / file.replace("/", "_"))
+        for b in [b for b in blocks() if b.file == file]:
+            # A domain of its own for each block: a node of the block before, still leaving the graph,
+            # cannot then count as a second publisher in this one (seen once: "/follower/signals has 2").
+            lease = lease_domain()
+            try:
+                env = dict(os.environ, ROS_DOMAIN_ID=str(lease.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+                env.pop("ROS_LOCALHOST_ONLY", None)
                 code, out, _ = run_block(b, ws, env, timeout=600)
-                if code:
-                    return f"{b.where} exited {code}\n{out[-4000:]}"
-            return ""
-        finally:
-            leases.put(lease)
+            finally:
+                lease.close()
+            if code:
+                return f"{b.where} exited {code}\n{out[-4000:]}"
+        return ""
 
     order = [f for f in SLOW_FIRST if f in FILES] + [f for f in FILES if f not in SLOW_FIRST]
-    try:
-        with ThreadPoolExecutor(2) as pool:
-            failures = [f for f in pool.map(run_file, order) if f]
-    finally:
-        for lease in held:
-            lease.close()
+    with ThreadPoolExecutor(2) as pool:
+        failures = [f for f in pool.map(run_file, order) if f]
     assert not failures, "\n\n".join(failures)

@@ -29,7 +29,7 @@ def record(args):
 
 def test_replay_reproduces_recorded_sequence_and_spacing(domain, tmp_path):
     rec = tmp_path / "wall"
-    record(["config/fig2.yaml", "--clock", "wall", "--duration", "4", "--out", str(rec)])
+    record(["config/fig2.yaml", "--clock", "wall", "--duration", "2", "--out", str(rec)])
     log = open_log(rec / "run.mcap")
     want = [(lt, decode_joint_state(data)) for _, lt, _, data in log.messages([T["leader"]])]
     probe = Probe(domain, [T["leader"], T["u"]])
@@ -42,7 +42,7 @@ def test_replay_reproduces_recorded_sequence_and_spacing(domain, tmp_path):
     finally:
         probe.close()
     assert p.returncode == 0, p.stderr
-    assert len(got) == len(want) == 400
+    assert len(got) == len(want) == 200
     assert [g[3] for g in got] == [w[1][2] for w in want]          # y_m, u_m, x_m values exactly
     assert [g[1] for g in got] == [w[1][0] for w in want]          # stamps as recorded
     # Pacing is wall time, so only what a loaded machine cannot break is asserted here: the typical

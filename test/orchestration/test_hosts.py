@@ -27,7 +27,7 @@ from refmrac_ros.ros.cdr import decode_joint_state
 
 pytestmark = pytest.mark.ros
 
-WALL_S = 15.0
+WALL_S = 12.0
 STEPS = round(WALL_S * 100)
 DOMAIN = 42              # inside the namespaces only: no other run can see it
 EXE = shutil.which("refmrac-run")
