@@ -65,6 +65,21 @@ def warm(config_dir: Path = CONFIG_DIR, steps: int = 20, part: str | None = None
     return n
 
 
+def warm_step_pieces() -> None:
+    """The adaptive law's step and the switching sigma on their own (the tests of the laws call them so: their
+    compilation is the nodes' part's, which has time to spare beside the offline loops).
+    """
+    import numpy as np
+
+    from refmrac_ros.core import kernels
+
+    nt = 3
+    P = np.eye(nt + 1)
+    kernels._adapt(np.zeros(nt), np.array([-1.0]), np.ones(nt), 0.1, 0.1, 2.0, np.eye(nt), P, P.copy(), 1.0, -1.0,
+                   0.01, np.zeros(kernels.N_MODS), np.empty(4 * (nt + 1)))
+    kernels._switching_sigma(1.0, 0.1, 2.0)
+
+
 def warm_unlike_leaders(steps: int = 20, part: str | None = None) -> int:
     """A few steps behind random leaders of order 1 (``of_xm``) and 2 (``of_ym``), both designs (the sampled one with
     both holds on ``u``) and both laws (with ``part`` of :data:`PARTS`, through that one's code only).
@@ -108,6 +123,8 @@ def main(argv=None) -> int:
     if argv[:1] == ["--part"] and len(argv) == 2 and argv[1] in PARTS:     # the child of the call below
         warm(part=argv[1])
         warm_unlike_leaders(part=argv[1])
+        if argv[1] == "nodes":
+            warm_step_pieces()
         return 0
     if argv:
         print(f"refmrac_ros.cli.warmup: takes no arguments, got {' '.join(argv)}", file=sys.stderr)
@@ -125,6 +142,7 @@ def main(argv=None) -> int:
         return 1
     n = warm()                 # loads both parts' kernels, and compiles what one of them did not cache
     warm_unlike_leaders()
+    warm_step_pieces()
     print(f"[setup] numba kernels compiled and cached ({n} scenarios, {time.monotonic() - t0:.1f} s)",
           file=sys.stderr)
     return 0

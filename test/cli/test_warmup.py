@@ -24,3 +24,12 @@ def test_warm_up_refuses_arguments_with_one_line(capsys):
         assert main(bad) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and bad[-1] in err
+
+
+def test_the_step_pieces_the_law_tests_call_are_compiled_with_their_types():
+    """The laws' tests call the adaptive step alone; the warm-up compiles it with the types they pass (one each)."""
+    from refmrac_ros.cli.warmup import warm_step_pieces
+    from refmrac_ros.core import kernels
+
+    warm_step_pieces()
+    assert len(kernels._adapt.signatures) == 1 and len(kernels._switching_sigma.signatures) == 1
