@@ -84,9 +84,7 @@ class Plant:
         else:
             Phi, G = model.discretize(self.h)
             G1 = np.zeros_like(G)
-        # Contiguous, whatever the order: a first-order model's Phi (one entry) would otherwise be typed
-        # differently by numba from every other, and the compiled loop compiled twice (35 s more set-up).
-        return (np.ascontiguousarray(Phi), np.ascontiguousarray(G[:, 0]), np.ascontiguousarray(model.c), model,
+        return (Phi, np.ascontiguousarray(G[:, 0]), np.ascontiguousarray(model.c), model,
                 np.ascontiguousarray(G1[:, 0]))
 
     @property
