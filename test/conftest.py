@@ -83,94 +83,94 @@ def figure_runs(tmp_path_factory):
     from refmrac_ros.ros.topics import sample_topics
 
     global _FIGURES
-    jobs, _FIGURES = _FIGURES or _start_figure_runs(tmp_path_factory.mktemp("figures"), dict(os.environ)), None
-    out = FigureRuns()
+    (jobs, stops), _FIGURES = _FIGURES or _start_figure_runs(tmp_path_factory.mktemp("figures"), dict(os.environ)), None
     t = sample_topics()
     # Figure 1's run has this process's probe on its topics: it runs here, not beside the ROS-free tests.
     d = tmp_path_factory.mktemp("fig1")
     lease = lease_domain()
     probe = Probe(lease.domain_id, [t["leader"], t["follower"], t["u"], t["diagnostics"]])
     try:
-        out["fig1"] = (d, refmrac_run([*_figure_args("fig1", d), "--expect-subscribers", "1"], lease.domain_id,
-                                      timeout=300, plots=True, env=dict(os.environ, **lease.env())))
+        fig1 = (d, refmrac_run([*_figure_args("fig1", d), "--expect-subscribers", "1"], lease.domain_id,
+                               timeout=300, plots=True, env=dict(os.environ, **lease.env())))
     finally:
         time.sleep(0.5)
         probe.close()
         lease.close()
-    out.probe = probe.samples
-    for fig, job in jobs.items():
-        out[fig], stop_s = job.result(timeout=900)
-        if fig == "fig2":
-            out.recorder_stop_s = stop_s
-    ordered = FigureRuns({fig: out[fig] for fig in FIGURE_RUN_S})       # the tests iterate in this order
-    ordered.probe, ordered.recorder_stop_s = out.probe, out.recorder_stop_s
-    return ordered
+    runs = {"fig1": fig1, **{fig: job.result(timeout=900) for fig, job in jobs.items()}}
+    out = FigureRuns({fig: runs[fig] for fig in FIGURE_RUN_S})        # the tests iterate in this order
+    out.probe, out.recorder_stop_s = probe.samples, stops["fig2"]
+    return out
 
 
 def _figure_args(fig: str, d: Path) -> list[str]:
     return [f"config/{fig}.yaml", "--clock", "sim", "--out", str(d), "--duration", str(FIGURE_RUN_S[fig])]
 
 
-#: Figures 2-4's runs of :func:`figure_runs`, started at collection when a test asks for them.
-_FIGURES: dict[str, Future] | None = None
-
-
-def _start_figure_runs(base: Path, env: dict) -> dict[str, Future]:
-    """Start Figures 2-4's runs, in two threads of their own: ``{fig: future ((folder, process), recorder_stop_s)}``.
-
-    Their domains are leased, and the environment taken, now: the tests running meanwhile may change
-    ``os.environ`` (monkeypatch). Figure 2's recorder is stopped for ``FIGURE_2_RECORDER_STOP_S`` once the run
-    has started, and longer, until the follower has paused for it.
+def _stop_recorder(d: Path) -> float:
+    """Stop the recorder of the run writing into ``d`` (SIGSTOP) for ``FIGURE_2_RECORDER_STOP_S`` once the run has
+    started, and longer, until the follower has paused for it; how long it was stopped (s).
     """
     import signal
-    import threading
     import time
+
+    pid = node_of_run(d, "recorder", timeout=120)
+    os.kill(pid, signal.SIGSTOP)
+    # A stopped recorder slows the writers (here from about 2,000 to 450 samples/s), so the
+    # follower can need about as long as the stop to get 5,000 samples ahead: keep the recorder
+    # stopped until the follower has paused for it, so the test does not race the wall clock.
+    start = time.monotonic()
+    log = d / "logs" / "follower.log"
+    try:
+        while time.monotonic() - start < FIGURE_2_RECORDER_STOP_MAX_S and not (
+                time.monotonic() - start >= FIGURE_2_RECORDER_STOP_S
+                and "waiting for the recorder" in log.read_text(errors="replace")):
+            time.sleep(0.1)
+    finally:
+        os.kill(pid, signal.SIGCONT)
+    return time.monotonic() - start
+
+
+#: Figures 2-4's runs of :func:`figure_runs` and Figure 2's recorder stop, started at collection when a test asks.
+_FIGURES: tuple[dict[str, Future], dict[str, float]] | None = None
+
+
+def _start_figure_runs(base: Path, env: dict) -> tuple[dict[str, Future], dict[str, float]]:
+    """Start Figures 2-4's runs in two threads of their own: ``({fig: future (folder, process)}, stops)``, where
+    ``stops["fig2"]`` is set to how long Figure 2's recorder was stopped (:func:`_stop_recorder`).
+
+    Their domains are leased, and the environment taken, now: the tests running meanwhile may change
+    ``os.environ`` (monkeypatch).
+    """
+    import threading
 
     from refmrac_ros.orchestration.domains import lease_domain
 
     leases = {fig: lease_domain() for fig in ("fig2", "fig3", "fig4")}
+    stops = {"fig2": 0.0}
 
-    def run(fig: str) -> tuple[tuple[Path, subprocess.CompletedProcess], float]:
+    def run(fig: str) -> tuple[Path, subprocess.CompletedProcess]:
         d = base / fig
-        d.mkdir()
-        stop = {"s": 0.0}
-
-        def stop_recorder():
-            pid = node_of_run(d, "recorder", timeout=120)
-            os.kill(pid, signal.SIGSTOP)
-            # A stopped recorder slows the writers (here from about 2,000 to 450 samples/s), so the
-            # follower can need about as long as the stop to get 5,000 samples ahead: keep the recorder
-            # stopped until the follower has paused for it, so the test does not race the wall clock.
-            start = time.monotonic()
-            log = d / "logs" / "follower.log"
-            try:
-                while time.monotonic() - start < FIGURE_2_RECORDER_STOP_MAX_S and not (
-                        time.monotonic() - start >= FIGURE_2_RECORDER_STOP_S
-                        and "waiting for the recorder" in log.read_text(errors="replace")):
-                    time.sleep(0.1)
-            finally:
-                os.kill(pid, signal.SIGCONT)
-                stop["s"] = time.monotonic() - start
-
-        stopper = threading.Thread(target=stop_recorder, daemon=True) if fig == "fig2" else None
         try:
-            if stopper:
-                stopper.start()
-            p = refmrac_run(_figure_args(fig, d), leases[fig].domain_id, timeout=300, check=False,
-                            env=dict(env, **leases[fig].env()))
+            return d, refmrac_run(_figure_args(fig, d), leases[fig].domain_id, timeout=300, check=False,
+                                  env=dict(env, **leases[fig].env()))
         finally:
-            if stopper:
-                stopper.join(timeout=60)
             leases[fig].close()
-        return (d, p), stop["s"]
+
+    def figure_2() -> tuple[Path, subprocess.CompletedProcess]:
+        stopper = threading.Thread(target=lambda: stops.update(fig2=_stop_recorder(base / "fig2")), daemon=True)
+        stopper.start()
+        try:
+            return run("fig2")
+        finally:
+            stopper.join(timeout=60)
 
     # Figure 2's run mostly waits on its stopped recorder: Figures 3 and 4 run meanwhile, one after the other.
     fig2 = ThreadPoolExecutor(1, thread_name_prefix="refmrac-figure-2")
     others = ThreadPoolExecutor(1, thread_name_prefix="refmrac-figures-3-4")
-    jobs = {"fig2": fig2.submit(run, "fig2"), "fig3": others.submit(run, "fig3"), "fig4": others.submit(run, "fig4")}
+    jobs = {"fig2": fig2.submit(figure_2), "fig3": others.submit(run, "fig3"), "fig4": others.submit(run, "fig4")}
     fig2.shutdown(wait=False)
     others.shutdown(wait=False)
-    return jobs
+    return jobs, stops
 
 
 def pytest_collection_modifyitems(config, items):
@@ -207,9 +207,10 @@ def pytest_sessionfinish(session):
         fut.cancel()
         if fut.done():
             shutil.rmtree(ws, ignore_errors=True)
-    for job in (_FIGURES or {}).values():
+    pending = list(_FIGURES[0].values()) if _FIGURES else []
+    for job in pending:
         job.cancel()
-    if all(job.done() for job in (_FIGURES or {}).values()):
+    if all(job.done() for job in pending):
         for d in _FIGURES_DIR:
             shutil.rmtree(d, ignore_errors=True)
     # The fault tests kill nodes with signals: their Fast DDS shared memory stays in /dev/shm unless removed.
