@@ -42,7 +42,7 @@ Everything is a linear map of the filter-bank state (with ``u_k`` solved
 from the one affine equation), so the sampled design is a :class:`FilterBank`
 of the same kernel: a few more states for the sample history, the same
 number of terms in its products in the regressor basis (:func:`regressor_basis`),
-0.88 of the continuous design's steps/s on Figure 1 (``./scripts/bench sim``).
+0.88 to 0.94 of the continuous design's steps/s on Figure 1 (``./scripts/bench sim``).
 :func:`refmrac_ros.core.controller.check_sampled_loop` refuses a rate at which
 the follower's loop under it is unstable.
 """
