@@ -9,12 +9,11 @@ leaders of first and second order without a loop of their own (the shapes
 numba specialises on that no shipped scenario has: no ``Lambda_e`` for a
 first-order leader).
 
-Most of the time goes to three compilations: the offline loop (about 35 s), again for leaders of first order
-(about 35 s: numba types their one-entry ``Phi``, contiguous, apart from the others' views; a contiguous ``Phi``
-for every model would compile once but ran the loop 1.6 to 1.9 times slower), and the nodes' step (about 20 s).
-They are independent, so the nodes' part and the first-order leaders' loop run in a child process, on the
-second core, while this process compiles the other offline loops; a last pass over everything then loads what
-both cached (about a second), and compiles whatever one of the two did not leave in the cache.
+Most of the time goes to two compilations: the offline loop (about 35 s; one for every model, since
+:func:`refmrac_ros.core.simulate.simulate` types a first-order model's one-entry ``Phi`` as the others' views)
+and the nodes' step (about 20 s). They are independent, so the nodes' part runs in a child process, on the
+second core, while this process compiles the offline loop; a last pass over everything then loads what both
+cached (about a second), and compiles whatever one of the two did not leave in the cache.
 """
 
 from __future__ import annotations
@@ -32,27 +31,22 @@ from refmrac_ros.errors import RefmracError
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
 
 
-#: The parts the compilation splits into (:func:`main`): the nodes' per-sample step code with the first-order
-#: leaders' offline loop, and the other offline loops.
+#: The parts the compilation splits into (:func:`main`): the nodes' per-sample step code, and the offline loop.
 PARTS = ("nodes", "offline")
-
-
-def _offline_here(leader_order: int, part: str | None) -> bool:
-    """Whether ``part`` compiles the offline loop of a scenario whose leader has this order."""
-    return part is None or (leader_order == 1) == (part == "nodes")
 
 
 def warm(config_dir: Path = CONFIG_DIR, steps: int = 20, part: str | None = None) -> int:
     """Run ``steps`` samples of each scenario in ``config_dir`` through the offline loop and the nodes' step code
-    (with ``part`` of :data:`PARTS`, only that part's: see :func:`_offline_here`); the number of scenarios run.
+    (with ``part`` of :data:`PARTS`, only that part's); the number of scenarios run.
     """
     n = 0
+    offline = part != "nodes"
     for path in sorted(config_dir.glob("*.yaml")):
         if path.name.endswith(".params.yaml"):
             continue
         sc = load_config(path)
-        if isinstance(sc, Formation):                        # every pair's kernels
-            if _offline_here(sc.make_leader().x.size, part):
+        if isinstance(sc, Formation):                        # every pair's kernels: the nodes' step code
+            if part != "offline":
                 simulate_formation(sc.make_leader(), sc.make_followers(), steps)
             n += 1
             continue
@@ -63,7 +57,7 @@ def warm(config_dir: Path = CONFIG_DIR, steps: int = 20, part: str | None = None
             pass          # e.g. a rate too low for the sampled design: the continuous one still compiles
         for variant in variants:
             ctrl = variant.make_controller()
-            if _offline_here(variant.make_leader().x.size, part):
+            if offline:
                 simulate(variant.make_leader(), variant.make_plant(), ctrl, steps, between=2)
             if part != "offline":
                 ctrl.warm_up()
@@ -120,7 +114,7 @@ def warm_unlike_leaders(steps: int = 20, part: str | None = None) -> int:
                 if part != "offline":
                     p.warm_up()
                     c.warm_up()
-                if _offline_here(n_m, part):
+                if part != "nodes":
                     simulate(Leader(leader, np.zeros(n_m), ref, 0.01), p, c, steps, between=10)
                 n += 1
     return n
@@ -145,7 +139,7 @@ def main(argv=None) -> int:
     finally:
         code = child.wait()
     if code:
-        print(f"refmrac_ros.cli.warmup: compiling the nodes' and first-order leaders' kernels failed (exit {code})",
+        print(f"refmrac_ros.cli.warmup: compiling the nodes' kernels failed (exit {code})",
               file=sys.stderr)
         return 1
     n = warm()                 # loads both parts' kernels, and compiles what one of them did not cache

@@ -15,9 +15,12 @@ The loop is compiled, and every sample calls the same step functions
 
 from __future__ import annotations
 
+import inspect
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from refmrac_ros.core import kernels
@@ -181,6 +184,44 @@ def _loop(N, vm, ny, nym, du, cond, xp, Php, Gp, cp, xm, Phm, Gm, cm, k1m, n, n_
         kernels.lti_advance(xm, Phm, Gm, u_m, work)
 
 
+#: Where :func:`_loop` takes a model's transition matrix ``Phi`` (the follower's, the leader's).
+PHI_ARGS = tuple(i for i, name in enumerate(inspect.signature(_loop.py_func).parameters) if name in ("Php", "Phm"))
+
+
+def _run_loop(*args) -> None:
+    """:func:`_loop` with every model's ``Phi`` typed as a strided view (numba's layout ``A``).
+
+    numba types the one-entry ``Phi`` of a first-order model as contiguous and every other model's, a view of
+    a matrix exponential, as ``A``, so a first-order leader or follower would compile the loop a second time
+    (about 35 s on a fresh clone), and that specialisation ran slower: 327 against 282 ns per step on
+    ``first_order_leader.yaml`` (one core, median of 7).  The ``A`` specialisation takes any ``Phi``.
+    """
+    if not any(args[i].flags.c_contiguous for i in PHI_ARGS):
+        _loop(*args)
+        return
+    key = tuple(map(_type_key, args))
+    run = _VIEW_OVERLOADS.get(key)
+    if run is None:                        # numba.typeof takes 5 us an array: once per kind of call
+        sig = tuple(t.copy(layout="A") if i in PHI_ARGS else t for i, t in enumerate(map(numba.typeof, args)))
+        if sig not in _loop.overloads:
+            _loop.compile(sig)             # or loads it from numba's cache
+        run = _VIEW_OVERLOADS[key] = _loop.get_overload(sig)
+    run(*args)
+
+
+#: :func:`_run_loop`'s compiled loops by :func:`_type_key` of the arguments.
+_VIEW_OVERLOADS: dict[tuple, Callable] = {}
+
+
+def _type_key(a) -> tuple | type:
+    """What numba's type of an argument of :func:`_loop` depends on: an array's dtype, dimensions and flags (all
+    of them in one integer: contiguity, alignment, writeability), else the Python type.
+    """
+    if isinstance(a, np.ndarray):
+        return (a.dtype.str, a.ndim, a.flags.num)
+    return type(a)
+
+
 def _between_maps(model, h: float, M: int, with_ramp: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Transition maps over ``tau = j h / M``, ``j = 1 .. M-1``: ``Phi``, ``Gamma`` and ``Gamma_1`` per unit rise
     ``delta`` over ``h`` (the input has risen by ``delta tau / h`` at ``tau``; zero under the ZOH),
@@ -254,7 +295,7 @@ def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps
         plant.k = k0 + a
         plant.sync_model()
         Phb, Gpb, Gpb1 = _between_maps(plant.segments[plant.current_segment][4], h, between, plant.ramp)
-        _loop(e - a, vm[a:e], ny[a:e], nym[a:e], du[a:e], cond, plant.x, plant.Phi, plant.Gam, plant.c, leader.x,
+        _run_loop(e - a, vm[a:e], ny[a:e], nym[a:e], du[a:e], cond, plant.x, plant.Phi, plant.Gam, plant.c, leader.x,
               leader.Phi, leader.Gam, leader.c, leader.k_1m, c.n, c.n_m, C0, Cm0, c.meas, c.z, c.s_prev, c.s_now, c.theta,
               c.rho, b.Dw, b.cv, b.nz, b.nzv, c.Gam, c.P, c.P0, float(c.gamma), float(c.sign_kp), h, adapt,
               c.mods, c.omega, c.zeta, c.diag, work, out[a:e], th[a:e], Phb, Gpb, Phmb, Gmb, plant.ramp, plant.Gam1, Gpb1,

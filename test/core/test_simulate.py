@@ -111,6 +111,30 @@ def test_python_step_path_equals_compiled_loop():
     assert ctrl.rho[0] == pytest.approx(ref_ctrl.rho[0], rel=1e-12)
 
 
+def test_first_order_leader_runs_the_views_loop():
+    # A first-order model's one-entry Phi is contiguous, the others' are views: the simulator runs the loop compiled
+    # for views on both (no second compilation), and that loop gives the step path's numbers.
+    from refmrac_ros.core import simulate as sim
+
+    sc = load_scenario("config/first_order_leader.yaml").with_overrides(duration=5.0)
+    assert sc.make_leader().Phi.flags.c_contiguous and not sc.make_plant().Phi.flags.c_contiguous
+    ref_ctrl = sc.make_controller()
+    ref = simulate(sc.make_leader(), sc.make_plant(), ref_ctrl, sc.steps)
+    assert all(sig[i].layout == "A" for sig in sim._loop.overloads for i in sim.PHI_ARGS)
+    leader, plant, ctrl = sc.make_leader(), sc.make_plant(), sc.make_controller()
+    ys, us = [], []
+    for _ in range(sc.steps):
+        y_m, u_m, x_m = leader.step()
+        y = plant.output()
+        u = ctrl.step(y, y_m, u_m, plant.x.copy(), x_m)
+        plant.advance(u, ctrl.slope)
+        ys.append(y)
+        us.append(u)
+    assert np.max(np.abs(np.array(ys) - ref.y)) <= 1e-12
+    assert np.max(np.abs(np.array(us) - ref.u)) <= 1e-12
+    assert np.max(np.abs(ctrl.theta - ref_ctrl.theta)) <= 1e-12 * np.max(np.abs(ctrl.theta))
+
+
 @pytest.mark.parametrize("design,u_hold", [("continuous", "zoh"), ("sampled", "zoh"), ("sampled", "ramp")])
 @pytest.mark.parametrize("scheme", ["sf_xm", "of_ym"])
 def test_packed_slices_are_the_banks_matrices(design, u_hold, scheme):
