@@ -2,16 +2,17 @@
 
 The set-up step of ``./scripts/demo`` and ``./scripts/test`` runs it, so that
 the first simulation, node or test after a fresh clone does not pay for the
-compilation (87 s on these 2 cores one after the other, 49 s as below). It runs a few steps of
+compilation (30 s as below on a clean clone, 2026-12-24; 35 s the same day while the loop of
+first-order leaders compiled apart). It runs a few steps of
 every shipped scenario, with each adaptive law and design, through both the
 offline loop and the nodes' per-sample step code, and of followers behind
 leaders of first and second order without a loop of their own (the shapes
 numba specialises on that no shipped scenario has: no ``Lambda_e`` for a
 first-order leader).
 
-Most of the time goes to two compilations: the offline loop (about 35 s; one for every model, since
-:func:`refmrac_ros.core.simulate.simulate` types a first-order model's one-entry ``Phi`` as the others' views)
-and the nodes' step (about 20 s). They are independent, so the nodes' part runs in a child process, on the
+Most of the time goes to two compilations: the offline loop (21 s alone on a clean clone, 2026-12-24; one for
+every model, since :func:`refmrac_ros.core.simulate.simulate` types a first-order model's one-entry ``Phi`` as
+the others' views) and the nodes' step code (13 s). They are independent, so the nodes' part runs in a child process, on the
 second core, while this process compiles the offline loop; a last pass over everything then loads what both
 cached (about a second), and compiles whatever one of the two did not leave in the cache.
 """
