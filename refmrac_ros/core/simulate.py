@@ -193,7 +193,7 @@ def _run_loop(*args) -> None:
 
     numba types the one-entry ``Phi`` of a first-order model as contiguous and every other model's, a view of
     a matrix exponential, as ``A``, so a first-order leader or follower would compile the loop a second time
-    (about 35 s on a fresh clone), and that specialisation ran slower: 327 against 282 ns per step on
+    (20 to 35 s on a fresh clone), and that specialisation ran slower: 327 against 282 ns per step on
     ``first_order_leader.yaml`` (one core, median of 7).  The ``A`` specialisation takes any ``Phi``.
     """
     if not any(args[i].flags.c_contiguous for i in PHI_ARGS):
