@@ -12,9 +12,9 @@ first-order leader).
 
 Most of the time goes to two compilations: the offline loop (21 s alone on a clean clone, 2026-12-24; one for
 every model, since :func:`refmrac_ros.core.simulate.simulate` types a first-order model's one-entry ``Phi`` as
-the others' views) and the nodes' step code (13 s). They are independent, so the nodes' part runs in a child process, on the
-second core, while this process compiles the offline loop; a last pass over everything then loads what both
-cached (about a second), and compiles whatever one of the two did not leave in the cache.
+the others' views) and the nodes' step code (13 s). They are independent, so the nodes' part runs in a child
+process, on the second core, while this process compiles the offline loop; a last pass over everything then
+loads what both cached (about a second), and compiles whatever one of the two did not leave in the cache.
 """
 
 from __future__ import annotations
@@ -41,7 +41,6 @@ def warm(config_dir: Path = CONFIG_DIR, steps: int = 20, part: str | None = None
     (with ``part`` of :data:`PARTS`, only that part's); the number of scenarios run.
     """
     n = 0
-    offline = part != "nodes"
     for path in sorted(config_dir.glob("*.yaml")):
         if path.name.endswith(".params.yaml"):
             continue
@@ -58,7 +57,7 @@ def warm(config_dir: Path = CONFIG_DIR, steps: int = 20, part: str | None = None
             pass          # e.g. a rate too low for the sampled design: the continuous one still compiles
         for variant in variants:
             ctrl = variant.make_controller()
-            if offline:
+            if part != "nodes":
                 simulate(variant.make_leader(), variant.make_plant(), ctrl, steps, between=2)
             if part != "offline":
                 ctrl.warm_up()

@@ -188,6 +188,10 @@ def _loop(N, vm, ny, nym, du, cond, xp, Php, Gp, cp, xm, Phm, Gm, cm, k1m, n, n_
 PHI_ARGS = tuple(i for i, name in enumerate(inspect.signature(_loop.py_func).parameters) if name in ("Php", "Phm"))
 
 
+#: :func:`_run_loop`'s compiled loops by :func:`_type_key` of the arguments.
+_VIEW_OVERLOADS: dict[tuple, Callable] = {}
+
+
 def _run_loop(*args) -> None:
     """:func:`_loop` with every model's ``Phi`` typed as a strided view (numba's layout ``A``).
 
@@ -207,10 +211,6 @@ def _run_loop(*args) -> None:
             _loop.compile(sig)             # or loads it from numba's cache
         run = _VIEW_OVERLOADS[key] = _loop.get_overload(sig)
     run(*args)
-
-
-#: :func:`_run_loop`'s compiled loops by :func:`_type_key` of the arguments.
-_VIEW_OVERLOADS: dict[tuple, Callable] = {}
 
 
 def _type_key(a) -> tuple | type:
@@ -295,11 +295,11 @@ def simulate(leader: Leader, plant: Plant, controller: AdaptiveController, steps
         plant.k = k0 + a
         plant.sync_model()
         Phb, Gpb, Gpb1 = _between_maps(plant.segments[plant.current_segment][4], h, between, plant.ramp)
-        _run_loop(e - a, vm[a:e], ny[a:e], nym[a:e], du[a:e], cond, plant.x, plant.Phi, plant.Gam, plant.c, leader.x,
-              leader.Phi, leader.Gam, leader.c, leader.k_1m, c.n, c.n_m, C0, Cm0, c.meas, c.z, c.s_prev, c.s_now, c.theta,
-              c.rho, b.Dw, b.cv, b.nz, b.nzv, c.Gam, c.P, c.P0, float(c.gamma), float(c.sign_kp), h, adapt,
-              c.mods, c.omega, c.zeta, c.diag, work, out[a:e], th[a:e], Phb, Gpb, Phmb, Gmb, plant.ramp, plant.Gam1, Gpb1,
-              b.ki, c.kf)
+        _run_loop(e - a, vm[a:e], ny[a:e], nym[a:e], du[a:e], cond, plant.x, plant.Phi, plant.Gam, plant.c,
+                  leader.x, leader.Phi, leader.Gam, leader.c, leader.k_1m, c.n, c.n_m, C0, Cm0, c.meas, c.z, c.s_prev,
+                  c.s_now, c.theta, c.rho, b.Dw, b.cv, b.nz, b.nzv, c.Gam, c.P, c.P0, float(c.gamma), float(c.sign_kp),
+                  h, adapt, c.mods, c.omega, c.zeta, c.diag, work, out[a:e], th[a:e], Phb, Gpb, Phmb, Gmb, plant.ramp,
+                  plant.Gam1, Gpb1, b.ki, c.kf)
     wall = time.perf_counter() - start
     plant.k = k0 + steps
     plant.sync_model()

@@ -90,21 +90,29 @@ def test_nominal_theta_tracks_with_discretised_filters(scheme):
         assert np.array_equal(r.theta[-1], sc.design.theta)
 
 
-def test_python_step_path_equals_compiled_loop():
-    # The ROS nodes use Leader.step / Plant / AdaptiveController.step one
-    # sample at a time; the simulator's compiled loop must give the same numbers.
-    sc = load_scenario("config/fig3.yaml").with_overrides(duration=20.0)
-    ref_ctrl = sc.make_controller()
-    ref = simulate(sc.make_leader(), sc.make_plant(), ref_ctrl, sc.steps)
+def step_path(sc):
+    """``y`` and ``u`` of ``sc.steps`` samples run as the ROS nodes run them (Leader.step, Plant, AdaptiveController.step
+    one sample at a time), and the controller after them.
+    """
     leader, plant, ctrl = sc.make_leader(), sc.make_plant(), sc.make_controller()
     ys, us = [], []
     for _ in range(sc.steps):
         y_m, u_m, x_m = leader.step()
         y = plant.output()
         u = ctrl.step(y, y_m, u_m, plant.x.copy(), x_m)
-        plant.advance(u)
+        plant.advance(u, ctrl.slope)            # slope 0 under the zero-order hold
         ys.append(y)
         us.append(u)
+    return ys, us, ctrl
+
+
+def test_python_step_path_equals_compiled_loop():
+    # The ROS nodes use Leader.step / Plant / AdaptiveController.step one
+    # sample at a time; the simulator's compiled loop must give the same numbers.
+    sc = load_scenario("config/fig3.yaml").with_overrides(duration=20.0)
+    ref_ctrl = sc.make_controller()
+    ref = simulate(sc.make_leader(), sc.make_plant(), ref_ctrl, sc.steps)
+    ys, us, ctrl = step_path(sc)
     assert np.max(np.abs(np.array(ys) - ref.y)) <= 1e-12
     assert np.max(np.abs(np.array(us) - ref.u)) <= 1e-12
     assert np.max(np.abs(ctrl.theta - ref_ctrl.theta)) <= 1e-12 * np.max(np.abs(ctrl.theta))
@@ -121,15 +129,7 @@ def test_first_order_leader_runs_the_views_loop():
     ref_ctrl = sc.make_controller()
     ref = simulate(sc.make_leader(), sc.make_plant(), ref_ctrl, sc.steps)
     assert all(sig[i].layout == "A" for sig in sim._loop.overloads for i in sim.PHI_ARGS)
-    leader, plant, ctrl = sc.make_leader(), sc.make_plant(), sc.make_controller()
-    ys, us = [], []
-    for _ in range(sc.steps):
-        y_m, u_m, x_m = leader.step()
-        y = plant.output()
-        u = ctrl.step(y, y_m, u_m, plant.x.copy(), x_m)
-        plant.advance(u, ctrl.slope)
-        ys.append(y)
-        us.append(u)
+    ys, us, ctrl = step_path(sc)
     assert np.max(np.abs(np.array(ys) - ref.y)) <= 1e-12
     assert np.max(np.abs(np.array(us) - ref.u)) <= 1e-12
     assert np.max(np.abs(ctrl.theta - ref_ctrl.theta)) <= 1e-12 * np.max(np.abs(ctrl.theta))
