@@ -176,6 +176,11 @@ def _products(Phi, G0, G1, Cw, Dw, Cz, cv) -> tuple[tuple[np.ndarray, ...], ...]
     (if any) to the signals: ``Phi`` with ``(G0, G1)``, ``Cw`` with ``Dw``, ``Cz``, ``cv`` as one row.
     """
     row = np.atleast_2d(cv)
+    # The step sets s_now's u and v to 0 until it has solved for them and reads Dw's columns of them itself (the
+    # sampled design's coefficients of the u it sets): their terms in the tables would add exact zeros.
+    G1, Dw = G1.copy(), Dw.copy()
+    G1[:, [CH_U, CH_V]] = 0.0
+    Dw[:, [CH_U, CH_V]] = 0.0
     return ((Phi, G0, G1), (Cw, Dw), (Cz,), (row,))
 
 
@@ -212,8 +217,9 @@ def sparsity(Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
     """
     tables, cols = [], []
     head = 6
-    copies = copy_rows(Phi, G0, G1)
-    for k, mats in enumerate(_products(Phi, G0, G1, Cw, Dw, Cz, cv)):
+    products = _products(Phi, G0, G1, Cw, Dw, Cz, cv)
+    copies = copy_rows(*products[kernels.P_Z])
+    for k, mats in enumerate(products):
         first = mats[0] != 0
         second = np.zeros((first.shape[0], 0), dtype=bool)
         for M in mats[1:]:

@@ -445,8 +445,8 @@ def regressor_basis(Cw: np.ndarray, blocks: list[tuple[int, int, list[int]]], n_
     coordinates ``[omega_1, ..., omega_(d - n*), z_1, ..., z_n*]`` the prediction of ``omega`` over the
     coming period (what the sampled design's regressor rows compute) therefore reads the block's
     ``deg Lambda`` regressor states instead of all ``d`` of its states, and the update of those states
-    reads only them; the same maps cost the kernel the columns of the continuous design's products
-    (Figure 1: 96 in both).  Every quantity the kernel computes is the same up to rounding.
+    reads only them; the same maps cost the kernel no more columns than the continuous design's products
+    (Figure 1: 95 against 96).  Every quantity the kernel computes is the same up to rounding.
 
     Parameters
     ----------

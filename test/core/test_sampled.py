@@ -299,7 +299,7 @@ def _product_columns(bank):
 @pytest.mark.parametrize("fig", ["fig1", "fig3"])
 def test_the_regressor_basis_computes_the_same_signals_with_the_continuous_designs_columns(fig):
     """In the regressor basis (core.sampled.regressor_basis) the sampled design's products touch no more columns
-    than the continuous design's (Figure 1: 96 each; 112 in the continuous design's coordinates), and u, e, theta
+    than the continuous design's (Figure 1: 95 against 96; 111 in the continuous design's coordinates), and u, e, theta
     are those of the companion coordinates up to rounding, adapting from theta(0) = 1.1 theta*.
     """
     sc = load_scenario(f"config/{fig}.yaml").with_overrides(duration=20.0)

@@ -148,7 +148,11 @@ def test_packed_slices_are_the_banks_matrices(design, u_hold, scheme):
     nz, nzv, L = b.nz, b.nzv, SLICE * b.nz.size
     assert np.array_equal(nz, sparsity(b.Phi, b.G0, b.G1, b.Cw, b.Dw, b.Cz, b.cv))
     assert np.array_equal(nzv, sparse_values(nz, b.Phi, b.G0, b.G1, b.Cw, b.Dw, b.Cz, b.cv))
-    products = {kernels.P_Z: (b.Phi, b.G0, b.G1), kernels.P_W: (b.Cw, b.Dw), kernels.P_CZ: (b.Cz,), kernels.P_CV: (b.cv[None, :],)}
+    # less the columns of u and v in G1 and Dw: they multiply s_now's u and v, which the step sets to 0 until it has
+    # solved for them (it reads Dw's two columns itself, below)
+    G1, Dw = b.G1.copy(), b.Dw.copy()
+    G1[:, :2] = Dw[:, :2] = 0.0
+    products = {kernels.P_Z: (b.Phi, b.G0, G1), kernels.P_W: (b.Cw, Dw), kernels.P_CZ: (b.Cz,), kernels.P_CV: (b.cv[None, :],)}
     for k, mats in products.items():
         o = int(nz[k])
         backs = [np.zeros_like(M) for M in mats]
