@@ -16,6 +16,11 @@ from refmrac_ros.orchestration.owners import describe_owner, gid_host_pid16
 from refmrac_ros.ros.messages import lost_notice, run_statuses, set_stamp
 from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, LATCHED_QOS, LOST_TOPIC, START_TOPIC
 
+#: The name the graph gives a node it knows an endpoint of but not yet the name (rmw's placeholder).
+UNKNOWN_NODE_NAME = "_NODE_NAME_UNKNOWN_"
+#: How long an error that names the publishers of a topic waits for names the graph does not know yet (s).
+NAME_WAIT_S = 2.0
+
 
 class Monitor:
     """Discovery, the start message and progress, seen from an rclpy node in the run's domain."""
@@ -70,13 +75,21 @@ class Monitor:
             out.append(f"{self.foreign_status} statuses of another run seen")
         return "; ".join(out) or "nothing"
 
-    def publisher_names(self, topic: str) -> list[str]:
+    def publisher_names(self, topic: str, wait: float = NAME_WAIT_S) -> list[str]:
         """Fully qualified names of the nodes publishing ``topic``, each with its process where this machine has it
         (:func:`refmrac_ros.orchestration.owners.describe_owner`).
+
+        The graph learns a participant's endpoints before the names of its nodes (which come after, on
+        ``ros_discovery_info``), so this spins up to ``wait`` seconds for names it does not know yet.
         """
+        deadline = time.monotonic() + wait
+        infos = self.node.get_publishers_info_by_topic(topic)
+        while any(i.node_name == UNKNOWN_NODE_NAME for i in infos) and time.monotonic() < deadline:
+            self.spin(0.05)
+            infos = self.node.get_publishers_info_by_topic(topic)
         host = self._host_id()
         return sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}{describe_owner(i.endpoint_gid, host)}"
-                      for i in self.node.get_publishers_info_by_topic(topic))
+                      for i in infos)
 
     def _host_id(self) -> bytes | None:
         """The id of this machine in a Fast DDS GUID, read off this node's own subscription to the statuses."""
