@@ -433,7 +433,11 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
             names.append(f"{name}.{i}" if size > 1 else name)
             row += 1
     n_theta = row
-    channels = sorted({c for c, _, _ in rows_w} | {CH_V})
+    # W_m[theta^T omega] is a filter of v of its own, except in the sampled design where a filter of u exists: its
+    # W_m sees the applied u (docs/sampled_design.md, step 5), which that block, 1/(D P_m) [u], gives as
+    # D(d/dt) z_1; a filter of v would repeat the block's P_m part (two states more to update every step).
+    wm_of_u = design == "sampled" and any(c == CH_U for c, _, _ in rows_w)
+    channels = sorted({c for c, _, _ in rows_w} | (set() if wm_of_u else {CH_V}))
     blocks = []  # (channel, A, b, offset)
     offset = 0
     for c in channels:
@@ -475,8 +479,8 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
         else:
             Cw[r, off:off + d] = output_row(np.polymul(num, P_m), d)
             Cz[r, off:off + d] = output_row(num, d)
-    off, d = where[CH_V]
-    cv[off:off + d] = output_row(np.ones(1), d)
+    off, d = where[CH_U if wm_of_u else CH_V]
+    cv[off:off + d] = output_row(den_of.get(CH_U, np.ones(1)) if wm_of_u else np.ones(1), d)
 
     if design == "sampled":
         measured = [c for c in range(ns) if c not in (CH_U, CH_V, CH_UM) and (B[:, c].any() or Dw[:, c].any())]

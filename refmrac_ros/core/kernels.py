@@ -150,7 +150,8 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
         ``omega = Cw z + Dw s`` (``n_w = n_theta``, or ``2 n_theta`` with the ramp hold's moment rows);
         its columns of ``u`` and ``v`` are read directly, everything else through ``nz`` and ``nzv``.
     cv : ndarray, shape (N,)
-        ``W_m[theta^T omega] = cv z``.
+        ``W_m[theta^T omega] = cv z`` (in the sampled design with a filter of ``u``, ``W_m[u]``: a row of
+        that filter's states, :func:`refmrac_ros.core.controller.build_filter_bank`).
     nz : ndarray of int64
         Nonzero patterns of the filter bank's ``Phi``, ``G0|G1``, ``Cw``, ``Cz``, ``Dw``
         (``z_k = Phi z_{k-1} + G0 s_{k-1} + G1 s_k``, ``zeta = Cz z``;
@@ -177,7 +178,8 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
     omega, zeta, diag : outputs, filled in place.
     override : int
         1 to apply ``u_safe`` instead of ``theta^T omega`` (the filters of
-        ``u`` then see the applied value, ``W_m[theta^T omega]`` the computed one).
+        ``u`` then see the applied value, ``W_m[theta^T omega]`` the computed one;
+        the sampled design's ``W_m[u]``, read off the filter of ``u``, the applied one).
     u_safe : float
     work : ndarray, shape (work_size(N, n_theta),)
         Scratch, overwritten (owned by the caller, so a step allocates nothing).

@@ -270,16 +270,50 @@ def test_sampled_bank_runs_the_same_kernel_with_a_few_history_states():
     cont = build_filter_bank("of_ym", 4, 4, [1, 2, 1], 0.01, [1, 6, 12, 8], [1, 6, 12, 8], "foh")
     samp = build_filter_bank("of_ym", 4, 4, [1, 2, 1], 0.01, [1, 6, 12, 8], [1, 6, 12, 8], "foh", design="sampled",
                              basis="companion")
-    n_hist = samp.Phi.shape[0] - cont.Phi.shape[0]
-    assert n_hist == 3 * 2 + 2                   # s_{k-1}, s_{k-2}, s_{k-3} of y, y_m; u_{k-1}, u_m(k-1)
+    # The continuous design's filters (one block per channel: u, v, u_m, y, y_m) less the filter of v, 1/P_m: the
+    # sampled design's W_m[u] is the output of the filter of u, 1/(Lambda P_m) [u] (Lambda(d/dt) z_1).
+    keep = np.r_[0:5, 7:cont.A.shape[0]]
+    assert np.array_equal(samp.A, cont.A[np.ix_(keep, keep)]) and np.array_equal(samp.B, cont.B[keep])
+    N = samp.A.shape[0]
+    assert samp.Phi.shape[0] - N == 3 * 2 + 2   # s_{k-1}, s_{k-2}, s_{k-3} of y, y_m; u_{k-1}, u_m(k-1)
     assert samp.n_theta == cont.n_theta and samp.names == cont.names
     # zeta and W_m[u] are exact samples of the continuous filters in both designs (in the continuous design's
     # coordinates; test_the_regressor_basis_... for the sampled design's own)
-    assert np.array_equal(samp.Cz[:, :cont.Phi.shape[0]], cont.Cz)
-    assert np.array_equal(samp.cv[:cont.Phi.shape[0]], cont.cv)
+    assert np.array_equal(samp.Cz[:, :N], cont.Cz[:, keep]) and not cont.Cz[:, 5:7].any()
+    assert np.array_equal(samp.cv[:N], np.r_[8.0, 12.0, 6.0, 1.0, np.zeros(N - 4)])   # (s+2)^3 of the u block
     assert not samp.Dw[:, 1].any()              # v is unknown when u is computed
     # omega_hat depends on the u_k it sets (held over the coming period) by O(h): the kernel solves for it
     assert 0 < np.max(np.abs(samp.Dw[:, 0])) < 0.05 and not cont.Dw[:, 0].any()
+
+
+@pytest.mark.parametrize("u_hold", ["zoh", "ramp"])
+def test_the_sampled_designs_w_m_of_u_is_that_of_the_applied_u_under_an_override(u_hold):
+    """W_m[u] in xi is the output of the filter of u: the held (or ramped) u applied, also while a safe value
+    overrides the computed one (step 5 of the derivation: epsilon is then linear in theta - theta*).
+    """
+    from refmrac_ros.core.kernels import D_U, D_V, D_WV
+    from refmrac_ros.core.lti import companion, ramp
+    sc = load_scenario("config/fig1.yaml")
+    c = dataclasses.replace(sc, controller_design="sampled", u_hold=u_hold).make_controller()
+    F, g = companion(c.P_m)                      # W_m(s) = 1 / P_m(s), DC gain 1
+    Phi, Gam, Gam1 = ramp(F, g[:, None], c.h)     # held: Gam; the ramp's rise: Gam1
+    w = np.zeros(F.shape[0])
+    applied_u, overridden, gaps = 0.0, 0.0, []
+    for k in range(400):
+        t = k * c.h
+        meas = np.zeros(c.meas.size)
+        meas[:3] = [np.sin(0.3 * t), 0.1 * np.sin(0.5 * t), 0.1 * np.sin(0.4 * t)]
+        override = 0.5 if k % 4 == 3 else None
+        c.step_raw(meas, adapt=False, override=override)
+        gaps.append(abs(c.diag[D_WV] - w[0]))
+        # the filter of u saw the last u applied over the last period (with the ramp: its rise, the last state)
+        u_k = c.diag[D_U]
+        w = Phi @ w + Gam[:, 0] * u_k + Gam1[:, 0] * (c.z[-1] if u_hold == "ramp" else 0.0)
+        applied_u = max(applied_u, abs(u_k))
+        overridden = max(overridden, abs(c.diag[D_V] - u_k))
+    assert max(gaps) < 1e-9 * applied_u, (max(gaps), applied_u)
+    # the computed u is far from the applied one at the overrides: a W_m of the computed u would not pass
+    assert overridden > 0.5 * applied_u > 0, (overridden, applied_u)
 
 
 def _product_columns(bank):
