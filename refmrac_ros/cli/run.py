@@ -51,6 +51,8 @@ from refmrac_ros.validators import run_id_of
 #: rmw_fastrtps sends its announcements to the first 32 participant ports of 127.0.0.1 only
 #: (measured: a star of 15 as processes, 32 participants, runs; one more never matches).
 MAX_PARTICIPANTS = 32
+#: How long a run whose recorder exited waits for the recorder's last status, which says why (s).
+RECORDER_STATUS_WAIT_S = 2.0
 
 
 #: How long a side of a run split across hosts waits for the other side to come up (s).
@@ -312,6 +314,13 @@ class Orchestrator:
                 if mon is not None:
                     mon.announce_lost(sorted(f"/{m}" for m in self.lost))
                 continue
+            if mon is not None and c.name == "recorder" and code != 0:
+                # It says why it stopped (a full disk ...) on /diagnostics before it exits; the message can come after
+                # the exit is seen.
+                deadline = time.monotonic() + RECORDER_STATUS_WAIT_S
+                while time.monotonic() < deadline and not mon.status.get("recorder", {}).get("failure"):
+                    mon.spin(0.05)
+                self._recorder_failure(mon)
             detail = c.tail()
             raise RunError(f"node '{c.name}' {how} before the run ended"
                            + (f": {detail}" if detail else "") + f" (log: {c.log})")
@@ -542,6 +551,10 @@ class Orchestrator:
         if self.peer is not None:
             self.peer.beat()          # a split run: the other side knows this one is there
         mon.spin(0.05)
+        self._recorder_failure(mon)
+
+    def _recorder_failure(self, mon: Monitor) -> None:
+        """The recorder's failure, if it reported one, as the run's error."""
         failure = mon.status.get("recorder", {}).get("failure", "")
         if failure:
             raise RunError(f"recorder stopped writing the log in {self.out}: {failure}")

@@ -174,3 +174,34 @@ def test_two_runs_at_once_do_not_see_each_other(tmp_path):
         # exactly one run's samples: a run that saw the other's would have two publishers' worth
         assert counts[T["leader"]] == s[i]["published"][T["leader"]] == 300
         assert counts["/refmrac/start"] == 1
+
+
+@pytest.mark.parametrize("says_why_after", [0, 3, None])
+def test_a_recorder_that_exits_is_reported_by_the_reason_it_gave_even_when_it_comes_after_the_exit(tmp_path, monkeypatch,
+                                                                                                  says_why_after):
+    # The recorder puts its failure (a full disk ...) on /diagnostics, then exits with status 1; the orchestrator can
+    # see the exit first. It waits for the reason (here: ``says_why_after`` spins of its monitor; None: never).
+    from types import SimpleNamespace
+
+    from refmrac_ros.cli import run
+    from refmrac_ros.orchestration.children import Child
+    from refmrac_ros.orchestration.domains import RunError
+
+    monkeypatch.setattr(run, "RECORDER_STATUS_WAIT_S", 0.5)        # the wait a reason that never comes costs
+    orch = Orchestrator(load_scenario("config/fig1.yaml"), "sim", tmp_path / "run", record=True, progress=False)
+    log = tmp_path / "recorder.log"
+    log.write_text("recorder: writing\n")
+    orch.children = [Child("recorder", SimpleNamespace(poll=lambda: 1), log)]
+    mon = SimpleNamespace(status={"recorder": {}}, spins=0)
+
+    def spin(timeout):
+        mon.spins += 1
+        if says_why_after is not None and mon.spins >= says_why_after:
+            mon.status["recorder"]["failure"] = "[Errno 28] No space left on device"
+    mon.spin = spin
+    with pytest.raises(RunError) as err:
+        orch._check_children(mon)
+    if says_why_after is None:
+        assert str(err.value).startswith("node 'recorder' exited with status 1 before the run ended: recorder: writing")
+    else:
+        assert str(err.value) == f"recorder stopped writing the log in {tmp_path / 'run'}: [Errno 28] No space left on device"
