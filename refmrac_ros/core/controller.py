@@ -72,7 +72,7 @@ class FilterBank:
     G0, G1 : ndarray, shape (N, n_s)
         ``z_k = Phi z_{k-1} + G0 s_{k-1} + G1 s_k``.
     Cw, Dw : ndarray, shape (n_theta, N), (n_theta, n_s)
-        ``omega_k = Cw z_k + Dw s_k``.
+        ``omega_k = Cw z_k + Dw s_k`` (``+ Dp s_{k-1}``).
     Cz : ndarray, shape (n_theta, N)
         ``zeta_k = Cz z_k``.
     cv : ndarray, shape (N,)
@@ -94,6 +94,12 @@ class FilterBank:
         term in ``u_m``: ``y_m`` in ``of_ym``).  No rows otherwise.
     Ku, Kp : ndarray, shapes (n_k, N, N + n_s), (n_k, 2 n_theta, N + n_s)
         Their corrections per unit ``kappa`` (:func:`refmrac_ros.core.sampled.kink_maps`).
+    Dp : ndarray, shape (n_theta, n_s), or None
+        The sampled design's regressor terms of the previous sample ``s_{k-1}`` (None: zero).
+    late : bool
+        The sampled (held) design: the rows of the update that copy one entry (its history of samples) are
+        applied after the regressor is computed, in place; the regressor reads the history before the shift
+        (:func:`refmrac_ros.core.sampled.sampled_matrices`).
     ki, kv : ndarray
         For the kernel, computed on construction: first a row ``[KAPPA_LEADER_FIT, 2, channel, 0]`` (value 0)
         naming the channel the kernel fits the leader on, if any; then the nonzeros of ``Ku`` and ``Kp`` as
@@ -113,15 +119,20 @@ class FilterBank:
     kinks: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
     Ku: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))
     Kp: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))
+    Dp: np.ndarray | None = None
+    late: bool = False
     nz: np.ndarray = field(init=False, repr=False, compare=False)
     nzv: np.ndarray = field(init=False, repr=False, compare=False)
     ki: np.ndarray = field(init=False, repr=False, compare=False)
     kv: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "nz", sparsity(self.Phi, self.G0, self.G1, self.Cw, self.Dw, self.Cz, self.cv))
+        if self.Dp is None:
+            object.__setattr__(self, "Dp", np.zeros_like(self.Dw))
+        object.__setattr__(self, "nz", sparsity(self.Phi, self.G0, self.G1, self.Cw, self.Dw, self.Cz, self.cv,
+                                                self.Dp, self.late))
         object.__setattr__(self, "nzv", sparse_values(self.nz, self.Phi, self.G0, self.G1, self.Cw, self.Dw, self.Cz,
-                                                      self.cv))
+                                                      self.cv, self.Dp))
         parts = [(KAPPA_LEADER_FIT, 2, c, 0, 0.0) for kind, c in self.kinks if kind == KAPPA_LEADER_FIT]
         parts += [(self.kinks[k, 0], phase, r, c, M[k, r, c]) for phase, M in enumerate((self.Ku, self.Kp))
                   for k, r, c in zip(*np.nonzero(M), strict=True)]
@@ -171,9 +182,10 @@ def _slices(first: np.ndarray, second: np.ndarray) -> list[tuple[int, int, np.nd
     return out[::-1]
 
 
-def _products(Phi, G0, G1, Cw, Dw, Cz, cv) -> tuple[tuple[np.ndarray, ...], ...]:
+def _products(Phi, G0, G1, Cw, Dw, Cz, cv, Dp=None) -> tuple[tuple[np.ndarray, ...], ...]:
     """The kernel's four products, each as its matrices: the first is applied to the filter state ``z``, the others
-    (if any) to the signals: ``Phi`` with ``(G0, G1)``, ``Cw`` with ``Dw``, ``Cz``, ``cv`` as one row.
+    (if any) to the signals: ``Phi`` with ``(G0, G1)`` (of ``s_{k-1}``, ``s_k``), ``Cw`` with ``Dw`` (of ``s_k``)
+    and, where it has terms, ``Dp`` (of ``s_{k-1}``), ``Cz``, ``cv`` as one row.
     """
     row = np.atleast_2d(cv)
     # The step sets s_now's u and v to 0 until it has solved for them and reads Dw's columns of them itself (the
@@ -181,7 +193,8 @@ def _products(Phi, G0, G1, Cw, Dw, Cz, cv) -> tuple[tuple[np.ndarray, ...], ...]
     G1, Dw = G1.copy(), Dw.copy()
     G1[:, [CH_U, CH_V]] = 0.0
     Dw[:, [CH_U, CH_V]] = 0.0
-    return ((Phi, G0, G1), (Cw, Dw), (Cz,), (row,))
+    regressor = (Cw, Dw) if Dp is None or not Dp.any() else (Cw, Dw, Dp)
+    return ((Phi, G0, G1), regressor, (Cz,), (row,))
 
 
 def copy_rows(Phi, G0, G1) -> list[tuple[int, int, int]]:
@@ -199,7 +212,7 @@ def copy_rows(Phi, G0, G1) -> list[tuple[int, int, int]]:
     return out
 
 
-def sparsity(Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
+def sparsity(Phi, G0, G1, Cw, Dw, Cz, cv, Dp=None, late: bool = False) -> np.ndarray:
     """Where a filter bank's products have terms, in slices of rows, for :func:`kernels.controller_step`.
 
     Four products, ``Phi z + G0 s_prev + G1 s_now``, ``Cw z + Dw s``, ``Cz z`` and ``cv z``, packed into one int64
@@ -213,12 +226,20 @@ def sparsity(Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
     ``[count, rows...]``, ascending; the kernel reads those two columns of ``Dw`` itself, the held design over the
     rows from the first listed to the last.  The rows of the first product that copy one entry
     (:func:`copy_rows`) are in no slice: entry :data:`kernels.N_COPY` points to their counts by source (``z``,
-    ``s_prev``, ``s_now``), then to ``(row, index)`` of each, by source.
+    ``s_prev``, ``s_now``), then to ``(row, index)`` of each, by source; those from ``z`` by descending row, so
+    that a shift register can be copied in place.  Entry :data:`kernels.N_ROWS` is the number of leading rows the
+    kernel moves from the update to ``z``: all of them, or (``late``: the sampled held design, whose regressor has
+    the terms ``Dp`` of ``s_prev``) those before its copy rows, which it then applies in place after the
+    regressor.
     """
     tables, cols = [], []
-    head = 6
-    products = _products(Phi, G0, G1, Cw, Dw, Cz, cv)
+    head = 7
+    products = _products(Phi, G0, G1, Cw, Dw, Cz, cv, Dp)
     copies = copy_rows(*products[kernels.P_Z])
+    copies = sorted(copies, key=lambda c: (c[1], -c[0]))   # by source, z's by descending row
+    n_rows = Phi.shape[0] - len(copies) if late else Phi.shape[0]
+    if late and sorted(r for r, _, _ in copies) != list(range(n_rows, Phi.shape[0])):
+        raise ValueError("a late shift needs the copy rows last")
     for k, mats in enumerate(products):
         first = mats[0] != 0
         second = np.zeros((first.shape[0], 0), dtype=bool)
@@ -247,13 +268,14 @@ def sparsity(Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
             at += ca.size + cb.size
     out[kernels.N_DUV] = len(out)
     out += [coupled.size, *coupled.tolist()]
+    out[kernels.N_ROWS] = n_rows
     out[kernels.N_COPY] = len(out)
     out += [sum(1 for c in copies if c[1] == src) for src in range(3)]
     out += [v for src in range(3) for row, s, j in copies if s == src for v in (row, j)]
     return np.concatenate([np.array(out, dtype=np.int64)] + [c.astype(np.int64) for c in cols])
 
 
-def sparse_values(nz, Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
+def sparse_values(nz, Phi, G0, G1, Cw, Dw, Cz, cv, Dp=None) -> np.ndarray:
     """The values of :func:`sparsity`'s slices: ``v[4 q + l]`` is row ``r0 + l``'s coefficient of column ``nz[q]``
     (of ``Phi``, ``Cw``, ``Cz``, ``cv`` for the columns of ``z``; of ``G0`` or ``Dw`` for those of the signals; 0
     where the row has none, and past the slice's rows), ``v[4 nz.size + 4 q + l]`` the same for ``G1``.
@@ -262,7 +284,7 @@ def sparse_values(nz, Phi, G0, G1, Cw, Dw, Cz, cv) -> np.ndarray:
     """
     L = nz.size
     v = np.zeros(2 * SLICE * L)
-    for k, mats in enumerate(_products(Phi, G0, G1, Cw, Dw, Cz, cv)):
+    for k, mats in enumerate(_products(Phi, G0, G1, Cw, Dw, Cz, cv, Dp)):
         o = int(nz[k])
         for g in range(int(nz[o])):
             r0, nr, q0, q1, q2, q3 = (int(x) for x in nz[o + 1 + 6 * g:o + 7 + 6 * g])
@@ -504,7 +526,7 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
             A, B = similar(T[:N, :N], A, np.linalg.inv(T[:N, :N])), T[:N, :N] @ B
         return FilterBank(m["Phi"], m["G0"], m["G1"], m["Cw"], m["Dw"], Cz_a, cv_a, names, A, B,
                           np.array([[kind, c] for kind, c, _ in kinks], dtype=np.int64).reshape(-1, 2),
-                          m.get("Ku", np.zeros((0, 0, 0))), m.get("Kp", np.zeros((0, 0, 0))))
+                          m.get("Ku", np.zeros((0, 0, 0))), m.get("Kp", np.zeros((0, 0, 0))), m["Dp"], m["late"])
     Phi, Gz = zoh(A, B, h)
     if hold == "foh":
         _, Fa, Fb = foh(A, B, h)

@@ -204,17 +204,22 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
         _fit_leader(kf, ki, s_prev, s_now, h)
     tmp = work
     _sliced(nz, nzv, P_Z, z, s_prev, s_now, tmp, True)      # tmp = Phi z + G0 s_prev + G1 s_now
-    _copies(nz, z, s_prev, s_now, tmp)
+    n_rows = nz[N_ROWS]
+    late = n_rows < N                  # the sampled held design: its history shifts after the regressor (below)
+    if not late:
+        _copies(nz, z, s_prev, s_now, tmp)
     if nk > 0:
         _kinks_update(tmp, z, s_prev, rho, theta, ki, kf)
-    for i in range(N):
+    for i in range(n_rows):
         z[i] = tmp[i]
     nt = theta.shape[0]
     nw = Dw.shape[0]                   # n_theta, or 2 n_theta for the ramp hold (mean rows, then moment rows)
     if nk > 0:
         _kinks_predict(work, nw, z, s_now, rho, theta, ki, kf)
     rows = work[regressor_offset(nt):regressor_offset(nt) + nw]
-    _sliced(nz, nzv, P_W, z, s_now, s_now, rows, False)    # the regressor rows Cw z + Dw s
+    _sliced(nz, nzv, P_W, z, s_now, s_prev, rows, late)    # the regressor rows Cw z + Dw s (+ Dp s_prev)
+    if late:
+        _copies(nz, z, s_prev, s_now, z)   # in place: the copies from z by descending row, then those from s_prev
     _sliced(nz, nzv, P_CZ, z, z, z, zeta, False)
     u = 0.0
     du = 0.0
@@ -296,8 +301,9 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
 
 #: Where :func:`refmrac_ros.core.controller.sparsity` puts the tables of the filter bank's four products (``Phi`` with
 #: ``G0, G1``; ``Cw`` with ``Dw``; ``Cz``; ``cv``), the rows of ``Dw`` with a coefficient of ``u`` or of ``v``, and
-#: the rows of the first product that copy one entry (:func:`_copies`).
-P_Z, P_W, P_CZ, P_CV, N_DUV, N_COPY = range(6)
+#: the rows of the first product that copy one entry (:func:`_copies`), and how many of the update's rows the kernel moves
+#: to ``z`` before the regressor (fewer than all when the copies come after it).
+P_Z, P_W, P_CZ, P_CV, N_DUV, N_COPY, N_ROWS = range(7)
 
 
 @kernel

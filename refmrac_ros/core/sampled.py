@@ -40,9 +40,10 @@ Three changes against the continuous design (:func:`build_filter_bank`):
 
 Everything is a linear map of the filter-bank state (with ``u_k`` solved
 from the one affine equation), so the sampled design is a :class:`FilterBank`
-of the same kernel: a few more states for the sample history, the same
-number of terms in its products in the regressor basis (:func:`regressor_basis`),
-0.88 to 0.94 of the continuous design's steps/s on Figure 1 (``./scripts/bench sim``).
+of the same kernel: a few more states for the sample history (and none for
+``W_m[u]``, a row of the filter of ``u``), fewer terms in its products in the
+regressor basis (:func:`regressor_basis`), 0.97 of the continuous design's
+steps/s on Figure 1 (``./scripts/bench sim``; the solve for ``u_k`` is the rest).
 :func:`refmrac_ros.core.controller.check_sampled_loop` refuses a rate at which
 the follower's loop under it is unstable.
 """
@@ -127,12 +128,13 @@ class _Layout:
 
     N: int            # filter states
     m: int            # measured channels
-    H: tuple          # H[i]: first index of s_{k-1-i}[measured], i = 0 .. degree - 1
-    U1: int           # u_{k-1}
-    UM1: int          # u_m(k-1)
+    H: tuple          # H[i]: first index of s_{k-1-i}[measured] after the update, i = 0 .. degree - 1 (late: s_{k-2-i})
+    U1: int           # u_{k-1} (late: -1, read from s_{k-1})
+    UM1: int          # u_m(k-1) (late: -1)
     Na: int           # size of the augmented state
     R: int = -1       # the ramp's rise delta_{k-1} (ramp hold only; -1: none)
     Q: tuple = ()     # ((w, i0), ...): I_w(k-1), ..., I_w(k-p), the integrals of the input w over the last periods
+    late: bool = False  # the history shifted after the prediction, which reads s_{k-1} itself (held design)
 
 
 def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarray, h: float,
@@ -170,11 +172,18 @@ def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarra
 
     Returns
     -------
-    dict with ``Phi, G0, G1`` (update of the augmented state
-    ``[z, s_{k-1}[measured], ..., s_{k-p}[measured], u_{k-1}, u_m(k-1)]``, ``p = degree``, and with the
-    ramp ``delta_{k-1}`` last, at index ``R``), ``Cw, Dw`` (``omega_hat = Cw aug + Dw s``, affine in
-    ``u_k`` through the column ``Dw[:, ch_u]``; with the ramp, :func:`ramp_maps`) and ``N``, ``Na``;
-    with ``kinks``, ``Ku`` and ``Kp`` of :func:`kink_maps` (integral states before ``R``).
+    dict with ``Phi, G0, G1`` (update of the augmented state), ``Cw, Dw, Dp`` (``omega_hat = Cw aug + Dw s_k
+    + Dp s_{k-1}``, affine in ``u_k`` through the column ``Dw[:, ch_u]``; with the ramp, :func:`ramp_maps`),
+    ``N``, ``Na`` and ``late``; with ``kinks``, ``Ku`` and ``Kp`` of :func:`kink_maps` (integral states
+    before ``R``).
+
+    The held design (``ramp`` false) keeps ``p - 1`` samples of each measured channel,
+    ``[z, s_{k-2}[measured], ..., s_{k-p}[measured]]`` while the step predicts, and no held input: the
+    prediction reads ``s_{k-1}`` (``u_{k-1}``, ``u_m(k-1)`` and the measured signals) from the step's previous
+    signal vector, and the kernel shifts the history after it (``late``: the rows of the history copy one
+    entry, as :func:`refmrac_ros.core.controller.copy_rows` finds them, applied in place).  The ramp hold keeps
+    ``[z, s_{k-1}[measured], ..., s_{k-p}[measured], u_{k-1}, u_m(k-1)]``, shifted with the update, and
+    ``delta_{k-1}`` last, at index ``R``; its ``Dp`` is zero.
     """
     check_rate(A, h)
     if ramp and ch_v is None:
@@ -184,13 +193,16 @@ def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarra
     N, ns = B.shape
     m = len(measured)
     p = int(degree)
-    H = tuple(N + i * m for i in range(p))
-    inputs_w = sorted({w for _, w in kinks})
-    Q = tuple((w, N + p * m + 2 + i * p) for i, w in enumerate(inputs_w))
-    Na0 = N + p * m + 2 + p * len(inputs_w)
-    lay = _Layout(N=N, m=m, H=H, U1=N + p * m, UM1=N + p * m + 1, Na=Na0 + (1 if ramp else 0), R=Na0 if ramp else -1,
-                  Q=Q)
-    Na = lay.Na
+    if ramp:
+        H = tuple(N + i * m for i in range(p))
+        inputs_w = sorted({w for _, w in kinks})
+        Q = tuple((w, N + p * m + 2 + i * p) for i, w in enumerate(inputs_w))
+        Na0 = N + p * m + 2 + p * len(inputs_w)
+        lay = _Layout(N=N, m=m, H=H, U1=N + p * m, UM1=N + p * m + 1, Na=Na0 + 1, R=Na0, Q=Q)
+    else:
+        lay = _Layout(N=N, m=m, H=tuple(N + i * m for i in range(p - 1)), U1=-1, UM1=-1, Na=N + (p - 1) * m,
+                      late=True)
+    Na, H = lay.Na, lay.H
     meas = np.asarray(measured, dtype=int)
     Phi = np.zeros((Na, Na))
     G0 = np.zeros((Na, ns))
@@ -212,12 +224,15 @@ def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarra
             G0[:N, meas] += coef
         else:
             Phi[:N, H[i - 2]:H[i - 2] + m] = coef
-    # History shifts: H[0] <- s_{k-1}, H[i] <- old H[i-1]; U1 <- u_{k-1}, UM1 <- u_m(k-1).
-    G0[H[0] + np.arange(m), meas] = 1.0
-    for i in range(1, p):
+    # History shifts: H[0] <- s_{k-1}, H[i] <- old H[i-1]; U1 <- u_{k-1}, UM1 <- u_m(k-1) (late: after the
+    # prediction, which reads the history before the shift and s_{k-1} itself).
+    if H:
+        G0[H[0] + np.arange(m), meas] = 1.0
+    for i in range(1, len(H)):
         Phi[H[i]:H[i] + m, H[i - 1]:H[i - 1] + m] = np.eye(m)
-    G0[lay.U1, ch_u] = 1.0
-    G0[lay.UM1, ch_um] = 1.0
+    if not lay.late:
+        G0[lay.U1, ch_u] = 1.0
+        G0[lay.UM1, ch_um] = 1.0
     ramped: list[int] = [] if ch_v is None or not ramp else [ch_u, ch_v]   # u and v ramp (W_m sees the applied u)
     if ramp:
         # The last period's ramp: slope delta_{k-1} / h on u and v (E[1]: the response to a unit slope).
@@ -238,21 +253,21 @@ def sampled_matrices(A: np.ndarray, B: np.ndarray, Cw: np.ndarray, Dw: np.ndarra
     if ramp:
         Cw_r, Dw_r = ramp_maps(ctx, ramped)
         Ku, Kp = kink_maps(ctx, kinks, ramped[-1])
-        return {"Phi": Phi, "G0": G0, "G1": G1, "Cw": Cw_r, "Dw": Dw_r, "N": N, "Na": Na, "Ku": Ku, "Kp": Kp}
+        return {"Phi": Phi, "G0": G0, "G1": G1, "Cw": Cw_r, "Dw": Dw_r, "Dp": np.zeros_like(Dw_r), "N": N, "Na": Na,
+                "late": False, "Ku": Ku, "Kp": Kp}
     Cw_hat = np.zeros((Cw.shape[0], Na))
     Dw_hat = np.zeros_like(Dw)
-    # Mean over the coming period (Simpson: exact for the cubic part of v).
-    for weight, tau in ((1.0 / 6, 0.0), (4.0 / 6, h / 2), (1.0 / 6, h)):
-        Cm, Dm = _regressor_map(ctx, tau, derivative=False)
+    Dp_hat = np.zeros_like(Dw)
+    # Mean over the coming period (Simpson: exact for the cubic part of v), then the slope correction
+    # -(h/12) (v'(m_k) - v'(m_{k-1})) at the mid-points of this and the last period.
+    for weight, tau, derivative in ((1.0 / 6, 0.0, False), (4.0 / 6, h / 2, False), (1.0 / 6, h, False),
+                                    (-h / 12, h / 2, True), (h / 12, -h / 2, True)):
+        Cm, Dm, Pm = _regressor_map(ctx, tau, derivative)
         Cw_hat += weight * Cm
         Dw_hat += weight * Dm
-    # Slope correction -(h/12) (v'(m_k) - v'(m_{k-1})) at the mid-points of this and the last period.
-    for weight, tau in ((-h / 12, h / 2), (h / 12, -h / 2)):
-        Cm, Dm = _regressor_map(ctx, tau, derivative=True)
-        Cw_hat += weight * Cm
-        Dw_hat += weight * Dm
+        Dp_hat += weight * Pm
     # Dw_hat[:, ch_u] = d: the kernel solves u_k = theta^T (omega_hat|_{u_k = 0} + d u_k) for u_k.
-    return {"Phi": Phi, "G0": G0, "G1": G1, "Cw": Cw_hat, "Dw": Dw_hat, "N": N, "Na": Na}
+    return {"Phi": Phi, "G0": G0, "G1": G1, "Cw": Cw_hat, "Dw": Dw_hat, "Dp": Dp_hat, "N": N, "Na": Na, "late": True}
 
 
 #: 3-point Gauss-Legendre nodes and weights on [-1, 1]: exact for polynomials of degree 5.
@@ -291,7 +306,7 @@ def ramp_maps(ctx: dict, ramped: list[int]) -> tuple[np.ndarray, np.ndarray]:
     unit[ramped] = 1.0
     for x, w in zip(GAUSS_X, GAUSS_W, strict=True):
         tau = h * (x + 1.0) / 2.0
-        Cm, Dm = _regressor_map(ctx, tau, derivative=False)       # u held at u_k: Dm[:, ch_u] is its weight
+        Cm, Dm, _ = _regressor_map(ctx, tau, derivative=False)    # u held at u_k: Dm[:, ch_u] is its weight
         _, E = polynomial_input_response(A, B, tau, 1)
         rise = (Cw @ (E[1] @ unit) + Dw @ unit * tau) / h        # per unit delta_k: slope delta_k / h
         Dm = Dm.copy()
@@ -365,13 +380,16 @@ def kink_maps(ctx: dict, kinks: tuple, ch_v: int) -> tuple[np.ndarray, np.ndarra
     return Ku, Kp
 
 
-def _regressor_map(ctx: dict, tau: float, derivative: bool) -> tuple[np.ndarray, np.ndarray]:
-    """``omega(t_k + tau)`` (or its time derivative) as ``C aug_k + D s_k``.
+def _regressor_map(ctx: dict, tau: float, derivative: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``omega(t_k + tau)`` (or its time derivative) as ``C aug_k + D s_k + D_p s_{k-1}``.
 
     Measured channels follow the polynomial through ``s_{k-p}, ..., s_k``;
     for ``tau >= 0`` the held channels take their values over the coming
     period (``u_k`` itself, which the kernel solves for, and ``u_m(k)``),
     for ``tau < 0`` those of the last period (``u_{k-1}``, ``u_m(k-1)``).
+    The layout (``ctx["lay"]``) says where ``s_{k-1}`` and the older samples are: in the history of
+    ``aug_k``, or (``late``) ``s_{k-1}`` in the step's previous signal vector and the older ones in the
+    history before its shift.
     """
     A, B, Cw, Dw = ctx["A"], ctx["B"], ctx["Cw"], ctx["Dw"]
     meas, lay, W = ctx["meas"], ctx["lay"], ctx["W"]
@@ -380,21 +398,28 @@ def _regressor_map(ctx: dict, tau: float, derivative: bool) -> tuple[np.ndarray,
     ns = B.shape[1]
     p = W.shape[0] - 1
     P, E = polynomial_input_response(A, B, tau, p)
-    # channel -> (weight of s_k, {aug index: weight})
-    held_map: dict[int, tuple[float, dict[int, float]]] = {c: (1.0, {}) for c in ctx["held"]}
+    # channel -> (weight of s_k, {aug index: weight}, weight of s_{k-1})
+    held_map: dict[int, tuple[float, dict[int, float], float]] = {c: (1.0, {}, 0.0) for c in ctx["held"]}
     if tau >= 0:
-        held_map[ch_u] = (1.0, {})           # u_k itself: the kernel solves u_k = theta^T omega_hat(u_k)
+        held_map[ch_u] = (1.0, {}, 0.0)      # u_k itself: the kernel solves u_k = theta^T omega_hat(u_k)
+    elif lay.late:
+        held_map[ch_u] = (0.0, {}, 1.0)
+        held_map[ch_um] = (0.0, {}, 1.0)
     else:
-        held_map[ch_u] = (0.0, {lay.U1: 1.0})
-        held_map[ch_um] = (0.0, {lay.UM1: 1.0})
+        held_map[ch_u] = (0.0, {lay.U1: 1.0}, 0.0)
+        held_map[ch_um] = (0.0, {lay.UM1: 1.0}, 0.0)
+    # s_{k-i} of the measured channels, i >= 1: the previous signal vector (late, i = 1) or a history block
+    older = {i: (H[i - 2] if lay.late else H[i - 1]) for i in range(1, p + 1) if not (lay.late and i == 1)}
 
-    def inputs(d: int) -> tuple[np.ndarray, np.ndarray]:
-        """The ``d``-th time derivative of ``s(t_k + tau)`` as ``Sd s_k + Sa aug_k`` (held: slope 0)."""
+    def inputs(d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The ``d``-th time derivative of ``s(t_k + tau)`` as ``Sd s_k + Sa aug_k + Sp s_{k-1}`` (held: slope 0)."""
         Sd = np.zeros((ns, ns))
         Sa = np.zeros((ns, Na))
+        Sp = np.zeros((ns, ns))
         if d == 0:
-            for c, (wk, aug) in held_map.items():
+            for c, (wk, aug, wp) in held_map.items():
                 Sd[c, c] += wk
+                Sp[c, c] += wp
                 for j, wj in aug.items():
                     Sa[c, j] += wj
         basis = [tau ** (j - d) / math.factorial(j - d) if j >= d else 0.0 for j in range(p + 1)]
@@ -403,30 +428,37 @@ def _regressor_map(ctx: dict, tau: float, derivative: bool) -> tuple[np.ndarray,
                 val = sum(W[j, i] * basis[j] for j in range(p + 1))
                 if i == 0:
                     Sd[c, c] = val
+                elif i in older:
+                    Sa[c, older[i] + ii] = val
                 else:
-                    Sa[c, H[i - 1] + ii] = val
-        return Sd, Sa
+                    Sp[c, c] = val
+        return Sd, Sa, Sp
 
-    # State z(t_k + tau) = Za aug_k + Zs s_k (Za includes P z_k).
+    # State z(t_k + tau) = Za aug_k + Zs s_k + Zp s_{k-1} (Za includes P z_k).
     Zs = np.zeros((N, ns))
     Za = np.zeros((N, Na))
+    Zp = np.zeros((N, ns))
     Za[:, :N] = P
-    for c, (wk, aug) in held_map.items():
+    for c, (wk, aug, wp) in held_map.items():
         Zs[:, c] += wk * E[0][:, c]
+        Zp[:, c] += wp * E[0][:, c]
         for j, wj in aug.items():
             Za[:, j] += wj * E[0][:, c]
     for i in range(p + 1):
         coef = sum(W[j, i] * E[j][:, meas] for j in range(p + 1))
         if i == 0:
             Zs[:, meas] += coef
+        elif i in older:
+            Za[:, older[i]:older[i] + m] += coef
         else:
-            Za[:, H[i - 1]:H[i - 1] + m] += coef
-    Sd, Sa = inputs(0)
+            Zp[:, meas] += coef
+    Sd, Sa, Sp = inputs(0)
     if not derivative:
-        return Cw @ Za + Dw @ Sa, Cw @ Zs + Dw @ Sd
+        return Cw @ Za + Dw @ Sa, Cw @ Zs + Dw @ Sd, Cw @ Zp + Dw @ Sp
     # d omega / dt = Cw (A z + B s) + Dw ds/dt; held channels have zero slope inside a period.
-    Sd_dot, Sa_dot = inputs(1)
-    return Cw @ (A @ Za + B @ Sa) + Dw @ Sa_dot, Cw @ (A @ Zs + B @ Sd) + Dw @ Sd_dot
+    Sd_dot, Sa_dot, Sp_dot = inputs(1)
+    return (Cw @ (A @ Za + B @ Sa) + Dw @ Sa_dot, Cw @ (A @ Zs + B @ Sd) + Dw @ Sd_dot,
+            Cw @ (A @ Zp + B @ Sp) + Dw @ Sp_dot)
 
 
 #: The largest condition number of a filter block's change of basis (:func:`regressor_basis`); a block above it

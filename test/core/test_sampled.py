@@ -275,7 +275,9 @@ def test_sampled_bank_runs_the_same_kernel_with_a_few_history_states():
     keep = np.r_[0:5, 7:cont.A.shape[0]]
     assert np.array_equal(samp.A, cont.A[np.ix_(keep, keep)]) and np.array_equal(samp.B, cont.B[keep])
     N = samp.A.shape[0]
-    assert samp.Phi.shape[0] - N == 3 * 2 + 2   # s_{k-1}, s_{k-2}, s_{k-3} of y, y_m; u_{k-1}, u_m(k-1)
+    # s_{k-2}, s_{k-3} of y, y_m while the step predicts; s_{k-1} (with u_{k-1}, u_m(k-1)) is the step's previous
+    # signal vector, which the regressor reads itself, and the history shifts after it
+    assert samp.Phi.shape[0] - N == 2 * 2 and samp.late and samp.Dp[:, [0, 2, 3, 4]].any(axis=0).all()
     assert samp.n_theta == cont.n_theta and samp.names == cont.names
     # zeta and W_m[u] are exact samples of the continuous filters in both designs (in the continuous design's
     # coordinates; test_the_regressor_basis_... for the sampled design's own)
@@ -347,7 +349,7 @@ def test_the_regressor_basis_computes_the_same_signals_with_the_continuous_desig
         columns[basis] = _product_columns(c.bank)
         runs[basis] = simulate(s.make_leader(), s.make_plant(), c, s.steps, between=4)
     assert columns["regressor"][0] <= _product_columns(cont)[0] < columns["companion"][0]
-    assert columns["regressor"][1] == columns["companion"][1] == 8           # the history: copies, not products
+    assert columns["regressor"][1] == columns["companion"][1] == 4           # the history: copies, not products
     a, b = runs["regressor"], runs["companion"]
     scale = np.max(np.abs(b.u))
     assert np.max(np.abs(a.u - b.u)) < 1e-11 * scale

@@ -146,13 +146,18 @@ def test_packed_slices_are_the_banks_matrices(design, u_hold, scheme):
     sc = scenario_from_dict(dict(raw, scheme=scheme, controller=dict(raw["controller"], design=design, u_hold=u_hold)))
     b = sc.make_controller().bank
     nz, nzv, L = b.nz, b.nzv, SLICE * b.nz.size
-    assert np.array_equal(nz, sparsity(b.Phi, b.G0, b.G1, b.Cw, b.Dw, b.Cz, b.cv))
-    assert np.array_equal(nzv, sparse_values(nz, b.Phi, b.G0, b.G1, b.Cw, b.Dw, b.Cz, b.cv))
+    assert np.array_equal(nz, sparsity(b.Phi, b.G0, b.G1, b.Cw, b.Dw, b.Cz, b.cv, b.Dp, b.late))
+    assert np.array_equal(nzv, sparse_values(nz, b.Phi, b.G0, b.G1, b.Cw, b.Dw, b.Cz, b.cv, b.Dp))
+    # the sampled held design's regressor reads s_prev (Dp) and its history shifts after it: the update moves only the
+    # filters' rows to z (the ramp hold's shifts with the update and its regressor reads no s_prev)
+    late = design == "sampled" and u_hold == "zoh"
+    assert b.late == late and b.Dp.any() == late and nz[kernels.N_ROWS] == (b.A.shape[0] if late else b.Phi.shape[0])
     # less the columns of u and v in G1 and Dw: they multiply s_now's u and v, which the step sets to 0 until it has
     # solved for them (it reads Dw's two columns itself, below)
     G1, Dw = b.G1.copy(), b.Dw.copy()
     G1[:, :2] = Dw[:, :2] = 0.0
-    products = {kernels.P_Z: (b.Phi, b.G0, G1), kernels.P_W: (b.Cw, Dw), kernels.P_CZ: (b.Cz,), kernels.P_CV: (b.cv[None, :],)}
+    products = {kernels.P_Z: (b.Phi, b.G0, G1), kernels.P_W: (b.Cw, Dw, b.Dp) if late else (b.Cw, Dw),
+                kernels.P_CZ: (b.Cz,), kernels.P_CV: (b.cv[None, :],)}
     for k, mats in products.items():
         o = int(nz[k])
         backs = [np.zeros_like(M) for M in mats]
@@ -168,6 +173,7 @@ def test_packed_slices_are_the_banks_matrices(design, u_hold, scheme):
             # after the filters'; no row of a filter, and none in the continuous design
             history = set(range(b.A.shape[0], b.Phi.shape[0])) if design == "sampled" else set()
             assert set(pairs[:, 0].tolist()) == history
+            assert np.all(np.diff(pairs[:nz[c], 0]) < 0)      # z's copies by descending row: a shift in place
         for g in range(nz[o]):
             r0, nr, q0, q1, q2, q3 = nz[o + 1 + 6 * g:o + 7 + 6 * g]
             assert 1 <= nr <= SLICE and q1 == q2 and np.all(np.diff(nz[q0:q1]) > 0) and np.all(np.diff(nz[q2:q3]) > 0)
