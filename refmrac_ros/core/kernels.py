@@ -237,8 +237,8 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
         # design has d = 0.
         r0 = nz[o + 1] if coupled else 0
         r1 = nz[o + nz[o]] + 1 if coupled else 0
-        for i in range(r0, r1):
-            du += theta[i] * Dw[i, 0]
+        for i in range(U(r0), U(r1)):     # unsigned: no negative index to wrap around (see _sliced)
+            du += theta[i] * Dw[i, U(0)]
         for i in range(nt):
             acc = rows[i]
             accz = zeta[i]
@@ -248,8 +248,8 @@ def controller_step(meas, z, s_prev, s_now, theta, rho, Dw, cv, nz, nzv,
             zz += accz * accz
         if coupled:
             u_pred = u / (1.0 - du) if du < MAX_U_COUPLING else s_prev[0]
-            for i in range(r0, r1):
-                omega[i] = rows[i] + Dw[i, 0] * u_pred
+            for i in range(U(r0), U(r1)):
+                omega[i] = rows[i] + Dw[i, U(0)] * u_pred
             u = u_pred if du < MAX_U_COUPLING else u + du * u_pred
     else:
         # The ramp hold: theta^T d_u and theta^T d_r (Dw's columns of u and of the rise) summed with theta^T omega_0;
