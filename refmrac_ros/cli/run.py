@@ -317,9 +317,7 @@ class Orchestrator:
             if mon is not None and c.name == "recorder" and code != 0:
                 # It says why it stopped (a full disk ...) on /diagnostics before it exits; the message can come after
                 # the exit is seen.
-                deadline = time.monotonic() + RECORDER_STATUS_WAIT_S
-                while time.monotonic() < deadline and not mon.status.get("recorder", {}).get("failure"):
-                    mon.spin(0.05)
+                mon.spin_until(lambda: bool(mon.status.get("recorder", {}).get("failure")), RECORDER_STATUS_WAIT_S)
                 self._recorder_failure(mon)
             detail = c.tail()
             raise RunError(f"node '{c.name}' {how} before the run ended"

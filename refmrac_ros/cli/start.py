@@ -49,24 +49,19 @@ def main(argv: list[str] | None = None) -> int:
 
     mon = Monitor(domain, {}, args.run_id)
     try:
-        deadline = time.monotonic() + args.timeout
-        while not mon.discovered(args.nodes):
-            mon.spin(0.05)
-            if time.monotonic() > deadline:
-                raise RunError(f"not every node is ready within {args.timeout:g} s ({mon.missing(args.nodes)}); "
-                               f"are they started with wait_for_start:=true and run_id "
-                               f"{args.run_id or 'unset'}?")
+        if not mon.spin_until(lambda: mon.discovered(args.nodes), args.timeout):
+            raise RunError(f"not every node is ready within {args.timeout:g} s ({mon.missing(args.nodes)}); "
+                           f"are they started with wait_for_start:=true and run_id "
+                           f"{args.run_id or 'unset'}?")
         sim = all(mon.status[n].get("clock") == "sim" for n in args.nodes)
         at_ns = time.time_ns() + int(args.delay * 1e9)
         mon.start(0 if sim else at_ns)       # sim mode: the stamp is sim time 0, as refmrac-run sends it
         # Until each node says it started (a slow reader still gets the latched message).
-        deadline = time.monotonic() + max(args.timeout, 10.0)
-        while not all(mon.status[n].get("started") == "True" for n in args.nodes):
-            mon.spin(0.05)
-            if time.monotonic() > deadline:
-                late = [n for n in args.nodes if mon.status[n].get("started") != "True"]
-                raise RunError(f"{', '.join(late)} did not start within {max(args.timeout, 10.0):g} s "
-                               f"of the start message")
+        if not mon.spin_until(lambda: all(mon.status[n].get("started") == "True" for n in args.nodes),
+                              max(args.timeout, 10.0)):
+            late = [n for n in args.nodes if mon.status[n].get("started") != "True"]
+            raise RunError(f"{', '.join(late)} did not start within {max(args.timeout, 10.0):g} s "
+                           f"of the start message")
         if not args.quiet:
             when = "lock-step in sim time" if sim else time.strftime("%H:%M:%S", time.localtime(at_ns / 1e9)) + \
                 f".{at_ns // 1_000_000 % 1000:03d}"

@@ -185,7 +185,7 @@ def _slices(first: np.ndarray, second: np.ndarray) -> list[tuple[int, int, np.nd
 def _products(Phi, G0, G1, Cw, Dw, Cz, cv, Dp=None) -> tuple[tuple[np.ndarray, ...], ...]:
     """The kernel's four products, each as its matrices: the first is applied to the filter state ``z``, the others
     (if any) to the signals: ``Phi`` with ``(G0, G1)`` (of ``s_{k-1}``, ``s_k``), ``Cw`` with ``Dw`` (of ``s_k``)
-    and, where it has terms, ``Dp`` (of ``s_{k-1}``), ``Cz``, ``cv`` as one row.
+    and ``Dp`` (of ``s_{k-1}``; zero but in the sampled held design), ``Cz``, ``cv`` as one row.
     """
     row = np.atleast_2d(cv)
     # The step sets s_now's u and v to 0 until it has solved for them and reads Dw's columns of them itself (the
@@ -193,8 +193,7 @@ def _products(Phi, G0, G1, Cw, Dw, Cz, cv, Dp=None) -> tuple[tuple[np.ndarray, .
     G1, Dw = G1.copy(), Dw.copy()
     G1[:, [CH_U, CH_V]] = 0.0
     Dw[:, [CH_U, CH_V]] = 0.0
-    regressor = (Cw, Dw) if Dp is None or not Dp.any() else (Cw, Dw, Dp)
-    return ((Phi, G0, G1), regressor, (Cz,), (row,))
+    return ((Phi, G0, G1), (Cw, Dw) if Dp is None else (Cw, Dw, Dp), (Cz,), (row,))
 
 
 def copy_rows(Phi, G0, G1) -> list[tuple[int, int, int]]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import rclpy
 import rclpy.executors
@@ -50,6 +51,15 @@ class Monitor:
     def spin(self, timeout: float) -> None:
         self.executor.spin_once(timeout_sec=timeout)
 
+    def spin_until(self, done: Callable[[], bool], timeout: float) -> bool:
+        """Spin until ``done()`` or ``timeout`` seconds have passed; whether ``done()`` came true."""
+        deadline = time.monotonic() + timeout
+        while not done():
+            if time.monotonic() >= deadline:
+                return False
+            self.spin(0.05)
+        return True
+
     def discovered(self, nodes: list[str]) -> bool:
         """Every node reports its peers matched, and the graph has the expected readers and writers."""
         if not all(self.status.get(name, {}).get("ready") == "True" for name in nodes):
@@ -82,11 +92,11 @@ class Monitor:
         The graph learns a participant's endpoints before the names of its nodes (which come after, on
         ``ros_discovery_info``), so this spins up to ``wait`` seconds for names it does not know yet.
         """
-        deadline = time.monotonic() + wait
+        def named() -> bool:
+            return all(i.node_name != UNKNOWN_NODE_NAME for i in self.node.get_publishers_info_by_topic(topic))
+
+        self.spin_until(named, wait)
         infos = self.node.get_publishers_info_by_topic(topic)
-        while any(i.node_name == UNKNOWN_NODE_NAME for i in infos) and time.monotonic() < deadline:
-            self.spin(0.05)
-            infos = self.node.get_publishers_info_by_topic(topic)
         host = self._host_id()
         return sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}{describe_owner(i.endpoint_gid, host)}"
                       for i in infos)

@@ -186,6 +186,7 @@ def test_a_recorder_that_exits_is_reported_by_the_reason_it_gave_even_when_it_co
     from refmrac_ros.cli import run
     from refmrac_ros.orchestration.children import Child
     from refmrac_ros.orchestration.domains import RunError
+    from refmrac_ros.ros.monitor import Monitor
 
     monkeypatch.setattr(run, "RECORDER_STATUS_WAIT_S", 0.5)        # the wait a reason that never comes costs
     orch = Orchestrator(load_scenario("config/fig1.yaml"), "sim", tmp_path / "run", record=True, progress=False)
@@ -199,6 +200,7 @@ def test_a_recorder_that_exits_is_reported_by_the_reason_it_gave_even_when_it_co
         if says_why_after is not None and mon.spins >= says_why_after:
             mon.status["recorder"]["failure"] = "[Errno 28] No space left on device"
     mon.spin = spin
+    mon.spin_until = lambda done, timeout: Monitor.spin_until(mon, done, timeout)
     with pytest.raises(RunError) as err:
         orch._check_children(mon)
     if says_why_after is None:

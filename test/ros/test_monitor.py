@@ -24,6 +24,7 @@ def _names(graph, wait):
     def spin(timeout):
         graph.spins += 1
     monitor = SimpleNamespace(node=graph, spin=spin, _host_id=lambda: None)
+    monitor.spin_until = lambda done, timeout: Monitor.spin_until(monitor, done, timeout)
     return Monitor.publisher_names(monitor, "/controller/u", wait)
 
 
