@@ -182,6 +182,7 @@ def test_a_log_replayed_into_a_live_run_is_foreign_to_it(domain, tmp_path, figur
     assert p.stderr.count("--rt-priority 20: SCHED_FIFO applied to leader, follower, controller") == 1, p.stderr
     assert s["counters"]["foreign"] > 100, s["counters"]      # the replayed samples reached it, unused
     assert s["samples"] == s["steps"] == 600                   # not ended early by the replayed "done" statuses
-    # Its own numbers: mixed with the log's samples it would read about 0.6 rad. (The replay's CPU load on
-    # two cores may cost a few periods in wall mode, so this is not the 1.2x of the forged-stamp test.)
-    assert s["max_abs_e_last_window"] < 2 * offline_last_window(6.0), p.stdout
+    # Its own numbers: mixed with the log's samples it would read about 0.6 rad. The three replayers start
+    # while the run is live, and their start-up on two cores costs wall-mode periods: a clean clone's run once
+    # lost 32 samples to it and read 0.14 rad (7x the offline run), so the bound sits between that and mixing.
+    assert s["max_abs_e_last_window"] < max(2 * offline_last_window(6.0), 0.3), p.stdout
