@@ -155,6 +155,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from refmrac_ros.nodes.recorder import get_message
     from refmrac_ros.ros.messages import set_stamp
+    from refmrac_ros.ros.node import teardown
 
     kw = {"domain_id": args.domain_id} if args.domain_id is not None else {}
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO, **kw)
@@ -202,8 +203,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         for s, h in old.items():
             signal.signal(s, h)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        teardown([node])
     return 130 if _stop else 0
 
 

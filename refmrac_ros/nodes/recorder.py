@@ -225,7 +225,8 @@ class RecorderNode(Node):
         arr.status = [st]
         self._diag.publish(arr)
 
-    def destroy_node(self) -> None:
+    def finish(self) -> None:
+        """Write the log's metadata and close it (once; :func:`refmrac_ros.ros.node.teardown` calls it first)."""
         try:
             if not self.writer.closed and not self.failure:
                 self.writer.add_metadata(RECORDING_METADATA, {
@@ -234,6 +235,9 @@ class RecorderNode(Node):
             self.writer.close()
         except OutputError:
             pass               # already reported; the file stays recoverable
+
+    def destroy_node(self) -> None:
+        self.finish()
         super().destroy_node()
 
 

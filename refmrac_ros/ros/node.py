@@ -6,6 +6,7 @@ that the recorder, which needs only this, starts fast.
 
 from __future__ import annotations
 
+import faulthandler
 import sys
 
 import rclpy
@@ -62,6 +63,12 @@ def _wants_help(args) -> bool:
     return any(a in ("-h", "--help") for a in argv)
 
 
+#: How long a node's DDS teardown may take before the process leaves without finishing it (s). Fast DDS 2.14 can
+#: deadlock deleting its participant while a peer's endpoints are being removed (seen here with three hand-started
+#: nodes finishing together: ``DomainParticipant::set_listener`` spinning, with the GIL held, for 43 minutes).
+TEARDOWN_TIMEOUT_S = 10.0
+
+
 def run_node(prog: str, make, args=None) -> int:
     """``rclpy.init``, build the node, spin, and shut down cleanly.
 
@@ -95,7 +102,28 @@ def run_node(prog: str, make, args=None) -> int:
         print(f"{prog}: error: parameter {exc}", file=sys.stderr)
         code = 2
     finally:
+        teardown(nodes)
+    return code
+
+
+def teardown(nodes: list[Node], context=None) -> None:
+    """Destroy the nodes and shut their rclpy context down, or end the process after :data:`TEARDOWN_TIMEOUT_S`.
+
+    A node's ``finish()``, if it has one (the recorder closing its log), runs first and without the time limit,
+    so that no output is cut short.  A teardown that hangs does so in C with the GIL held, where no Python thread
+    or signal handler runs: faulthandler's watchdog is a C thread, which prints where every thread is and exits
+    with status 1.
+    """
+    for node in nodes:
+        finish = getattr(node, "finish", None)
+        if finish is not None:
+            finish()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    faulthandler.dump_traceback_later(TEARDOWN_TIMEOUT_S, exit=True)
+    try:
         for node in nodes:
             node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+        rclpy.try_shutdown(context=context)
+    finally:
+        faulthandler.cancel_dump_traceback_later()
