@@ -225,7 +225,7 @@ class RecorderNode(Node):
         arr.status = [st]
         self._diag.publish(arr)
 
-    def finish(self) -> None:
+    def close_outputs(self) -> None:
         """Write the log's metadata and close it (once; :func:`refmrac_ros.ros.node.teardown` calls it first)."""
         try:
             if not self.writer.closed and not self.failure:
@@ -237,7 +237,7 @@ class RecorderNode(Node):
             pass               # already reported; the file stays recoverable
 
     def destroy_node(self) -> None:
-        self.finish()
+        self.close_outputs()
         super().destroy_node()
 
 

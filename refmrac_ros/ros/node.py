@@ -109,15 +109,15 @@ def run_node(prog: str, make, args=None) -> int:
 def teardown(nodes: list[Node], context=None) -> None:
     """Destroy the nodes and shut their rclpy context down, or end the process after :data:`TEARDOWN_TIMEOUT_S`.
 
-    A node's ``finish()``, if it has one (the recorder closing its log), runs first and without the time limit,
+    A node's ``close_outputs()``, if it has one (the recorder closing its log), runs first and without the time limit,
     so that no output is cut short.  A teardown that hangs does so in C with the GIL held, where no Python thread
     or signal handler runs: faulthandler's watchdog is a C thread, which prints where every thread is and exits
     with status 1.
     """
     for node in nodes:
-        finish = getattr(node, "finish", None)
-        if finish is not None:
-            finish()
+        close_outputs = getattr(node, "close_outputs", None)
+        if close_outputs is not None:
+            close_outputs()
     sys.stdout.flush()
     sys.stderr.flush()
     faulthandler.dump_traceback_later(TEARDOWN_TIMEOUT_S, exit=True)
