@@ -238,8 +238,9 @@ class Orchestrator:
             stop_children(self.children)
             for c in self.children:
                 summary.exit_codes[c.name] = c.proc.returncode
-            if any((c.proc.returncode or 0) < 0 for c in self.children):
-                remove_dead_owner_files()   # a node that died by a signal left its shared memory behind
+            if any(c.proc.returncode for c in self.children):
+                # a node that died by a signal, or left a hung DDS teardown (ros/node.py), left its shared memory behind
+                remove_dead_owner_files()
             if monitor is not None:
                 monitor.close()
             lease.close()
