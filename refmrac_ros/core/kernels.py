@@ -27,8 +27,10 @@ from numba.core.cpu import CPUTargetOptions
 #: Options of every compiled kernel. The kernels allocate nothing (callers own every array, scratch
 #: included), so they run without numba's reference counting: its atomic increments and decrements
 #: of each array argument on every branch of the step cost a third of a sample's time (measured:
-#: 930 -> 590 ns per Figure 1 step). Inlining (``inline="always"``) makes one function of a step.
-KERNEL_OPTIONS: dict[str, Any] = {"cache": True}
+#: 930 -> 590 ns per Figure 1 step). Inlining (``inline="always"``) makes one function of a step. numpy's error
+#: model divides as IEEE 754 does, without a check for a zero divisor before each division (the steps guard
+#: non-finite values themselves): both designs 0.3 to 0.5 % faster, the same results.
+KERNEL_OPTIONS: dict[str, Any] = {"cache": True, "error_model": "numpy"}
 if hasattr(CPUTargetOptions, "_nrt"):      # numba's switch for its runtime; without it, the same kernels, slower
     KERNEL_OPTIONS["_nrt"] = False
 
