@@ -15,6 +15,7 @@ from std_msgs.msg import Header, String
 from refmrac_ros.orchestration.domains import RunError
 from refmrac_ros.orchestration.owners import describe_owner, gid_host_pid16
 from refmrac_ros.ros.messages import lost_notice, run_statuses, set_stamp
+from refmrac_ros.ros.node import teardown
 from refmrac_ros.ros.topics import DIAGNOSTICS_TOPIC, LATCHED_QOS, LOST_TOPIC, START_TOPIC
 
 #: The name the graph gives a node it knows an endpoint of but not yet the name (rmw's placeholder).
@@ -27,7 +28,6 @@ class Monitor:
     """Discovery, the start message and progress, seen from an rclpy node in the run's domain."""
 
     def __init__(self, domain_id: int, expect: dict[str, tuple[int, int]], run_id: str = "") -> None:
-        self.rclpy = rclpy
         self.ctx = Context()
         rclpy.init(context=self.ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("refmrac_run", context=self.ctx, start_parameter_services=False)
@@ -142,6 +142,6 @@ class Monitor:
         self.diag_pub.publish(arr)
 
     def close(self) -> None:
+        """Leave the domain; a DDS teardown that hangs ends the process instead (:func:`~refmrac_ros.ros.node.teardown`)."""
         self.executor.shutdown()
-        self.node.destroy_node()
-        self.rclpy.try_shutdown(context=self.ctx)
+        teardown([self.node], context=self.ctx)
