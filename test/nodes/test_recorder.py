@@ -210,18 +210,21 @@ def test_zero_message_loss_at_1khz(domain, tmp_path):
 def test_a_stalled_recorder_fails_the_run_with_the_missing_counts(domain, tmp_path):
     """No silent loss: a recorder that has not taken every published sample in time makes the run exit 1."""
     out = tmp_path / "run"
-    proc = subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--clock", "wall", "--duration", "3",
+    # A 3 s run with a 5 s stall once passed on a loaded clean clone (exit 0, every sample recorded): the stall
+    # began late, or the run's end was seen so late that the resumed recorder caught up within the 1 s wait.
+    # 6 s and 11 s leave 3 s for the first and 4 s for the second.
+    proc = subprocess.Popen([shutil.which("refmrac-run"), "config/fig1.yaml", "--clock", "wall", "--duration", "6",
                              "--out", str(out), "--domain-id", str(domain), "--quiet", "--record-timeout", "1"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     pid = node_of_run(out, "recorder")
     os.kill(pid, signal.SIGSTOP)                 # stalled from about the start of the run
     try:
-        time.sleep(5.0)                          # past the end of the 3 s run and the 1 s wait
+        time.sleep(11.0)                         # past the end of the 6 s run and the 1 s wait
     finally:
         os.kill(pid, signal.SIGCONT)
     _, err = proc.communicate(timeout=90)
     assert proc.returncode == 1, err
-    assert "is missing samples: " in err and "/controller/u " in err and " of 300" in err, err
+    assert "is missing samples: " in err and "/controller/u " in err and " of 600" in err, err
     s = json.loads((out / "summary.json").read_text())
     assert s["missing"] and all(s["recorded"].get(t, 0) + n == s["published"][t] for t, n in s["missing"].items())
 
