@@ -109,7 +109,7 @@ class RecorderNode(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self.create_timer(disc, self.discover, clock=self._steady)
-        self.create_timer(min(flush, 0.5), self.writer.maybe_flush, clock=self._steady)
+        self.create_timer(min(flush, 0.5), lambda: self._write(self.writer.maybe_flush), clock=self._steady)
         # Often enough that the orchestrator, waiting at the end for every sample to be logged, waits little.
         self.create_timer(0.25, self.publish_status, clock=self._steady)
         self.discover()
@@ -122,6 +122,8 @@ class RecorderNode(Node):
             self.publish_status()  # the orchestrator waits for the recorder's subscriptions
 
     def _discover(self) -> None:
+        if self.failure:
+            return         # nothing more is written, so no new topic is followed
         for topic, types in self.get_topic_names_and_types():
             if topic in self.writer.channels or topic in self.skipped:
                 continue
@@ -152,7 +154,8 @@ class RecorderNode(Node):
                 durability=(DurabilityPolicy.TRANSIENT_LOCAL if all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL
                                                                     for q in offered) else DurabilityPolicy.VOLATILE),
             )
-            self.writer.add_channel(topic, datatype, offered_qos_yaml(offered))
+            if not self._write(self.writer.add_channel, topic, datatype, offered_qos_yaml(offered)):
+                return
             self.header_types[topic] = self._starts_with_header(datatype)
             self.create_subscription(msg_type, topic, lambda data, info, t=topic: self.on_message(t, data, info),
                                      qos, raw=True,
@@ -185,15 +188,25 @@ class RecorderNode(Node):
             log_time = wall
             publish_time = stamp if stamped else (
                 int(info.get("source_timestamp", wall)) if isinstance(info, dict) else wall)
+        self._write(self.writer.add, topic, log_time, data, max(publish_time, 0))
+
+    def _write(self, write, *args) -> bool:
+        """``write(*args)`` to the log, unless writing has stopped; False when it has or does now.
+
+        Every write goes through here (a message, a new channel, the flush timer's chunk): a full disk stops
+        the writing and is said in the status (the run's console shows it, since this node's own log may be on
+        the same disk), and the file stays as it is, recoverable.  Raised from a timer instead, it would end
+        the node with a traceback nobody sees.
+        """
         if self.failure:
-            return
+            return False
         try:
-            self.writer.add(topic, log_time, data, max(publish_time, 0))
+            write(*args)
         except OutputError as exc:
-            # A full disk: stop writing, say so in the status (the console of the run shows it, since
-            # this node's own log may be on the same disk) and keep the file as it is: recoverable.
             self.failure = str(exc)
             self.publish_status()
+            return False
+        return True
 
     def on_tick(self, topic: str, data: bytes) -> None:
         """A tick of a clock topic that is followed but not recorded."""

@@ -5,6 +5,7 @@ import os
 import shutil
 import signal
 import subprocess
+import sys
 import threading
 import time
 
@@ -263,6 +264,67 @@ cp -a {tmp_path}/disk/run {tmp_path}/copy
     n = open_log(tmp_path / "fixed.mcap").counts.get(T["u"], 0)
     # what was on the disk when it filled (over 30 kB: the first flushed chunks), over half a second of samples
     assert n > 50, (n, (tmp_path / "size_at_fill").read_text(), p.stdout)
+
+
+FLUSH_FAILS = """
+import errno, json, sys, time
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+import refmrac_ros.record.mcapio as mcapio
+
+class FullDisk:
+    # the log file, whose disk fills once ``full`` is set: every write and flush fails with ENOSPC
+    def __init__(self, fh):
+        self.fh, self.full = fh, False
+    def _check(self):
+        if self.full:
+            raise OSError(errno.ENOSPC, "No space left on device")
+    def write(self, data):
+        self._check()
+        return self.fh.write(data)
+    def flush(self):
+        self._check()
+        self.fh.flush()
+    def __getattr__(self, name):
+        return getattr(self.fh, name)
+
+files = []
+real_fdopen = mcapio.os.fdopen
+mcapio.os.fdopen = lambda *a, **k: files.append(FullDisk(real_fdopen(*a, **k))) or files[-1]
+rclpy.init(args=["--ros-args", "-p", "output:=" + sys.argv[1], "-p", "flush_period:=0.2",
+                 "-p", "topics:=['/probe']"], domain_id=int(sys.argv[2]))
+from diagnostic_msgs.msg import DiagnosticArray
+from refmrac_ros.nodes.recorder import RecorderNode
+rec = RecorderNode()
+seen = []
+probe = rclpy.create_node("probe")
+probe.create_subscription(DiagnosticArray, "/diagnostics",
+                          lambda m: seen.extend(kv.value for st in m.status for kv in st.values if kv.key == "failure"), 10)
+ex = SingleThreadedExecutor()
+ex.add_node(rec)
+ex.add_node(probe)
+files[0].full = True          # no message comes: only the flush timer writes
+t_end = time.monotonic() + 5.0
+while time.monotonic() < t_end and not any(seen):
+    ex.spin_once(timeout_sec=0.05)
+print(json.dumps({"failure": rec.failure, "seen": [v for v in seen if v]}))
+rec.destroy_node()
+probe.destroy_node()
+rclpy.try_shutdown()
+"""
+
+
+def test_a_full_disk_met_by_the_flush_timer_is_reported_not_a_crash(domain, tmp_path):
+    """The disk fills between messages, so the recorder's flush timer is the first to write (a run once lost the
+    recorder that way: status 1, its traceback in a log on the full disk).  It stops writing and says why on
+    /diagnostics, as when a message's write fails.
+    """
+    p = subprocess.run([sys.executable, "-c", FLUSH_FAILS, str(tmp_path / "run.mcap"), str(domain)],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr
+    out = json.loads(p.stdout.strip().splitlines()[-1])
+    assert "No space left on device" in out["failure"] and "refmrac-recover" in out["failure"], out
+    assert out["seen"] and out["seen"][0] == out["failure"], out
 
 
 def test_a_recorder_stopped_for_22_s_in_sim_mode_still_gives_a_complete_log(figure_runs):
