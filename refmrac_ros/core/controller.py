@@ -152,12 +152,16 @@ class FilterBank:
         return self.Cw.shape[0] > self.Cz.shape[0]
 
 
-#: Rows per slice of :func:`sparsity`: the kernel keeps one slice's rows in four accumulators, which the compiler
-#: puts in one vector register (four doubles, AVX2).
+#: Rows per slice of :func:`sparsity`: the kernel keeps one slice's rows in four accumulators, one vector register
+#: (four doubles; :func:`refmrac_ros.core.kernels._madd4`).
 SLICE = 4
-#: The cost model the slicing minimises (ns per slice, and per column, of a one-row and of a wider slice; measured
-#: orders of magnitude on these machines): a wider slice costs more per column but does up to four rows at once.
-SLICE_COST = ((3.0, 1.0), (5.0, 1.3))
+#: The cost model the slicing minimises (per slice, and per column, of a one-row and of a wider slice, in units of a
+#: column): a column costs one multiply-add either way, a wider slice more to set up and write, but it does up to four
+#: rows at once.  Chosen by the products' time (the kernel's four products as the step calls them, 1,000,000 calls,
+#: median of 5) on Figures 1 and 3, the unlike leader and partial Figure 1, both designs, among five models: 621.8 ns
+#: summed against 627.2 to 639.4 (639.4: the model of the scalar accumulators before them).  The slicing changes no
+#: result: a zero in a slice adds an exact zero.
+SLICE_COST = ((4.0, 1.0), (10.0, 1.0))
 
 
 def _slices(first: np.ndarray, second: np.ndarray) -> list[tuple[int, int, np.ndarray, np.ndarray]]:

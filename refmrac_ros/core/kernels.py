@@ -21,8 +21,10 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
 from numba.core.cpu import CPUTargetOptions
+from numba.extending import intrinsic
 
 #: Options of every compiled kernel. The kernels allocate nothing (callers own every array, scratch
 #: included), so they run without numba's reference counting: its atomic increments and decrements
@@ -41,6 +43,83 @@ def kernel(fn=None, *, inline: bool = True):
     if fn is None:
         return njit(**opts)
     return njit(**opts)(fn)
+
+#: The products' four accumulators (:func:`_sliced`) as one vector: numba's compiler left them in four scalar registers
+#: (``vmulsd``/``vaddsd``), so :func:`_madd4` and :func:`_madd4_pair` spell the vector operations out.
+_V4 = ir.VectorType(ir.DoubleType(), 4)
+_I32 = ir.IntType(32)
+
+
+def _vector(builder, values):
+    """Four doubles as one ``<4 x double>``."""
+    out = ir.Constant(_V4, None)
+    for k, v in enumerate(values):
+        out = builder.insert_element(out, v, ir.Constant(_I32, k))
+    return out
+
+
+def _load4(context, builder, arr_type, arr, at):
+    """``arr[at:at + 4]`` (a contiguous float64 array) as one ``<4 x double>`` load."""
+    data = context.make_array(arr_type)(context, builder, arr).data
+    return builder.load(builder.bitcast(builder.gep(data, [at]), _V4.as_pointer()), align=8)
+
+
+def _broadcast(builder, x):
+    """``x`` in all four lanes."""
+    one = builder.insert_element(ir.Constant(_V4, None), x, ir.Constant(_I32, 0))
+    return builder.shuffle_vector(one, ir.Constant(_V4, None), ir.Constant(ir.VectorType(_I32, 4), [0, 0, 0, 0]))
+
+
+def _lanes(context, builder, tup, vec):
+    """A ``<4 x double>`` as a tuple of four floats."""
+    return context.make_tuple(builder, tup, [builder.extract_element(vec, ir.Constant(_I32, k)) for k in range(4)])
+
+
+def _contiguous_f8(vals) -> bool:
+    return isinstance(vals, types.Array) and vals.dtype == types.float64 and vals.ndim == 1 and vals.layout == "C"
+
+
+def _madd4_typed(typingctx, a0, a1, a2, a3, vals, at, x):
+    """``a_k + vals[at + k] * x``, ``k = 0 .. 3``, as one vector product and one vector sum.
+
+    Each lane rounds as the scalar ``a_k += vals[at + k] * x`` does (a product, then a sum, nothing fused), so the
+    products are bit for bit what they were with four scalar accumulators.
+    """
+    if not _contiguous_f8(vals):
+        return None
+    tup = types.UniTuple(types.float64, 4)
+    sig = tup(types.float64, types.float64, types.float64, types.float64, vals, types.uint64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        v = _load4(context, builder, signature.args[4], args[4], args[5])
+        return _lanes(context, builder, tup,
+                      builder.fadd(_vector(builder, args[:4]), builder.fmul(v, _broadcast(builder, args[6]))))
+    return sig, codegen
+
+
+#: Called as ``_madd4(a0, a1, a2, a3, vals, at, x)`` in compiled code (numba's intrinsic: ``typingctx`` is its own).
+_madd4: Any = intrinsic(_madd4_typed)
+
+
+def _madd4_pair_typed(typingctx, a0, a1, a2, a3, vals, at, x, at2, y):
+    """``a_k + (vals[at + k] * x + vals[at2 + k] * y)``, ``k = 0 .. 3``, rounding as that scalar sum does."""
+    if not _contiguous_f8(vals):
+        return None
+    tup = types.UniTuple(types.float64, 4)
+    sig = tup(types.float64, types.float64, types.float64, types.float64, vals, types.uint64, types.float64,
+              types.uint64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        v = _load4(context, builder, signature.args[4], args[4], args[5])
+        w = _load4(context, builder, signature.args[4], args[4], args[7])
+        both = builder.fadd(builder.fmul(v, _broadcast(builder, args[6])), builder.fmul(w, _broadcast(builder, args[8])))
+        return _lanes(context, builder, tup, builder.fadd(_vector(builder, args[:4]), both))
+    return sig, codegen
+
+
+#: Called as ``_madd4_pair(a0, a1, a2, a3, vals, at, x, at2, y)`` in compiled code.
+_madd4_pair: Any = intrinsic(_madd4_pair_typed)
+
 
 #: Indices into the controller's diagnostics vector.
 D_E, D_EPS, D_XI, D_M2, D_U, D_V, D_WV = range(7)
@@ -371,10 +450,7 @@ def _sliced(nz, nzv, p, z, s1, s2, out, pair):
                 yj = s2[j]
                 v = FOUR * q
                 w = L + v
-                a0 += nzv[v] * xj + nzv[w] * yj
-                a1 += nzv[v + ONE] * xj + nzv[w + ONE] * yj
-                a2 += nzv[v + TWO] * xj + nzv[w + TWO] * yj
-                a3 += nzv[v + THREE] * xj + nzv[w + THREE] * yj
+                a0, a1, a2, a3 = _madd4_pair(a0, a1, a2, a3, nzv, v, xj, w, yj)
         else:
             a0, a1, a2, a3 = _slice_terms(nz, nzv, nz[b + 4], nz[b + 5], s1, a0, a1, a2, a3)
         _set_slice_rows(out, r0, nr, a0, a1, a2, a3)
@@ -390,12 +466,7 @@ ONE, TWO, THREE, FOUR = U(1), U(2), U(3), U(4)
 def _slice_terms(nz, nzv, q0, q1, x, a0, a1, a2, a3):
     """The four accumulators of a slice plus its terms of the columns ``nz[q0:q1]`` of ``x``, in that order."""
     for q in range(U(q0), U(q1)):
-        xj = x[U(nz[q])]
-        v = FOUR * q
-        a0 += nzv[v] * xj
-        a1 += nzv[v + ONE] * xj
-        a2 += nzv[v + TWO] * xj
-        a3 += nzv[v + THREE] * xj
+        a0, a1, a2, a3 = _madd4(a0, a1, a2, a3, nzv, FOUR * q, x[U(nz[q])])
     return a0, a1, a2, a3
 
 
