@@ -523,8 +523,12 @@ def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None,
         Cz_a = np.hstack([Cz, np.zeros((n_theta, pad))])
         cv_a = np.r_[cv, np.zeros(pad)]
         if basis == "regressor":
+            wm = None
+            if wm_of_u:                 # W_m[u] as a coordinate of the filter of u
+                u_off, u_d = where[CH_U]
+                wm = (u_off, cv[u_off:u_off + u_d])
             T = regressor_basis(Cw, [(off, F.shape[0], [r for cc, num, r in rows_w if cc == c and not isinstance(num, str)])
-                                     for c, F, _g, off, _den in blocks], n_star, m["Na"])
+                                     for c, F, _g, off, _den in blocks], n_star, m["Na"], wm)
             m, Cz_a, cv_a = in_basis(T, m, Cz_a, cv_a)
             A, B = similar(T[:N, :N], A, np.linalg.inv(T[:N, :N])), T[:N, :N] @ B
         return FilterBank(m["Phi"], m["G0"], m["G1"], m["Cw"], m["Dw"], Cz_a, cv_a, names, A, B,

@@ -42,8 +42,8 @@ Everything is a linear map of the filter-bank state (with ``u_k`` solved
 from the one affine equation), so the sampled design is a :class:`FilterBank`
 of the same kernel: a few more states for the sample history (and none for
 ``W_m[u]``, a row of the filter of ``u``), fewer terms in its products in the
-regressor basis (:func:`regressor_basis`), 0.97 of the continuous design's
-steps/s on Figure 1 (``./scripts/bench sim``; the solve for ``u_k`` is the rest).
+regressor basis (:func:`regressor_basis`, ``W_m[u]`` one of its states), 1.01
+of the continuous design's steps/s on Figure 1 (``./scripts/bench sim``).
 :func:`refmrac_ros.core.controller.check_sampled_loop` refuses a rate at which
 the follower's loop under it is unstable.
 """
@@ -464,9 +464,28 @@ def _regressor_map(ctx: dict, tau: float, derivative: bool) -> tuple[np.ndarray,
 #: The largest condition number of a filter block's change of basis (:func:`regressor_basis`); a block above it
 #: keeps its companion coordinates.
 MAX_BASIS_CONDITION = 1e6
+#: The largest Skeel condition number (:func:`skeel_condition`) of the filter of ``u``'s change of basis with
+#: ``W_m[u]`` for a coordinate (:func:`regressor_basis`); above it the block keeps ``z_1``.  Its ``zeta_1 = z_1``
+#: is then read back from the other coordinates, a sum that can be larger than itself when ``Lambda`` and ``P_m``
+#: have roots close together, so the rounding of ``zeta`` grows with that number (Figure 1: 55 against 31 with
+#: ``z_1``, ``u`` the same to 3e-15 of its size; with ``Lambda = (s + 1.1)^3`` against ``P_m = (s + 1)^2``, 1.8e3).
+MAX_WM_BASIS_CONDITION = 1e3
 
 
-def regressor_basis(Cw: np.ndarray, blocks: list[tuple[int, int, list[int]]], n_star: int, Na: int) -> np.ndarray:
+def skeel_condition(T: np.ndarray) -> float:
+    """``max_i (|T^-1| |T| 1)_i``: how far the rounding of values in the coordinates ``z' = T z`` can grow when
+    ``z = T^-1 z'`` is read back (Skeel's condition number; unlike ``cond(T)`` it does not change when the rows of
+    ``T``, the new coordinates, are scaled); infinite for a singular ``T``.
+    """
+    try:
+        Ti = np.linalg.inv(T)
+    except np.linalg.LinAlgError:
+        return math.inf
+    return float(np.max(np.abs(Ti) @ np.abs(T) @ np.ones(T.shape[0])))
+
+
+def regressor_basis(Cw: np.ndarray, blocks: list[tuple[int, int, list[int]]], n_star: int, Na: int,
+                    wm: tuple[int, np.ndarray] | None = None) -> np.ndarray:
     """The change of basis ``z' = T z`` that makes each filter block's regressor entries states of their own.
 
     A block of the continuous bank realises ``1 / (Lambda(s) P_m(s))`` of one signal in companion form,
@@ -477,8 +496,14 @@ def regressor_basis(Cw: np.ndarray, blocks: list[tuple[int, int, list[int]]], n_
     coordinates ``[omega_1, ..., omega_(d - n*), z_1, ..., z_n*]`` the prediction of ``omega`` over the
     coming period (what the sampled design's regressor rows compute) therefore reads the block's
     ``deg Lambda`` regressor states instead of all ``d`` of its states, and the update of those states
-    reads only them; the same maps cost the kernel no more columns than the continuous design's products
-    (Figure 1: 95 against 96).  Every quantity the kernel computes is the same up to rounding.
+    reads only them.  Every quantity the kernel computes is the same up to rounding.
+
+    The block whose states give ``W_m[u]`` (``wm``: the sampled design's filter of ``u``, docs/sampled_design.md,
+    step 4) takes ``W_m[u]`` for its coordinate ``z_1`` (``[omega_1, ..., omega_(d - n*), W_m[u], z_2, ..., z_n*]``;
+    a basis when ``Lambda`` and ``P_m`` are coprime, that is when its condition number is finite), so that ``W_m[u]``
+    is one state instead of a sum over ``deg Lambda + 1`` of them (Figure 1: ``W_m[u]`` 1 column instead of 4,
+    ``zeta`` 20 instead of 19), as long as that basis's Skeel condition number is at most
+    :data:`MAX_WM_BASIS_CONDITION`.
 
     Parameters
     ----------
@@ -490,6 +515,9 @@ def regressor_basis(Cw: np.ndarray, blocks: list[tuple[int, int, list[int]]], n_
         Degree of ``P_m``.
     Na : int
         States of the sampled bank (``N`` filter states, then the sample history, left as they are).
+    wm : (offset, cv), optional
+        The first state of the block that gives ``W_m[u] = cv z``, and ``cv`` over that block's states, shape
+        ``(d,)``.
 
     Returns
     -------
@@ -502,6 +530,11 @@ def regressor_basis(Cw: np.ndarray, blocks: list[tuple[int, int, list[int]]], n_
         if not rows or len(rows) != d - n_star:
             continue
         Tb = np.vstack([Cw[rows, off:off + d], np.eye(d)[:n_star]])
+        if wm is not None and wm[0] == off:
+            Tw = Tb.copy()
+            Tw[d - n_star] = wm[1]
+            if skeel_condition(Tw) <= MAX_WM_BASIS_CONDITION:
+                Tb = Tw
         if np.linalg.cond(Tb) <= MAX_BASIS_CONDITION:
             T[off:off + d, off:off + d] = Tb
     return T

@@ -334,8 +334,8 @@ def _product_columns(bank):
 
 @pytest.mark.parametrize("fig", ["fig1", "fig3"])
 def test_the_regressor_basis_computes_the_same_signals_with_the_continuous_designs_columns(fig):
-    """In the regressor basis (core.sampled.regressor_basis) the sampled design's products touch no more columns
-    than the continuous design's (Figure 1: 95 against 96; 111 in the continuous design's coordinates), and u, e, theta
+    """In the regressor basis (core.sampled.regressor_basis) the sampled design's products touch fewer columns
+    than the continuous design's (Figure 1: 92 against 96; 108 in the continuous design's coordinates), and u, e, theta
     are those of the companion coordinates up to rounding, adapting from theta(0) = 1.1 theta*.
     """
     sc = load_scenario(f"config/{fig}.yaml").with_overrides(duration=20.0)
@@ -348,13 +348,54 @@ def test_the_regressor_basis_computes_the_same_signals_with_the_continuous_desig
                                    "sampled", basis=basis)
         columns[basis] = _product_columns(c.bank)
         runs[basis] = simulate(s.make_leader(), s.make_plant(), c, s.steps, between=4)
-    assert columns["regressor"][0] <= _product_columns(cont)[0] < columns["companion"][0]
+    assert columns["regressor"][0] < _product_columns(cont)[0] < columns["companion"][0]
     assert columns["regressor"][1] == columns["companion"][1] == 4           # the history: copies, not products
     a, b = runs["regressor"], runs["companion"]
     scale = np.max(np.abs(b.u))
     assert np.max(np.abs(a.u - b.u)) < 1e-11 * scale
     assert np.max(np.abs(a.theta - b.theta)) < 1e-11 * np.max(np.abs(b.theta))
     assert np.max(np.abs(a.e_between - b.e_between)) < 1e-12 and np.max(np.abs(a.e - b.e)) < 1e-12
+
+
+@pytest.mark.parametrize("root, wm_state", [(-2.0, True), (-1.1, False)])
+def test_the_filter_of_u_takes_w_m_of_u_as_a_state_unless_that_basis_is_ill_conditioned(root, wm_state):
+    """W_m[u] = 1/P_m [u] is a coordinate of the filter of u in place of z_1, so W_m[u] is one state, as long as
+    that change of basis has a Skeel condition number of at most MAX_WM_BASIS_CONDITION: with Lambda = (s + 1.1)^3
+    against P_m = (s + 1)^2, z_1 = zeta_1 would be read back from terms far larger than itself, and the block keeps
+    z_1.  W_m[u], zeta and u are the same signals either way (against the companion coordinates, on the same
+    measurements).
+    """
+    from refmrac_ros.core.kernels import D_U, D_WV
+    from refmrac_ros.core.sampled import MAX_WM_BASIS_CONDITION, skeel_condition
+    raw = load_scenario("config/fig1.yaml").raw
+    sc = scenario_from_dict(dict(raw, controller=dict(raw["controller"], design="sampled",
+                                                      Lambda={"roots": [root] * 3})))
+    ctl = {basis: sc.make_controller() for basis in ("regressor", "companion")}
+    c = ctl["companion"]
+    c.bank = build_filter_bank(c.scheme, c.n, c.n_m, c.P_m, c.h, c.Lambda, c.Lambda_e, c.hold, c.diff_tau,
+                               "sampled", basis="companion")
+    bank, comp = ctl["regressor"].bank, c.bank
+    assert (np.count_nonzero(bank.cv) == 1) == wm_state
+    if wm_state:
+        assert bank.cv[np.flatnonzero(bank.cv)[0]] == 1.0
+    # the change of basis's condition number against the bound, from the companion filter of u (its first 5
+    # states): 55 and 1.8e3 (Skeel's; 31 for both with z_1)
+    rows = np.vstack([comp.Cw[:3, :5], comp.cv[:5], np.eye(5)[1]])
+    assert (skeel_condition(rows) <= MAX_WM_BASIS_CONDITION) == wm_state
+    assert skeel_condition(rows) == pytest.approx(55.2 if wm_state else 1.80e3, rel=0.01)
+    scaled = np.diag([3.0, 1e-3, 1.0, 7.0, 0.5]) @ rows                  # the coordinates scaled: the same number
+    assert skeel_condition(scaled) == pytest.approx(skeel_condition(rows), rel=1e-9)
+    assert skeel_condition(np.vstack([rows[:4], rows[3]])) == math.inf    # a singular change of basis
+    out = {basis: [] for basis in ctl}
+    for k in range(300):
+        t = k * c.h
+        meas = np.zeros(c.meas.size)
+        meas[:3] = [np.sin(0.3 * t), 0.1 * np.sin(0.5 * t), 0.1 * np.sin(0.4 * t)]
+        for basis, cc in ctl.items():
+            cc.step_raw(meas, adapt=False)
+            out[basis].append(np.r_[cc.diag[D_WV], cc.diag[D_U], cc.zeta])
+    a, b = np.array(out["regressor"]), np.array(out["companion"])
+    assert np.max(np.abs(a - b)) < 1e-11 * np.max(np.abs(b)), np.max(np.abs(a - b)) / np.max(np.abs(b))
 
 
 def _sampled_controller(theta_scale=1.0):
