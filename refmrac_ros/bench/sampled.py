@@ -11,7 +11,7 @@ import dataclasses
 import numpy as np
 
 from refmrac_ros.bench import study_main
-from refmrac_ros.config import load_scenario
+from refmrac_ros.config import load_scenario, scenario_from_dict
 from refmrac_ros.core.aircraft import aircraft
 from refmrac_ros.core.controller import AdaptiveController, sampled_loop_radius
 from refmrac_ros.core.design import nominal_design
@@ -27,6 +27,8 @@ UNLIKE = StateSpace.from_arrays([[0.0, 1.0], [-6.1379, -4.9549]], [0.0, 1.0], [6
 SINE = Reference("sine", (0.1, 0.4, 0.0))
 TWO_SINES = Reference("sum", (), (Reference("sine", (1.0, 0.4, 0.0)), Reference("sine", (0.5, 0.7, 0.3))))
 RATES = (10, 20, 50, 100, 1000)
+#: The rate (Hz) at which the continuous design stands in for the paper's continuous-time law (robustness_table).
+LAW_RATE = 10_000.0
 
 
 def random_case(seed: int):
@@ -233,32 +235,42 @@ def adaptive_random_table(quick: bool) -> list[str]:
 def robustness_table(quick: bool, designs=HELD) -> list[str]:
     """Robustness of ``designs[1]`` against ``designs[0]``: perturbed initial estimates on Figure 2, fixed gains
     off ``theta*`` on the issue's example.
+
+    Where ``designs[1]`` ends above ``designs[0]``, the table gives ``designs[0]`` at :data:`LAW_RATE` too, against
+    itself at 100 Hz: near the paper's continuous-time law, of which the sampled designs are a faithful
+    implementation; when it is above as well, the excess is the law's own transient, which the 100 Hz hold lowers.
     """
-    (base, *_), (other, *_) = designs
+    (base, base_design, base_hold), (other, *_) = designs
     out = ["### Initial estimates perturbed per component (Figure 2, 100 Hz, paper gains)", "",
            "`theta(0) = theta* (1 + delta)`, `delta_i` uniform in `[-p, p]`, 20 seeds each; max |e| over the last "
-           "10 s of 100 s (rad).", "",
-           f"| p | design | bounded | median | worst | {other} <= {base} |", "|---|---|---|---|---|---|"]
+           f"10 s of 100 s (rad). Where the {other} design ends above the {base} design: the {base} design at "
+           f"{LAW_RATE:,.0f} Hz, against itself at 100 Hz (its limit, the paper's continuous-time law).", "",
+           f"| p | design | bounded | median | worst | {other} <= {base} | where above: seed: {other} / {base}, "
+           f"{base} at {LAW_RATE:,.0f} / 100 Hz |",
+           "|---|---|---|---|---|---|---|"]
     sc = load_scenario("config/fig2.yaml")
+    fast = scenario_from_dict(dict(sc.raw, rate=LAW_RATE))
+
+    def error(scenario, th0, design, u_hold) -> float:
+        s = dataclasses.replace(scenario, theta0=th0, controller_design=design, u_hold=u_hold)
+        e = simulate(s.make_leader(), s.make_plant(), s.make_controller(), s.steps).max_abs_e(90.0)
+        return e if np.isfinite(e) and e < 10 else np.inf
+
     for pct in (0.01, 0.03) if quick else (0.01, 0.03, 0.10):
-        res = {}
-        for label, d, u_hold in designs:
-            errs = []
-            for seed in range(20):
-                rng = np.random.default_rng(seed)
-                th0 = sc.design.theta * (1 + rng.uniform(-pct, pct, sc.design.theta.size))
-                s = dataclasses.replace(sc, theta0=th0, controller_design=d, u_hold=u_hold)
-                r = simulate(s.make_leader(), s.make_plant(), s.make_controller(), s.steps)
-                e = r.max_abs_e(90.0)
-                errs.append(e if np.isfinite(e) and e < 10 else np.inf)
-            res[label] = np.array(errs)
+        starts = [sc.design.theta * (1 + np.random.default_rng(seed).uniform(-pct, pct, sc.design.theta.size))
+                  for seed in range(20)]
+        res = {label: np.array([error(sc, th0, d, u_hold) for th0 in starts]) for label, d, u_hold in designs}
+        above = np.flatnonzero(res[other] > res[base])
+        law = [error(fast, starts[i], base_design, base_hold) / res[base][i] for i in above]
         for label, _, _ in designs:
             e = res[label]
             fin = e[np.isfinite(e)]
             better = int(np.sum(res[other] <= res[base]))
             out.append(f"| ±{pct:.0%} | {label} | {fin.size}/20 | {np.median(fin):.1e} | {fin.max():.1e} | "
-                       + (f"{better}/20 (worst ratio {np.max(res[other] / res[base]):.4f})"
-                          if label == other else "") + " |")
+                       + (f"{better}/20 (worst ratio {np.max(res[other] / res[base]):.4f}) | "
+                          + "; ".join(f"{i}: {res[other][i] / res[base][i]:.4f}, {q:.4f}"
+                                      for i, q in zip(above, law, strict=True))
+                          if label == other else " |") + " |")
     out += ["", "### Fixed gains off `theta*` (adaptation off): the issue's example at 100 Hz", "",
             "`theta = theta* (1 + delta)`, 20 seeds per `p`; a run is stable when max |e| stays below 1 rad over 100 s.",
             "The naive one-step discrete design (`u = [r_m(k) - (c A_d - p c) x] / (c b_d)`, sampled plant, "

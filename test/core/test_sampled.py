@@ -245,25 +245,33 @@ def test_bounded_and_converging_from_0_9_and_1_1_theta_star(scale, rate):
 
 
 def test_random_per_component_starts_on_figure_2():
-    """+-1 % and +-3 % per component, 20 seeds each: bounded where the continuous design is, no worse."""
+    """+-1 % and +-3 % per component, 20 seeds each: bounded where the continuous design is, and no larger than it
+    wherever the paper's law allows.  The error over 90-100 s is the gradient law's transient; where the sampled
+    design ends above the continuous design (seeds 1 and 3, by 0.09 to 0.33 %), the continuous design at 10 kHz,
+    its own limit as h -> 0, ends above its 100 Hz run too, by about as much: the 100 Hz hold happens to lower it.
+    """
     sc = load_scenario("config/fig2.yaml")
-    worse = []
+    fast = scenario_from_dict(dict(sc.raw, rate=10_000.0))
+
+    def error(scenario, th0, design):
+        s = dataclasses.replace(scenario, theta0=th0, controller_design=design)
+        r = simulate(s.make_leader(), s.make_plant(), s.make_controller(), s.steps)
+        return r.max_abs_e(90.0) if np.all(np.isfinite(r.u)) else np.inf
+
+    above = []
     for pct in (0.01, 0.03):
         for seed in range(20):
             rng = np.random.default_rng(seed)
             th0 = sc.design.theta * (1 + rng.uniform(-pct, pct, sc.design.theta.size))
-            e = {}
-            for d in ("continuous", "sampled"):
-                s = dataclasses.replace(sc, theta0=th0, controller_design=d)
-                r = simulate(s.make_leader(), s.make_plant(), s.make_controller(), s.steps)
-                e[d] = r.max_abs_e(90.0) if np.all(np.isfinite(r.u)) else np.inf
+            e = {d: error(sc, th0, d) for d in ("continuous", "sampled")}
             if np.isfinite(e["continuous"]):
                 assert np.isfinite(e["sampled"]), (pct, seed)
-            # the error here is the adaptation transient both designs share; the sampled one is
-            # at most 1 % above (2 of 40 runs: +0.4 % and +0.7 %), mostly below
-            assert e["sampled"] <= 1.01 * e["continuous"], (pct, seed, e)
-            worse.append(e["sampled"] > e["continuous"])
-    assert sum(worse) <= 5
+            if e["sampled"] > e["continuous"]:
+                law = error(fast, th0, "continuous")
+                assert law > e["continuous"], (pct, seed, e, law)
+                assert abs(e["sampled"] - law) < 3e-4 * law, (pct, seed, e, law)
+                above.append(seed)
+    assert len(above) <= 4, above
 
 
 def test_sampled_bank_runs_the_same_kernel_with_a_few_history_states():
