@@ -212,15 +212,27 @@ def test_adaptation_keeps_the_sampled_floor_from_theta_star(seed):
 
 @pytest.mark.parametrize("fig", ["fig1", "fig2", "fig3", "fig4"])
 def test_paper_figures_track_at_least_as_well_with_the_sampled_design(fig):
-    sc = load_scenario(f"config/{fig}.yaml")
-    errs = {}
-    for d in ("continuous", "sampled"):
-        s = dataclasses.replace(sc, controller_design=d)
+    """Figures 2-4: the sampled design's error over 90-100 s is below the continuous design's.  Figure 1 (leader =
+    follower, a constant input): the error left is the adaptation transient, and the paper's law itself (the
+    continuous design at 10 kHz) ends 0.27 % above the continuous design at 100 Hz, whose hold happens to lower
+    it; the sampled design is at the law's value up to the O(h) of the adaptive law's forward-Euler step, which
+    both designs take (0.10 % at 100 Hz, 0.012 % at 1 kHz).
+    """
+    def error(s):
         r = simulate(s.make_leader(), s.make_plant(), s.make_controller(), s.steps, between=10)
-        errs[d] = max(r.max_abs_e(90.0), r.max_abs_e_between(90.0))
-    # Figure 1 (leader = follower, constant input): the error left is the adaptation transient,
-    # 0.4 % above the continuous design's; Figures 2-4 are below it.
-    assert errs["sampled"] <= errs["continuous"] * (1.01 if fig == "fig1" else 1.0), errs
+        return max(r.max_abs_e(90.0), r.max_abs_e_between(90.0))
+
+    sc = load_scenario(f"config/{fig}.yaml")
+    errs = {d: error(dataclasses.replace(sc, controller_design=d)) for d in ("continuous", "sampled")}
+    if fig != "fig1":
+        assert errs["sampled"] <= errs["continuous"], errs
+        return
+    def at(rate, design):
+        return error(scenario_from_dict(dict(sc.raw, rate=rate, controller=dict(sc.raw["controller"], design=design))))
+    law = at(10_000.0, "continuous")
+    assert law > 1.002 * errs["continuous"], (law, errs)
+    assert abs(errs["sampled"] - law) < 1.5e-3 * law, (law, errs)
+    assert abs(at(1000.0, "sampled") - law) < 2e-4 * law, law
 
 
 @pytest.mark.parametrize("scale", [0.9, 1.1])
