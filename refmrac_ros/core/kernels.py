@@ -79,6 +79,15 @@ def _contiguous_f8(vals) -> bool:
     return isinstance(vals, types.Array) and vals.dtype == types.float64 and vals.ndim == 1 and vals.layout == "C"
 
 
+#: The four accumulators' type: what :func:`_madd4` and :func:`_madd4_pair` take and return.
+_ACC = types.UniTuple(types.float64, 4)
+
+
+def _scaled(context, builder, signature, args, at, x):
+    """``vals[args[at]:args[at] + 4] * args[x]`` (``vals`` the intrinsic's fifth argument) as one vector product."""
+    return builder.fmul(_load4(context, builder, signature.args[4], args[4], args[at]), _broadcast(builder, args[x]))
+
+
 def _madd4_typed(typingctx, a0, a1, a2, a3, vals, at, x):
     """``a_k + vals[at + k] * x``, ``k = 0 .. 3``, as one vector product and one vector sum.
 
@@ -87,13 +96,11 @@ def _madd4_typed(typingctx, a0, a1, a2, a3, vals, at, x):
     """
     if not _contiguous_f8(vals):
         return None
-    tup = types.UniTuple(types.float64, 4)
-    sig = tup(types.float64, types.float64, types.float64, types.float64, vals, types.uint64, types.float64)
+    sig = _ACC(types.float64, types.float64, types.float64, types.float64, vals, types.uint64, types.float64)
 
     def codegen(context, builder, signature, args):
-        v = _load4(context, builder, signature.args[4], args[4], args[5])
-        return _lanes(context, builder, tup,
-                      builder.fadd(_vector(builder, args[:4]), builder.fmul(v, _broadcast(builder, args[6]))))
+        acc = builder.fadd(_vector(builder, args[:4]), _scaled(context, builder, signature, args, 5, 6))
+        return _lanes(context, builder, _ACC, acc)
     return sig, codegen
 
 
@@ -105,15 +112,13 @@ def _madd4_pair_typed(typingctx, a0, a1, a2, a3, vals, at, x, at2, y):
     """``a_k + (vals[at + k] * x + vals[at2 + k] * y)``, ``k = 0 .. 3``, rounding as that scalar sum does."""
     if not _contiguous_f8(vals):
         return None
-    tup = types.UniTuple(types.float64, 4)
-    sig = tup(types.float64, types.float64, types.float64, types.float64, vals, types.uint64, types.float64,
-              types.uint64, types.float64)
+    sig = _ACC(types.float64, types.float64, types.float64, types.float64, vals, types.uint64, types.float64,
+               types.uint64, types.float64)
 
     def codegen(context, builder, signature, args):
-        v = _load4(context, builder, signature.args[4], args[4], args[5])
-        w = _load4(context, builder, signature.args[4], args[4], args[7])
-        both = builder.fadd(builder.fmul(v, _broadcast(builder, args[6])), builder.fmul(w, _broadcast(builder, args[8])))
-        return _lanes(context, builder, tup, builder.fadd(_vector(builder, args[:4]), both))
+        both = builder.fadd(_scaled(context, builder, signature, args, 5, 6),
+                            _scaled(context, builder, signature, args, 7, 8))
+        return _lanes(context, builder, _ACC, builder.fadd(_vector(builder, args[:4]), both))
     return sig, codegen
 
 
