@@ -23,6 +23,8 @@ leader:
   reference: {preset: fig1}
   noise: {std: 1.0e-4, seed: 2}
 controller:
+  design: continuous                # the paper's design and law, as Figures 1-4 (defaults: sampled, least_squares)
+  law: gradient
   P_m: {roots: [-1, -1]}
   Lambda: {roots: [-2, -2, -2]}
   Lambda_e: {roots: [-2, -2, -2]}

@@ -96,5 +96,7 @@ controller:
     forgetting: 0.0
     P_max_factor: 1.0
     k_bar: 0.0
+    leader_factor: 0.0
+    noise_offset: 0.0
     Lambda: [1.0, 6.0, 12.0, 8.0]
     Lambda_e: [1.0, 6.0, 12.0, 8.0]

@@ -16,6 +16,8 @@ leader:
   x0: [0.0, 0.0, 0.0, 0.0]
   reference: {preset: fig4}   # constant | sine | step | sum | preset
 controller:
+  design: continuous     # the paper's: its filters in continuous time (default: sampled)
+  law: gradient          # the paper's law (4.19)-(4.20) (default: least_squares, docs/adaptive_laws.md)
   P_m: {roots: [-1, -1]}            # W_m(s) = 1/(s+1)^2
   Lambda: {roots: [-2, -2, -2]}     # (s+2)^3
   Lambda_e: {roots: [-2, -2, -2]}   # (s+2)^3

@@ -14,6 +14,8 @@ leader:
   k_1m: paper
   reference: {preset: fig2}
 controller:                       # every follower's, unless its own entry says otherwise
+  design: continuous                # the paper's design and law, as Figures 1-4 (defaults: sampled, least_squares)
+  law: gradient
   P_m: {roots: [-1, -1]}
   Lambda: {roots: [-2, -2, -2]}
   Lambda_e: {roots: [-2, -2, -2]}

@@ -17,6 +17,8 @@ leader:
   reference: {preset: fig1}
   x0: [0.0, 0.0, 0.0, 0.0]
 controller:
+  design: continuous                # the paper's design and law, as Figures 1-4 (defaults: sampled, least_squares)
+  law: gradient
   P_m: {roots: [-1, -1]}
   Lambda: {roots: [-3, -3]}          # degree n - n_0 = 2 (docs/partial_state.md compares the roots)
   Lambda_e: {roots: [-2, -2, -2]}    # degree n_m - 1 = 3 (ps_ym)

@@ -17,6 +17,7 @@ leader:
   reference: {sine: {amplitude: 0.1, frequency: 0.4}}
 controller:
   design: sampled           # continuous | sampled
+  law: gradient             # the paper's (default: least_squares)
   P_m: {roots: [-1, -1]}
   Lambda: {roots: [-2, -2, -2]}
   Lambda_e: {roots: [-2]}

@@ -17,7 +17,7 @@ import numpy as np
 
 from refmrac_ros.core import aircraft as _aircraft
 from refmrac_ros.core.assumptions import check_partial_sensors, check_plant, sign_of_kp
-from refmrac_ros.core.controller import DESIGNS, HOLDS, U_HOLDS, AdaptiveController, check_sampled_loop, valid_rate
+from refmrac_ros.core.controller import DEFAULT_DESIGN, DESIGNS, HOLDS, U_HOLDS, AdaptiveController, check_sampled_loop, valid_rate
 from refmrac_ros.core.design import NominalDesign, lqr_gain, nominal_design
 from refmrac_ros.core.disturbance import (
     InputDisturbance,
@@ -27,16 +27,18 @@ from refmrac_ros.core.disturbance import (
     parse_noise,
 )
 from refmrac_ros.core.laws import (
+    DEFAULT_LAW,
+    DEFAULT_LEADER_PRIOR,
     DEFAULT_NOISE,
     DEFAULT_PRIOR,
-    GRADIENT,
     LAWS,
-    LEAST_SQUARES,
+    PAPER_GAIN,
     AdaptiveLaw,
-    prior_scale,
+    default_law,
+    least_squares,
     scaled_gain,
 )
-from refmrac_ros.core.lti import StateSpace, poly_from_roots
+from refmrac_ros.core.lti import StateSpace, poly_from_roots, transfer_function_of
 from refmrac_ros.core.reference import Reference, parse_reference
 from refmrac_ros.core.robust import PAPER, RobustLaw
 from refmrac_ros.core.schemes import (
@@ -47,7 +49,8 @@ from refmrac_ros.core.schemes import (
     uses_partial_state,
     uses_state_feedback,
 )
-from refmrac_ros.core.systems import Leader, Plant
+from refmrac_ros.core.start import assumed_start
+from refmrac_ros.core.systems import Leader, Plant, leader_peak
 from refmrac_ros.errors import ConfigError, RefmracError
 from refmrac_ros.validators import (  # noqa: F401  (re-exported)
     MAX_ABS,
@@ -78,8 +81,8 @@ _LEADER = dict(_MODEL, k_1m=True, reference=True, noise=False, C_m0=False)
 #: Names of the states of the built-in models, for ``C_0: [q, theta]`` (the aircraft: forward and vertical
 #: speed, pitch rate, pitch angle, eq. (6.2)).
 MODEL_STATES = {"aircraft": ["u", "w", "q", "theta"]}
-_CTRL = {"P_m": True, "Lambda": False, "Lambda_e": False, "Gamma": True, "gamma": True,
-         "sign_kp": True, "theta0": True, "rho0": True, "hold": False, "diff_tau": False, "adaptive": False,
+_CTRL = {"P_m": True, "Lambda": False, "Lambda_e": False, "Gamma": False, "gamma": False,
+         "sign_kp": True, "theta0": False, "rho0": False, "hold": False, "diff_tau": False, "adaptive": False,
          "robust": False, "design": False, "law": False, "u_hold": False}
 _ROBUST = {"projection": False, "sigma": False, "dead_zone": False}
 #: The keys of each section of a scenario (True: required), for tools that edit scenarios (sweeps).
@@ -198,9 +201,9 @@ class Scenario(_Timed):
     disturbance_desc: object = None
     leader_noise: MeasurementNoise = field(default_factory=MeasurementNoise)
     #: ``controller.design``: ``continuous`` (the paper's design) or ``sampled``.
-    controller_design: str = "continuous"
-    #: ``controller.law``: the paper's gradient law (default) or least squares.
-    law: AdaptiveLaw = GRADIENT
+    controller_design: str = DEFAULT_DESIGN
+    #: ``controller.law``: least squares or the paper's gradient law (None: the default law at this rate).
+    law: AdaptiveLaw | None = None
     #: ``controller.u_hold``: ``zoh`` (``u`` held) or ``ramp`` (the sampled design's ramp hold; the follower
     #: applies the slope sent with each ``u``).
     u_hold: str = "zoh"
@@ -348,27 +351,19 @@ def _k_1m(value, leader: StateSpace, check_loop: bool = True) -> np.ndarray:
 
 def _initial(value, path: str, nominal, what: str, assumed=None):
     """``theta0``/``rho0``: numbers, ``{nominal_scale: s}`` (``s`` times the true leader's
-    nominal design; for ``theta0`` ``s`` may be a list, one scale per entry) or ``{nominal_of: follower}`` (the nominal design for a leader
-    assumed to fly like the follower's own model: the realistic start when the
-    leader is unknown).
+    nominal design; for ``theta0`` ``s`` may be a list, one scale per entry) or ``{nominal_of: follower}``
+    / ``{nominal_of: <a model>}`` (the realistic start for a leader assumed to be the follower's own model,
+    or the model given: :mod:`refmrac_ros.core.start`), optionally with ``scale`` (one number, or for ``theta0``
+    one per entry) times that start.
     """
     if isinstance(value, dict):
         if "nominal_of" in value:
-            check_keys(value, path, {"nominal_of": True})
-            if value["nominal_of"] != "follower":
-                raise ConfigError(f"{path}.nominal_of", f"must be follower, got {_show(value['nominal_of'])}")
-            own = assumed(f"{path}.nominal_of")     # the design for a leader like the follower
-            return own.theta.copy() if what == "vector" else own.rho
+            check_keys(value, path, {"nominal_of": True, "scale": False})
+            own = assumed(value["nominal_of"], f"{path}.nominal_of")
+            start = own[0].copy() if what == "vector" else own[1]
+            return start if "scale" not in value else _scaled(value["scale"], f"{path}.scale", start, what)
         check_keys(value, path, {"nominal_scale": True})
-        scale = value["nominal_scale"]
-        if what == "vector" and isinstance(scale, list):     # a scale per entry (e.g. a sweep's random errors)
-            v = array(scale, f"{path}.nominal_scale", 1)
-            if v.size != nominal.size:
-                raise ConfigError(f"{path}.nominal_scale", f"must be one number or n_theta = {nominal.size} "
-                                                           f"numbers, got {v.size}")
-            return v * nominal
-        s = number(scale, f"{path}.nominal_scale")
-        return s * nominal
+        return _scaled(value["nominal_scale"], f"{path}.nominal_scale", nominal, what)
     if what == "vector":
         v = array(value, path, 1)
         if v.size != nominal.size:
@@ -377,19 +372,54 @@ def _initial(value, path: str, nominal, what: str, assumed=None):
     return number(value, path)
 
 
-def _assumed_design(scheme, plant, leader, P_m, Lambda, Lambda_e, path: str, C_0=None, C_m0=None):
-    """The nominal design for a leader equal to the follower's model; a ConfigError naming ``path`` if none.
+def _scaled(scale, path: str, base, what: str):
+    """``scale`` times ``base``: one number, or for ``theta0`` one per entry (e.g. a sweep's random errors)."""
+    if what == "vector" and isinstance(scale, list):
+        v = array(scale, path, 1)
+        if v.size != np.size(base):
+            raise ConfigError(path, f"must be one number or n_theta = {np.size(base)} numbers, got {v.size}")
+        return v * base
+    return number(scale, path) * base
 
-    ``ps_ym0`` assumes the leader's sensors ``C_m0`` on the follower's model.
+
+#: Keys of a guessed leader in ``nominal_of: {...}``: a model as the leader's (``model`` or ``A, b, c``),
+#: or a transfer function ``num``/``den`` (coefficients, highest power first).
+_GUESS = {"model": False, "A": False, "b": False, "c": False, "num": False, "den": False}
+
+
+def _guess(value, path: str, plant: StateSpace):
+    """``nominal_of``: ``follower`` (its own model), a model (``model``/``A, b, c``) or ``{num, den}``."""
+    if value == "follower":
+        return plant
+    if not isinstance(value, dict):
+        raise ConfigError(path, f"must be follower, a model ({{model: ...}} or {{A, b, c}}) or a transfer "
+                                f"function {{num: [...], den: [...]}}, got {_show(value)}")
+    g = check_keys(value, path, _GUESS)
+    if "num" in g or "den" in g:
+        if any(k in g for k in ("model", "A", "b", "c")):
+            raise ConfigError(path, "give either a model (model or A, b, c) or num and den, not both")
+        for k in ("num", "den"):
+            if k not in g:
+                raise ConfigError(f"{path}.{k}", "missing required key (a transfer function needs num and den)")
+        num = array(g["num"], f"{path}.num", 1)
+        den = polynomial(g["den"], f"{path}.den")
+        return _guard(path, transfer_function_of, num, den, path)
+    return _model(g, path)
+
+
+def _assumed_design(scheme, plant, leader, P_m, Lambda, Lambda_e, guess, path: str, C_0=None, C_m0=None):
+    """``(theta0, rho0)`` of the realistic start for a leader assumed to be ``guess``; one line naming ``path``
+    when the assumed leader breaks the paper's assumptions (:func:`refmrac_ros.core.start.assumed_start`).
     """
-    if plant.n != leader.n:
-        raise ConfigError(path, f"follower needs a leader of the follower's order n = {plant.n} "
-                          f"(the leader has n_m = {leader.n}): theta has another size")
+    g = _guess(guess, path, plant)
     try:
-        return nominal_design(scheme, plant, plant, P_m, Lambda, Lambda_e, C_0, C_m0)
+        return assumed_start(scheme, plant, g, leader.n, P_m, Lambda, Lambda_e, C_0, C_m0)
     except RefmracError as exc:
         raise exc.at(path) from None
 
+
+#: ``theta0`` and ``rho0`` of a scenario that gives none: the realistic start (:mod:`refmrac_ros.core.start`).
+REALISTIC_START = {"nominal_of": "follower"}
 
 #: Settings of each adaptive law in ``controller.law: {kind: {...}}``.
 _LAW_KEYS = {"gradient": {"k_bar": False},
@@ -410,20 +440,22 @@ def _law(value, h: float, noise: float = DEFAULT_NOISE) -> AdaptiveLaw:
     (kind, settings), = value.items()
     choice(kind, path, LAWS)
     settings = check_keys({} if settings is None else settings, f"{path}.{kind}", _LAW_KEYS[kind])
-    kw = (GRADIENT if kind == "gradient" else LEAST_SQUARES).as_dict()
-    if kind == "least_squares" and "P0" not in settings:
-        kw["P0_scale"] = prior_scale(DEFAULT_PRIOR, noise, h)
+    kw = default_law(kind, h, noise).as_dict()
     for key, v in settings.items():
         where = f"{path}.{kind}.{key}"
         if key == "P0":
             if isinstance(v, dict) and "scaled" in v:
-                check_keys(v, where, {"scaled": True})
+                check_keys(v, where, {"scaled": True, "leader_prior": False})
                 kw["P0_scale"] = number(v["scaled"], f"{where}.scaled", positive=True, hi=1e12)
+                kw["leader_factor"] = number(v.get("leader_prior", DEFAULT_LEADER_PRIOR), f"{where}.leader_prior",
+                                             lo=0.0, hi=1e6) / DEFAULT_PRIOR
             elif isinstance(v, dict):
-                check_keys(v, where, {"prior": False, "noise": False})
-                kw["P0_scale"] = prior_scale(
+                check_keys(v, where, {"prior": False, "noise": False, "leader_prior": False})
+                kw.update(least_squares(
+                    h, number(v.get("noise", noise), f"{where}.noise", lo=1e-12, hi=1e3),
                     number(v.get("prior", DEFAULT_PRIOR), f"{where}.prior", positive=True, hi=1e3),
-                    number(v.get("noise", noise), f"{where}.noise", lo=1e-12, hi=1e3), h)
+                    number(v.get("leader_prior", DEFAULT_LEADER_PRIOR), f"{where}.leader_prior", lo=0.0, hi=1e6),
+                ).as_dict())
             else:
                 kw["P0"] = number(v, where, positive=True, hi=1e15) if not isinstance(v, list) else \
                     array(v, where, 1).tolist()
@@ -502,6 +534,20 @@ def parse_changes(value, plant: StateSpace, sign: int | None, duration: float,
     return tuple(out)
 
 
+class _PeakOf:
+    """``max |y_m|`` over the run of the leader with its loop (noise-free), computed once when asked."""
+
+    def __init__(self, leader, k_1m, reference, x0, rate, duration) -> None:
+        self.args = (leader, k_1m, reference, x0, rate, duration)
+        self.value: float | None = None
+
+    def __call__(self) -> float:
+        if self.value is None:
+            leader, k_1m, reference, x0, rate, duration = self.args
+            self.value = leader_peak(leader, k_1m, reference, x0, 1.0 / rate, int(round(duration * rate)))
+        return self.value
+
+
 def scenario_from_dict(raw, *, leader_loop: bool = True) -> Scenario:
     """Validate a parsed YAML mapping and build a :class:`Scenario`.
 
@@ -537,7 +583,8 @@ def scenario_from_dict(raw, *, leader_loop: bool = True) -> Scenario:
                          ("plant.changes", p.get("changes"))):
         if value is not None and len(json.dumps(value, default=str)) > MAX_TEXT_PARAM:
             raise ConfigError(where, f"is longer than {MAX_TEXT_PARAM} characters as a node parameter")
-    leader_noise = parse_noise(ld["noise"], "leader.noise") if "noise" in ld else MeasurementNoise()
+    peak = _PeakOf(leader, k_1m, reference, leader_x0, rate, duration)
+    leader_noise = parse_noise(ld["noise"], "leader.noise", peak) if "noise" in ld else MeasurementNoise()
 
     C_0 = _sensors(p["C_0"], "plant.C_0", plant.n, _state_names(p, "plant", plant.n)) if "C_0" in p else None
     C_m0 = _sensors(ld["C_m0"], "leader.C_m0", leader.n, _state_names(ld, "leader", leader.n)) \
@@ -559,7 +606,7 @@ def scenario_from_dict(raw, *, leader_loop: bool = True) -> Scenario:
         Lambda_e = polynomial(c["Lambda_e"], "controller.Lambda_e")
     sign = _guard("controller.sign_kp", sign_of_kp, c["sign_kp"])
     _guard("controller", check_plant, plant, sign)   # (A1); a stated sign that differs is controller.sign_kp
-    Gamma = c["Gamma"]
+    Gamma = c.get("Gamma", PAPER_GAIN)
     Gamma_scaled = None
     if isinstance(Gamma, dict):
         check_keys(Gamma, "controller.Gamma", {"scaled": True})
@@ -567,7 +614,7 @@ def scenario_from_dict(raw, *, leader_loop: bool = True) -> Scenario:
     else:
         Gamma = number(Gamma, "controller.Gamma", positive=True) if not isinstance(Gamma, list) else \
             array(Gamma, "controller.Gamma", 2 if Gamma and isinstance(Gamma[0], list) else 1)
-    gamma = number(c["gamma"], "controller.gamma", positive=True)
+    gamma = number(c.get("gamma", PAPER_GAIN), "controller.gamma", positive=True)
     hold = choice(c.get("hold", "foh"), "controller.hold", HOLDS)
     diff_tau = None
     if is_baseline(scheme):
@@ -577,23 +624,23 @@ def scenario_from_dict(raw, *, leader_loop: bool = True) -> Scenario:
     elif "diff_tau" in c:
         raise ConfigError("controller.diff_tau", "only the of_mrac baseline has a differentiator")
     adaptive = boolean(c.get("adaptive", True), "controller.adaptive")
-    ctrl_design = choice(c.get("design", "continuous"), "controller.design", DESIGNS)
+    ctrl_design = choice(c.get("design", DEFAULT_DESIGN), "controller.design", DESIGNS)
     u_hold = choice(c.get("u_hold", "zoh"), "controller.u_hold", U_HOLDS)   # its pairing with design: the core's
     robust = _robust(c.get("robust", {}))
-    noise = parse_noise(p["noise"], "plant.noise") if "noise" in p else MeasurementNoise()
+    noise = parse_noise(p["noise"], "plant.noise", peak) if "noise" in p else MeasurementNoise()
     # Least squares takes the declared measurement noise as its default noise level.
-    law = _law(c.get("law", "gradient"), 1.0 / rate, max(DEFAULT_NOISE, noise.std, leader_noise.std))
+    law = _law(c.get("law", DEFAULT_LAW), 1.0 / rate, max(DEFAULT_NOISE, noise.std, leader_noise.std))
     dist_desc = p.get("input_disturbance")
     if dist_desc is not None:
         parse_input_disturbance(dist_desc, "plant.input_disturbance")
     changes = parse_changes(p.get("changes", []), plant, sign, duration)
 
     design = _guard("controller", nominal_design, scheme, plant, leader, P_m, Lambda, Lambda_e, C_0, C_m0)
-    def assumed(path: str) -> NominalDesign:
-        return _assumed_design(scheme, plant, leader, P_m, Lambda, Lambda_e, path, C_0, C_m0)
+    def assumed(guess, path: str) -> tuple[np.ndarray, float]:
+        return _assumed_design(scheme, plant, leader, P_m, Lambda, Lambda_e, guess, path, C_0, C_m0)
 
-    theta0 = _initial(c["theta0"], "controller.theta0", design.theta, "vector", assumed)
-    rho0 = _initial(c["rho0"], "controller.rho0", design.rho, "scalar", assumed)
+    theta0 = _initial(c.get("theta0", REALISTIC_START), "controller.theta0", design.theta, "vector", assumed)
+    rho0 = _initial(c.get("rho0", REALISTIC_START), "controller.rho0", design.rho, "scalar", assumed)
     if Gamma_scaled is not None:
         Gamma = scaled_gain(np.asarray(theta0, float), Gamma_scaled)
     sc = Scenario(name=name, scheme=scheme, rate=rate, duration=duration, plant=plant, plant_x0=plant_x0,

@@ -18,9 +18,9 @@ import numpy as np
 import yaml
 
 from refmrac_ros.config import Scenario, parse_changes
-from refmrac_ros.core.controller import AdaptiveController, valid_rate
+from refmrac_ros.core.controller import DEFAULT_DESIGN, AdaptiveController, valid_rate
 from refmrac_ros.core.disturbance import MeasurementNoise, parse_input_disturbance, parse_seed
-from refmrac_ros.core.laws import LAWS, AdaptiveLaw
+from refmrac_ros.core.laws import DEFAULT_LAW, LAWS, AdaptiveLaw, default_law
 from refmrac_ros.core.lti import U_HOLDS, StateSpace
 from refmrac_ros.core.partial_state import check_sensors
 from refmrac_ros.core.reference import parse_reference
@@ -148,17 +148,29 @@ def law_params(law: AdaptiveLaw, theta0: np.ndarray, rho0: float) -> dict:
     ls = law.kind == "least_squares"
     P0 = np.diag(law.covariance(theta0, rho0)) if ls and not law.P0_scale else np.zeros(1)
     return {"law": law.kind, "P0_scale": float(law.P0_scale), "P0": _flat(P0), "reset": float(law.reset),
-            "forgetting": float(law.forgetting), "P_max_factor": float(law.P_max_factor), "k_bar": float(law.k_bar)}
+            "forgetting": float(law.forgetting), "P_max_factor": float(law.P_max_factor), "k_bar": float(law.k_bar),
+            "leader_factor": float(law.leader_factor), "noise_offset": float(law.noise_offset)}
 
 
 def build_law(p: dict) -> AdaptiveLaw:
-    """The adaptive law from the node parameters of :func:`law_params`."""
-    kind = choice(p.get("law", "gradient"), "law", LAWS)
+    """The adaptive law from the node parameters of :func:`law_params`.
+
+    Least squares without ``P0_scale`` and ``P0`` (their defaults, 0 and ``[0.0]``) takes its default
+    settings at the node's rate (:func:`refmrac_ros.core.laws.default_law`), as a scenario that names none.
+    """
+    kind = choice(p.get("law", DEFAULT_LAW), "law", LAWS)
     kw = {key: number(p.get(key, default), key, lo=0.0, hi=1e12)
           for key, default in (("P0_scale", 0.0), ("reset", 0.0), ("forgetting", 0.0), ("P_max_factor", 1.0),
-                               ("k_bar", 0.0))}
+                               ("k_bar", 0.0), ("leader_factor", 0.0))}
+    kw["noise_offset"] = number(p.get("noise_offset", 0.0), "noise_offset", lo=0.0, hi=1e30)
     if kind == "least_squares" and not kw["P0_scale"]:
-        kw["P0"] = _vec(p, "P0").tolist()
+        P0 = _vec(p, "P0") if "P0" in p else np.zeros(1)
+        if P0.size == 1 and P0[0] == 0.0:       # neither given: the defaults at this rate
+            base = default_law(kind, 1.0 / rate_of(p))
+            kw["P0_scale"] = base.P0_scale
+            kw["leader_factor"] = kw["leader_factor"] or base.leader_factor
+        else:
+            kw["P0"] = P0.tolist()
     try:
         return AdaptiveLaw(kind, **kw)
     except RefmracError as exc:
@@ -358,7 +370,7 @@ def build_controller(p: dict) -> AdaptiveController:
         return AdaptiveController(scheme=scheme, n=n, n_m=n_m, P_m=_vec(p, "P_m"), rate=_get(p, "rate"), Gamma=Gamma,
                                   gamma=_get(p, "gamma"), sign_kp=_get(p, "sign_kp"), theta0=theta0, rho0=rho0,
                                   Lambda=Lam, Lambda_e=Lam_e, hold=p.get("hold", "foh"), robust=robust,
-                                  diff_tau=diff_tau, adaptive=adaptive, design=p.get("design", "continuous"),
+                                  diff_tau=diff_tau, adaptive=adaptive, design=p.get("design", DEFAULT_DESIGN),
                                   law=law, n_0=n_0, n_m0=n_m0, u_hold=p.get("u_hold", "zoh"))
     except RefmracError as exc:
         # Node parameters are flat: a core path such as "plant.A" names the parameter "plant".

@@ -31,7 +31,7 @@ from refmrac_ros.bench.sampled import (
 )
 from refmrac_ros.core.aircraft import aircraft
 from refmrac_ros.core.controller import sampled_loop_radius
-from refmrac_ros.core.laws import DEFAULT_NOISE, DEFAULT_PRIOR, AdaptiveLaw, prior_scale
+from refmrac_ros.core.laws import default_law
 from refmrac_ros.core.lti import StateSpace
 from refmrac_ros.core.random_models import random_model
 from refmrac_ros.core.reference import Reference
@@ -111,7 +111,7 @@ def adaptive_table(quick: bool) -> list[str]:
     """Least squares from ``1.1 theta*`` at 100 Hz, 600 s: the example and the ``n* = 1`` cases."""
     rate = 100
     T = 200.0 if quick else 600.0
-    law = AdaptiveLaw("least_squares", P0_scale=prior_scale(DEFAULT_PRIOR, DEFAULT_NOISE, 1.0 / rate))
+    law = default_law("least_squares", 1.0 / rate)
     out = [f"### Adaptive at {rate} Hz: least squares from `1.1 theta*`", "",
            f"`law: least_squares` with the default settings; worst of at / between the samples over the last 60 s "
            f"of {T:.0f} s, relative to max |y_m|.", "",

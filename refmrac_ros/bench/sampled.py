@@ -15,7 +15,7 @@ from refmrac_ros.config import load_scenario, scenario_from_dict
 from refmrac_ros.core.aircraft import aircraft
 from refmrac_ros.core.controller import AdaptiveController, sampled_loop_radius
 from refmrac_ros.core.design import nominal_design
-from refmrac_ros.core.laws import DEFAULT_NOISE, DEFAULT_PRIOR, GRADIENT, AdaptiveLaw, prior_scale
+from refmrac_ros.core.laws import GRADIENT, default_law
 from refmrac_ros.core.lti import StateSpace, poly_from_roots, zoh
 from refmrac_ros.core.random_models import random_leader_follower
 from refmrac_ros.core.reference import Reference
@@ -222,7 +222,7 @@ def adaptive_random_table(quick: bool) -> list[str]:
     cases = [random_case(s) for s in seeds]
     first = np.array([p.relative_degree == 1 for p, _ in cases])
     for rate in (10, 100):
-        law = AdaptiveLaw("least_squares", P0_scale=prior_scale(DEFAULT_PRIOR, DEFAULT_NOISE, 1.0 / rate))
+        law = default_law("least_squares", 1.0 / rate)
         a, c = (np.array([max(rel(run(p, lead, d, rate, T=600.0, adaptive=True, scale=1.1, law=law), 540.0))
                           for p, lead in cases]) for d in ("sampled", "continuous"))
         n = np.array([max(rel(run(p, lead, "sampled", rate), 50)) for p, lead in cases])

@@ -90,7 +90,7 @@ def warm_unlike_leaders(steps: int = 20, part: str | None = None) -> int:
 
     from refmrac_ros.core.controller import AdaptiveController
     from refmrac_ros.core.design import nominal_design
-    from refmrac_ros.core.laws import GRADIENT, LEAST_SQUARES
+    from refmrac_ros.core.laws import GRADIENT, default_law
     from refmrac_ros.core.lti import poly_from_roots
     from refmrac_ros.core.random_models import random_model
     from refmrac_ros.core.reference import Reference
@@ -106,7 +106,7 @@ def warm_unlike_leaders(steps: int = 20, part: str | None = None) -> int:
         Lam_e = poly_from_roots([-2.0] * (n_m - 1)) if n_m >= 2 else None
         nd = nominal_design(scheme, plant, leader, P_m, Lam, Lam_e)
         for design, u_hold in (("continuous", "zoh"), ("sampled", "zoh"), ("sampled", "ramp")):
-            for law in (GRADIENT, LEAST_SQUARES):
+            for law in (GRADIENT, default_law("least_squares", 0.01)):
                 c = AdaptiveController(scheme=scheme, n=plant.n, n_m=n_m, P_m=P_m, rate=100.0, Gamma=5.0, gamma=5.0,
                                        sign_kp=int(np.sign(nd.rho)), theta0=nd.theta, rho0=nd.rho, Lambda=Lam,
                                        Lambda_e=Lam_e, hold="foh", design=design, law=law, u_hold=u_hold)

@@ -63,8 +63,9 @@ def check_leader(leader: StateSpace, n_star: int, need_observer: bool) -> None:
     nm_star = leader.relative_degree
     if nm_star < n_star:
         raise AssumptionError("leader", f"relative degree n_m* = {nm_star} is below n* = {n_star} (assumption A2)")
-    if need_observer and not leader.is_observable():
-        raise AssumptionError("leader", "(A_m, c_m) is not observable, so the y_m schemes cannot estimate x_m")
+    if need_observer and not leader.is_detectable():
+        raise AssumptionError("leader", "(A_m, c_m) is not detectable: a mode that y_m does not show is not stable "
+                                        "(assumption A2)")
 
 
 def check_partial_sensors(scheme: str, plant: StateSpace, leader: StateSpace, C_0=None, C_m0=None) -> tuple[int, int]:

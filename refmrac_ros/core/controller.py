@@ -15,7 +15,7 @@ import numpy as np
 
 from refmrac_ros.core import kernels
 from refmrac_ros.core.assumptions import check_stable_poly, sign_of_kp
-from refmrac_ros.core.laws import GRADIENT, AdaptiveLaw
+from refmrac_ros.core.laws import DEFAULT_LAW, AdaptiveLaw, covariance_of, default_law
 from refmrac_ros.core.lti import (
     U_HOLDS,
     StateSpace,
@@ -51,6 +51,9 @@ KAPPA_RHO, KAPPA_LEADER_FIT, KAPPA_RHO_THETA_UM = 0, 1, 2
 #: filters (Figures 1-4); ``sampled``: the hold-compensated sampled-data design
 #: of :mod:`refmrac_ros.core.sampled` (``docs/sampled_design.md``).
 DESIGNS = ("continuous", "sampled")
+#: The design of a scenario or controller that names none: the sampled design, whose error floor falls as ``h^3``
+#: behind leaders unlike the follower (docs/adaptive_laws.md, "Defaults"); the paper's figures name ``continuous``.
+DEFAULT_DESIGN = "sampled"
 #: Coordinates of the sampled design's filter blocks (:func:`build_filter_bank`).
 BASES = ("regressor", "companion")
 
@@ -365,6 +368,20 @@ def regressor_layout(scheme: str, n: int, n_m: int, n_0: int = 0, n_m0: int = 0)
     return plant + lead
 
 
+def is_leader_block(scheme: str, name: str) -> bool:
+    """True for a block of :func:`regressor_layout` on the leader's side (``theta_3*``, ``k_2*`` times the
+    parametrisation of ``r_m``): its entries depend on the leader, the others on the follower alone.
+    The baseline ``of_mrac`` has none (its ``theta_3 = 1/k_p`` multiplies a filtered ``y_m``).
+    """
+    return not is_baseline(scheme) and name.startswith(("theta_3", "k_2", "k_3"))
+
+
+def plant_part_mask(scheme: str, n: int, n_m: int, n_0: int = 0, n_m0: int = 0) -> np.ndarray:
+    """``True`` for the entries of ``theta`` on the follower's side (bool, shape (n_theta,); :func:`is_leader_block`)."""
+    return np.array([not is_leader_block(scheme, name) for name, _k, _c, size, _w in
+                     regressor_layout(scheme, n, n_m, n_0, n_m0) for _ in range(size)], dtype=bool)
+
+
 @memo_by_value()
 def build_filter_bank(scheme: str, n: int, n_m: int, P_m, h: float, Lambda=None, Lambda_e=None,
                       hold: str = "zoh", diff_tau: float | None = None, design: str = "continuous",
@@ -627,11 +644,12 @@ class AdaptiveController:
     adaptive : bool
         False gives the fixed controller ``u = theta(0)^T omega`` (the laws never run).
     design : {"continuous", "sampled"}
-        Sampled-data implementation (see :func:`build_filter_bank`).
+        Sampled-data implementation (see :func:`build_filter_bank`); default :data:`DEFAULT_DESIGN`.
     u_hold : {"zoh", "ramp"}
         The hold on ``u`` (``ramp``: :attr:`slope` goes with each ``u``; ``design: sampled`` only).
-    law : AdaptiveLaw
-        Gradient (the paper's, default) or least squares, and the step (:mod:`refmrac_ros.core.laws`).
+    law : AdaptiveLaw, optional
+        Gradient (the paper's) or least squares, and the step (:mod:`refmrac_ros.core.laws`); None: least
+        squares with its default settings at this rate (:func:`~refmrac_ros.core.laws.default_law`).
     n_0, n_m0 : int
         Partial-state schemes: sizes of the measured ``y_0 = C_0 x`` and (``ps_ym0``) ``y_m0 = C_m0 x_m``;
         the controller needs only these sizes, never ``C_0`` or ``C_m0``.
@@ -653,8 +671,8 @@ class AdaptiveController:
     robust: RobustLaw = PAPER
     diff_tau: float | None = None
     adaptive: bool = True
-    design: str = "continuous"
-    law: AdaptiveLaw = GRADIENT
+    design: str = DEFAULT_DESIGN
+    law: AdaptiveLaw | None = None
     n_0: int = 0
     n_m0: int = 0
     u_hold: str = "zoh"
@@ -683,9 +701,13 @@ class AdaptiveController:
         if not isinstance(self.robust, RobustLaw):
             raise ConfigError("robust", "must be a RobustLaw")
         self.robust.check_initial(theta0, float(self.rho0), self.sign_kp)
+        if self.law is None:
+            self.law = default_law(DEFAULT_LAW, self.h)
         if not isinstance(self.law, AdaptiveLaw):
             raise ConfigError("law", "must be an AdaptiveLaw")
-        self.P0 = self.law.covariance(theta0, float(self.rho0)) if self.law.kind == "least_squares" else np.zeros((0, 0))
+        self.P0 = self.law.prior_factors(theta0, float(self.rho0),
+                                         plant_part_mask(self.scheme, self.n, self.n_m, self.n_0, self.n_m0)) \
+            if self.law.kind == "least_squares" else np.zeros((0, 0))
         self.P = self.P0.copy()
         self.mods = self.robust.vector()
         self.law.fill(self.mods, self.h, self.Gam, float(self.gamma), float(self.rho0), self.P0)
@@ -721,6 +743,14 @@ class AdaptiveController:
                                 self.bank.Dw, self.bank.cv, self.bank.nz, self.bank.nzv, self.Gam,
                                 self.P.copy(), self.P0, float(self.gamma), float(self.sign_kp), self.h, 1, self.mods, self.omega.copy(),
                                 self.zeta.copy(), self.diag.copy(), 0, 0.0, self.work, self.bank.ki, self.kf.copy())
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """Least squares: the covariance ``P`` of ``beta = [rho theta; rho]``, shape (n_theta + 1, n_theta + 1).
+
+        The kernel holds ``P`` as its UD factors in :attr:`P` (:func:`~refmrac_ros.core.laws.covariance_of`).
+        """
+        return covariance_of(self.P)
 
     @property
     def slope(self) -> float:

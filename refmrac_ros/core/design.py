@@ -312,6 +312,126 @@ class NominalDesign:
     gamma_expansion: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
 
+#: Frequencies of the ``H_2`` fit: per decade, and the decades beyond the slowest and fastest root.
+FIT_POINTS_PER_DECADE = 100
+FIT_MARGIN_DECADES = 3
+#: Relative singular value below which the fit's directions count as free (the minimum-norm solution).
+FIT_RCOND = 1e-10
+
+
+@memo_by_value(maxsize=64)
+def _fit_matrix(kinds: tuple, num: tuple, den: tuple, P_m: tuple, Lambda_e: tuple | None):
+    """The weighted responses ``W_m T_j`` (columns) and ``G_g`` of the fit, stacked as real least squares."""
+    P_m_ = np.asarray(P_m)
+    roots = [np.roots(P_m_), np.roots(np.asarray(den))]
+    if len(num) > 1:
+        roots.append(np.roots(np.asarray(num)))
+    if Lambda_e is not None and len(Lambda_e) > 1:
+        roots.append(np.roots(np.asarray(Lambda_e)))
+    mags = np.abs(np.concatenate(roots))
+    mags = mags[mags > 0]
+    lo = np.log10(mags.min()) - FIT_MARGIN_DECADES if mags.size else -FIT_MARGIN_DECADES
+    hi = np.log10(mags.max()) + FIT_MARGIN_DECADES if mags.size else FIT_MARGIN_DECADES
+    k = max(int((hi - lo) * FIT_POINTS_PER_DECADE), 200)
+    w = np.logspace(lo, hi, k)
+    s = 1j * w
+    # H_2 on a logarithmic grid: the integral of |.|^2 dw is the sum of |.|^2 w d(ln w)
+    weight = np.sqrt(w * np.gradient(np.log(w)))
+    Wm = 1.0 / np.polyval(P_m_, s)
+    G = np.polyval(np.asarray(num), s) / np.polyval(np.asarray(den), s)
+    Le = np.polyval(np.asarray(Lambda_e), s) if Lambda_e is not None else None
+    cols = []
+    for kind, power in kinds:
+        if kind == "um_filt":
+            t = s ** power / Le
+        elif kind == "ym_filt":
+            t = s ** power * G / Le
+        elif kind == "ym":
+            t = G
+        else:                          # "um"
+            t = np.ones_like(s)
+        cols.append(weight * Wm * t)
+    M = np.array(cols).T
+    target = weight * G
+    return np.vstack([M.real, M.imag]), np.concatenate([target.real, target.imag])
+
+
+def fit_leader_part(kinds: list[tuple[str, int]], g: TransferFunction, P_m: np.ndarray,
+                    Lambda_e: np.ndarray | None) -> np.ndarray:
+    """The parametrisation ``beta`` of ``r_m = P_m(s) G_g(s)[u_m]`` on the leader's regressor that fits ``G_g`` in ``H_2``.
+
+    ``beta`` minimises ``|| W_m(s) sum_j beta_j T_j(s) - G_g(s) ||_{H_2}`` (the error that ``theta_3* beta`` leaves,
+    eq. (4.18), if the leader were ``G_g``), ``T_j`` the transfer from ``u_m`` to entry ``j``: ``kinds[j]`` is
+    ``("um_filt", i)`` (``s^i / Lambda_e``), ``("ym_filt", i)`` (``s^i G_g / Lambda_e``), ``("ym", 0)``
+    (``G_g``), ``("um", 0)`` (1) or ``("none", 0)`` (an entry whose meaning is the leader's coordinates: 0).
+    Exact (a zero error, the minimum-norm solution) when the filters' order reaches ``G_g``'s, which needs
+    no observability of any realisation; the least-squares fit otherwise (docs/adaptive_laws.md).
+
+    Returns
+    -------
+    ndarray, shape (len(kinds),)
+    """
+    free = [k != "none" for k, _ in kinds]
+    if any(k in ("um_filt", "ym_filt") for k, _ in kinds) and Lambda_e is None:
+        raise DimensionError("Lambda_e", "the leader's filters need Lambda_e")
+    sel = [i for i, f in enumerate(free) if f]
+    beta = np.zeros(len(kinds))
+    if not sel:
+        return beta
+    num = tuple(np.asarray(g.numerator(), float).tolist())
+    M, target = _fit_matrix(tuple(kinds[i] for i in sel), num, tuple(np.asarray(g.P, float).tolist()),
+                            tuple(P_m.tolist()), None if Lambda_e is None else tuple(Lambda_e.tolist()))
+    scale = np.linalg.norm(M, axis=0)
+    scale[scale == 0] = 1.0
+    x, *_ = np.linalg.lstsq(M / scale, target, rcond=FIT_RCOND)
+    beta[sel] = x / scale
+    return beta
+
+
+@dataclass(frozen=True)
+class PlantPart:
+    """The follower's part of ``theta*``, which no leader changes, and the factor of the leader's part.
+
+    Attributes
+    ----------
+    theta : ndarray
+        ``[theta_1*, theta_2*, theta_20*]`` (output and partial-state feedback, eqs. (2.3), (5.6)) or
+        ``k_1*`` (state feedback, eq. (2.6)): the entries of ``omega`` built from ``u``, ``y``, ``y_0``, ``x``.
+    factor : float
+        ``theta_3* = k_2* = 1/k_p``, times the parametrisation of ``r_m`` in the leader's part.
+    rho : float
+        ``rho* = k_p``.
+    """
+
+    theta: np.ndarray
+    factor: float
+    rho: float
+    matching: OutputMatching | None = None
+    k_1: np.ndarray | None = None
+    k_2: float | None = None
+    partial: PartialStateObserver | None = None
+
+
+def plant_part(scheme: str, plant: StateSpace, P_m, Lambda=None, C_0=None) -> PlantPart:
+    """The follower's part of ``theta*`` for ``scheme`` (from the follower's model alone), see :class:`PlantPart`."""
+    tf = plant.transfer_function()
+    if uses_partial_state(scheme):
+        k1, k2 = state_matching(plant, P_m)
+        obs = partial_state_observer(plant, C_0, Lambda, "C_0", "Lambda")
+        th1, th2, th20 = obs.expand(k1)
+        res = plant_matching_residual(plant, C_0, Lambda, P_m, th1, th2, th20, k2)
+        if not res < MATCH_RTOL:
+            raise AssumptionError("C_0", f"the partial-state matching equation is not solved (relative residual "
+                                         f"{res:.1e}); the plant is too ill-conditioned for this C_0 and Lambda")
+        return PlantPart(np.r_[th1, th2, th20], k2, float(tf.k_p), k_1=k1, k_2=k2, partial=obs)
+    if uses_state_feedback(scheme):
+        k1, k2 = state_matching(plant, P_m)
+        return PlantPart(k1, k2, float(tf.k_p), k_1=k1, k_2=k2)
+    match = output_matching(tf, Lambda, P_m)
+    return PlantPart(np.r_[match.theta_1, match.theta_2, match.theta_20], match.theta_3, float(tf.k_p),
+                     matching=match)
+
+
 @memo_by_value()
 def nominal_design(scheme: str, plant: StateSpace, leader: StateSpace, P_m, Lambda=None, Lambda_e=None,
                    C_0=None, C_m0=None) -> NominalDesign:
@@ -332,57 +452,30 @@ def nominal_design(scheme: str, plant: StateSpace, leader: StateSpace, P_m, Lamb
     C_m0 : array_like, shape (n_m0, n_m), ``ps_ym0`` only
     """
     check_assumptions(scheme, plant, leader, P_m, Lambda, Lambda_e, C_0, C_m0)
-    if uses_partial_state(scheme):
-        return _partial_state_design(scheme, plant, leader, P_m, Lambda, Lambda_e, C_0, C_m0)
-    tf = plant.transfer_function()
-    n_star = tf.relative_degree
-    a1, a2 = alpha(leader, P_m, n_star)
-    obs = bet = match = k1 = k2 = None
     if is_baseline(scheme):
         # u = theta_1^T omega_1 + theta_2^T omega_2 + theta_20 y + theta_3 r (eq. (2.1)), theta_3* = 1/k_p
+        tf = plant.transfer_function()
+        a1, a2 = alpha(leader, P_m, tf.relative_degree)
         match = output_matching(tf, Lambda, P_m)
         theta = np.r_[match.theta_1, match.theta_2, match.theta_20, match.theta_3]
         return NominalDesign(scheme, theta, float(tf.k_p), a1, a2, matching=match)
+    own = plant_part(scheme, plant, P_m, Lambda, C_0)
+    a1, a2 = alpha(leader, P_m, plant.relative_degree)
+    obs = bet = obs_m = gam = None
     if uses_leader_state(scheme):
         leader_part = np.r_[a1, a2]
-    else:
+    elif uses_leader_observer(scheme) and leader.is_observable():
         obs = reduced_observer(leader, Lambda_e)
         bet = beta(a1, obs)
         leader_part = np.r_[bet[0], bet[1], bet[2], a2]
-    if uses_state_feedback(scheme):
-        k1, k2 = state_matching(plant, P_m)
-        theta = np.r_[k1, k2 * leader_part]
-    else:
-        match = output_matching(tf, Lambda, P_m)
-        theta = np.r_[match.theta_1, match.theta_2, match.theta_20, match.theta_3 * leader_part]
-    return NominalDesign(scheme, theta, float(tf.k_p), a1, a2, obs, bet, match, k1, k2)
-
-
-def _partial_state_design(scheme: str, plant: StateSpace, leader: StateSpace, P_m, Lambda, Lambda_e, C_0,
-                          C_m0) -> NominalDesign:
-    """``theta*`` of a partial-state scheme (Section 5): the observer-based state feedback ``k_1*^T x_hat + k_2* r_m``.
-
-    ``[theta_1*, theta_2*, theta_20*]`` expand ``k_1*^T x_hat`` (:mod:`refmrac_ros.core.partial_state`),
-    ``theta_3* = k_2* = 1/k_p``, and ``theta_3* r_m`` is expanded from ``x_m`` (eq. (3.4)), ``y_m``
-    (the ``beta`` form, eq. (3.27)) or ``y_m0`` (the ``gamma`` form).  Both polynomial identities are
-    checked, so a design that does not solve them is an error, never a wrong ``theta*``.
-    """
-    tf = plant.transfer_function()
-    a1, a2 = alpha(leader, P_m, tf.relative_degree)
-    k1, k2 = state_matching(plant, P_m)
-    obs = partial_state_observer(plant, C_0, Lambda, "C_0", "Lambda")
-    th1, th2, th20 = obs.expand(k1)
-    res = plant_matching_residual(plant, C_0, Lambda, P_m, th1, th2, th20, k2)
-    if not res < MATCH_RTOL:
-        raise AssumptionError("C_0", f"the partial-state matching equation is not solved (relative residual "
-                                     f"{res:.1e}); the plant is too ill-conditioned for this C_0 and Lambda")
-    obs_m = bet = gam = None
-    if uses_leader_state(scheme):
-        leader_part = np.r_[a1, a2]
     elif uses_leader_observer(scheme):
-        obs_r = reduced_observer(leader, Lambda_e)
-        bet = beta(a1, obs_r)
-        leader_part = np.r_[bet[0], bet[1], bet[2], a2]
+        # A detectable leader with a mode y_m does not show (a pole cancelled by a zero): no reduced observer, but
+        # its transfer function has a lower order and the parametrisation of r_m holds for it exactly.
+        d = leader.n - 1
+        leader_part = fit_leader_part([("um_filt", i) for i in range(d)] + [("ym_filt", i) for i in range(d)]
+                                      + [("ym", 0), ("um", 0)], leader.transfer_function(), as_poly(P_m, "P_m"),
+                                      as_poly(Lambda_e, "Lambda_e"))
+        bet = (leader_part[:d], leader_part[d:2 * d], float(leader_part[2 * d]))
     else:
         obs_m = partial_state_observer(leader, C_m0, Lambda_e, "C_m0", "Lambda_e")
         gam = obs_m.expand(a1)
@@ -390,6 +483,6 @@ def _partial_state_design(scheme: str, plant: StateSpace, leader: StateSpace, P_
         if not res < MATCH_RTOL:
             raise AssumptionError("C_m0", f"the gamma expansion of r_m does not hold (relative residual {res:.1e})")
         leader_part = np.r_[gam[0], gam[1], gam[2], a2]
-    theta = np.r_[th1, th2, th20, k2 * leader_part]
-    return NominalDesign(scheme, theta, float(tf.k_p), a1, a2, beta=bet, k_1=k1, k_2=k2, partial=obs,
-                         leader_partial=obs_m, gamma_expansion=gam)
+    theta = np.r_[own.theta, own.factor * leader_part]
+    return NominalDesign(scheme, theta, own.rho, a1, a2, obs, bet, own.matching, own.k_1, own.k_2,
+                         partial=own.partial, leader_partial=obs_m, gamma_expansion=gam)

@@ -176,12 +176,20 @@ class PlantChange:
 # Parsing of scenario descriptions
 # ---------------------------------------------------------------------------
 
-def parse_noise(desc, field: str) -> MeasurementNoise:
-    """``{std: s, seed: k}`` -> :class:`MeasurementNoise`."""
-    m = check_keys(desc, field, {"std": True, "seed": False})
-    std = number(m["std"], f"{field}.std")
-    if std < 0:
-        raise ConfigError(f"{field}.std", f"must not be negative, got {std:g}")
+def parse_noise(desc, field: str, peak=None) -> MeasurementNoise:
+    """``{std: s, seed: k}`` or ``{relative: r, seed: k}`` -> :class:`MeasurementNoise`.
+
+    ``relative``: the standard deviation is ``r`` times the peak of the leader's output over the run,
+    ``peak()`` (called only then; a study of leaders of any size can give each the same signal-to-noise).
+    """
+    m = check_keys(desc, field, {"std": False, "relative": False, "seed": False})
+    if ("std" in m) == ("relative" in m):
+        raise ConfigError(field, "give one of std (in units of the output) or relative (to max |y_m| over the run)")
+    key = "std" if "std" in m else "relative"
+    v = number(m[key], f"{field}.{key}", hi=1e6)
+    if v < 0:
+        raise ConfigError(f"{field}.{key}", f"must not be negative, got {v:g}")
+    std = v if key == "std" else v * float(peak())
     return MeasurementNoise(std, parse_seed(m.get("seed", 0), f"{field}.seed"))
 
 

@@ -137,8 +137,9 @@ M_THETA_MAX, M_RHO_MIN, M_RHO_MAX, M_SIGMA, M_SIGMA_M0, M_SIGMA_M0_RHO, M_DEADZO
 #: ``M_RHO_IMPLICIT`` 1 takes the implicit rho step; ``M_RESET`` the covariance-resetting
 #: threshold on ``psi^T P psi / psi^T P(0) psi``; ``M_FORGET`` the forgetting rate (1/s), active while
 #: ``trace P < M_PMAX``.
-#: ``M_KAPPA_MIN`` floors ``|rho|`` in the least-squares regressor ``[rho zeta; xi]``.
-M_LAW, M_KBAR, M_RHO_IMPLICIT, M_RESET, M_FORGET, M_PMAX, M_KAPPA_MIN = range(7, 14)
+#: ``M_LS_OFFSET`` the constant ``c`` of least squares' measurement variance ``(m^2 + c) / h`` (the declared noise
+#: over the relative error the law assumes, squared; 0 for clean data).
+M_LAW, M_KBAR, M_RHO_IMPLICIT, M_RESET, M_FORGET, M_PMAX, M_LS_OFFSET = range(7, 14)
 #: ``M_GAMMA_DIAGONAL`` 1 declares ``Gamma`` diagonal (the usual ``gamma I`` or a per-parameter scaling):
 #: the gradient step then skips the n_theta^2 - n_theta zero products, with the same result. 0, the
 #: default, always takes the full product.
@@ -185,6 +186,20 @@ def lti_advance_ramp(x, Phi, Gam, Gam1, u, delta, tmp):
         tmp[i] = acc
     for i in range(n):
         x[i] = tmp[i]
+
+
+@kernel(inline=False)
+def output_peak(Phi, Gam, c, x, v, tmp):
+    """``max_k |c x_k|`` of ``x_(k+1) = Phi x_k + Gam v_k`` from ``x_0 = x`` (overwritten), ``k < v.size``
+    (``tmp``: scratch of ``x``'s size).
+    """
+    peak = 0.0
+    for k in range(v.shape[0]):
+        y = abs(lti_output(x, c))
+        if y > peak:
+            peak = y
+        lti_advance(x, Phi, Gam, v[k], tmp)
+    return peak
 
 
 @kernel
@@ -663,6 +678,8 @@ def _switching_sigma(norm, sigma0, M0):
 def _adapt(theta, rho, zeta, eps, xi, m2, Gam, P, P0, gam, sgn, h, mods, work):
     """Adaptive laws (4.19)-(4.20) by forward Euler, with the optional robust modifications.
 
+    ``work``: scratch of at least ``4 (n_theta + 1)`` entries.
+
     With ``mods`` all zero every branch below is skipped and the arithmetic
     is exactly the paper's laws (the zero leakage terms add exact zeros).
     Least squares (:func:`_adapt_ls`) and the implicit steps are described in
@@ -734,15 +751,23 @@ def _step_theta(theta, dth, G, mods, scratch):
     """``theta += dth``, projected onto ``||theta|| <= theta_max`` in the metric ``G`` when set
     (``scratch``: ``n_theta`` entries the projection may overwrite).
     """
-    nt = theta.shape[0]
     tmax = mods[M_THETA_MAX]
     if tmax > 0.0:
         _project_ball(theta, dth, G, tmax, scratch)
+    _add_on_ball(theta, dth, tmax)
+
+
+@kernel
+def _add_on_ball(theta, dth, tmax):
+    """``theta += dth``, then back onto ``||theta|| <= tmax`` (the closest point) when ``tmax > 0``: the projected
+    step may leave the ball by its curvature.
+    """
+    nt = theta.shape[0]
     for i in range(nt):
         theta[i] += dth[i]
     if tmax > 0.0:
         nrm = np.sqrt(np.dot(theta, theta))
-        if nrm > tmax:  # back onto the ball: the closest point
+        if nrm > tmax:
             for i in range(nt):
                 theta[i] *= tmax / nrm
 
@@ -767,103 +792,180 @@ def _step_rho(rho, drho, sgn, mods):
 
 @kernel
 def _adapt_ls(theta, rho, zeta, eps, xi, m2, P, P0, sgn, h, mods, work):
-    """Normalised least squares on ``vartheta = [theta; rho]`` (see :mod:`refmrac_ros.core.laws`).
+    """Normalised least squares on ``beta = [rho theta; rho]`` (see :mod:`refmrac_ros.core.laws`).
 
-    ``epsilon = rho* (theta - theta*)^T zeta + (rho - rho*) xi`` is linear in
-    ``vartheta`` with regressor ``psi = [rho_bar zeta; xi]``, ``rho_bar`` the
-    estimate of ``rho* = k_p`` with ``|rho_bar| >= M_KAPPA_MIN``.  One step,
-    ``P`` of shape (n_theta + 1, n_theta + 1)::
+    ``e = phi^T beta* `` with ``phi = [-zeta; W_m[u]]`` and ``beta* = [rho* theta*; rho*]`` is the
+    error equation (4.16) written linearly (``W_m[u] = theta^T zeta - xi``), and its prediction error
+    is the paper's ``epsilon = e + rho xi = e - phi^T beta``.  One step is exact recursive least
+    squares with the measurement variance ``m^2 / h``, on the covariance held as ``P = U D U^T``
+    (Bierman's UD factors: ``P``'s diagonal holds ``D``, its strict upper triangle ``U``), so ``P``
+    stays symmetric positive definite whatever its range::
 
-        D = m^2 + h psi^T P psi
-        vartheta <- vartheta - h P psi epsilon / D
-        P <- P - h (P psi)(P psi)^T / D
+        K = P phi / (m^2 / h + phi^T P phi),   beta <- beta + K epsilon,   P <- P - K phi^T P
+
+    then ``rho = beta_rho`` is projected, in ``P``'s metric, onto ``sign[k_p] rho >= rho_min``
+    (and ``<= rho_max``), and ``theta = beta_theta / rho``.
     """
     nt = theta.shape[0]
     active, e_eff = _dead_zone(eps, m2, mods[M_DEADZONE])
     if not active:
         return
-    rbar = sgn * max(abs(rho[0]), mods[M_KAPPA_MIN])
     n1 = nt + 1
-    psi = work[:n1]
+    r = rho[0]
+    phi = work[:n1]
+    bt = work[n1:2 * n1]
+    b = work[2 * n1:3 * n1]
+    tz = 0.0
     for i in range(nt):
-        psi[i] = rbar * zeta[i]
-    psi[nt] = xi
-    pp = work[n1:2 * n1]              # P psi
+        tz += theta[i] * zeta[i]
+        phi[i] = -zeta[i]
+        bt[i] = r * theta[i]
+    phi[nt] = tz - xi                  # W_m[u]
+    bt[nt] = r
+    R = (m2 + mods[M_LS_OFFSET]) / h
+    alpha = R
+    for j in range(n1):                # Bierman's measurement update of U and D, column by column
+        f = phi[j]                     # f_j = (U^T phi)_j: column j of U, before this step changes it
+        for i in range(j):
+            f += P[i, j] * phi[i]
+        v = P[j, j] * f
+        a0 = alpha
+        alpha = a0 + v * f
+        lam = -f / a0
+        P[j, j] = P[j, j] * (a0 / alpha)
+        b[j] = v
+        for i in range(j):
+            t = P[i, j]
+            P[i, j] = t + b[i] * lam
+            b[i] = b[i] + t * v
+    g = e_eff / alpha                  # K = b / alpha, alpha = m^2/h + phi^T P phi
     for i in range(n1):
-        acc = 0.0
-        for j in range(n1):
-            acc += P[i, j] * psi[j]
-        pp[i] = acc
-    q = np.dot(psi, pp)
-    den = m2 + h * q
-    f = e_eff / den
+        bt[i] += b[i] * g
     sig, sig_rho = _sigmas(theta, rho, mods)
-    dth = work[2 * n1:2 * n1 + nt]
-    for i in range(nt):
-        acc = 0.0
-        if sig > 0.0:
-            for j in range(nt):
-                acc += P[i, j] * theta[j]
-        dth[i] = -h * (pp[i] * f + sig * acc)
-    _step_theta(theta, dth, P[:nt, :nt], mods, work[3 * n1:3 * n1 + nt])
-    _step_rho(rho, -h * (pp[nt] * f + sig_rho * P[nt, nt] * rho[0]), sgn, mods)
-    _covariance(P, P0, psi, pp, q, den, h, mods)
+    if sig > 0.0 or sig_rho > 0.0:     # leakage -h sigma P beta
+        w = work[3 * n1:4 * n1]
+        for i in range(nt):
+            w[i] = sig * bt[i]
+        w[nt] = sig_rho * bt[nt]
+        _ud_times(P, w)
+        for i in range(n1):
+            bt[i] -= h * w[i]
+    _project_rho_ud(P, bt, sgn, mods)
+    rn = bt[nt]
+    tmax = mods[M_THETA_MAX]
+    if tmax > 0.0:                     # the ball ||theta|| <= theta_max, in the metric of beta_theta's covariance
+        dth = bt[:nt]
+        for i in range(nt):
+            dth[i] = bt[i] / rn - theta[i]
+        out = _outward(theta, dth, tmax)
+        if out > 0.0:
+            gt = work[3 * n1:4 * n1]
+            for i in range(nt):
+                gt[i] = theta[i]
+            gt[nt] = 0.0
+            _ud_times(P, gt)
+            _remove_outward(theta, dth, gt[:nt], out)
+        _add_on_ball(theta, dth, tmax)
+    else:
+        for i in range(nt):
+            theta[i] = bt[i] / rn
+    rho[0] = rn
+    _covariance_ud(P, P0, phi, alpha - R, h, mods)
 
 
 @kernel
-def _covariance(P, P0, psi, pp, q, den, h, mods):
-    """``P <- P - h (P psi)(P psi)^T / (m^2 + h psi^T P psi)``, then forgetting and resetting.
+def _ud_times(P, w):
+    """``w <- U D U^T w`` in place, for the UD factors held in ``P``."""
+    n1 = P.shape[0]
+    for j in range(n1 - 1, -1, -1):    # w <- D U^T w, from the last entry (each reads the entries before it)
+        acc = w[j]
+        for i in range(j):
+            acc += P[i, j] * w[i]
+        w[j] = P[j, j] * acc
+    for i in range(n1):                # w <- U w, from the first entry (each reads the entries after it)
+        acc = w[i]
+        for j in range(i + 1, n1):
+            acc += P[i, j] * w[j]
+        w[i] = acc
 
-    ``pp = P psi`` and ``q = psi^T P psi`` before the step, ``den`` the
-    denominator.  The matrix-inversion-lemma form keeps ``P`` positive
-    definite for any step, and it is written exactly symmetric.  Resetting
-    fires when the gain along the current regressor has fallen below
-    ``M_RESET`` times its value under ``P(0)``: directions the input never
-    excites keep ``P(0)``, so a test on ``lambda_min(P)`` would never fire.
-    A non-finite or non-positive diagonal (rounding with a huge ``P``) also
-    resets.
+
+@kernel
+def _project_rho_ud(P, bt, sgn, mods):
+    """Project ``rho = bt[-1]`` onto ``rho_min <= sign[k_p] rho <= rho_max`` in ``P``'s metric.
+
+    ``P e_rho = d_rho U[:, rho]`` and ``P_rho,rho = d_rho`` (``rho`` is the last parameter), so the
+    projection ``beta <- beta - P e_rho (rho - rho_b) / P_rho,rho`` moves along ``U``'s last column.
     """
     n1 = P.shape[0]
-    k = h / den
-    for i in range(n1):
-        for j in range(i, n1):
-            P[i, j] -= (pp[i] * pp[j]) * k
-            P[j, i] = P[i, j]        # exactly symmetric, whatever the rounding
+    last = n1 - 1
+    rmin = mods[M_RHO_MIN]
+    rmax = mods[M_RHO_MAX]
+    r = sgn * bt[last]
+    target = 0.0
+    if rmin > 0.0 and r < rmin:
+        target = sgn * rmin
+    elif rmax > 0.0 and r > rmax:
+        target = sgn * rmax
+    else:
+        return
+    d = bt[last] - target
+    for i in range(last):
+        bt[i] -= P[i, last] * d
+    bt[last] = target
+
+
+@kernel
+def _covariance_ud(P, P0, phi, q0, h, mods):
+    """Forgetting and resetting of the UD factors held in ``P``.
+
+    Forgetting multiplies ``D`` by ``1 + h beta`` while ``trace P < M_PMAX``.  Resetting (to the factors
+    of ``P(0)``) fires when the gain along the current regressor, ``phi^T P phi`` before the step
+    (``q0``), has fallen below ``M_RESET`` times its value under ``P(0)``: directions the input never
+    excites keep ``P(0)``, so a test on ``lambda_min(P)`` would never fire.  A ``D`` entry that is not
+    positive and finite also resets.
+    """
+    n1 = P.shape[0]
     beta = mods[M_FORGET]
     if beta > 0.0:
         tr = 0.0
-        for i in range(n1):
-            tr += P[i, i]
+        for j in range(n1):
+            col = 1.0
+            for i in range(j):
+                col += P[i, j] * P[i, j]
+            tr += col * P[j, j]
         if tr < mods[M_PMAX]:
-            for i in range(n1):
-                for j in range(n1):
-                    P[i, j] *= 1.0 + h * beta
+            for j in range(n1):
+                P[j, j] *= 1.0 + h * beta
     reset = mods[M_RESET]
+    fire = False
     if reset > 0.0:
-        if q < reset * _quad(P0, psi):
-            _copy2(P, P0)
-            return
+        q00 = 0.0
+        for j in range(n1):            # phi^T P(0) phi = sum_j d_j (U^T phi)_j^2 with P(0)'s factors
+            f = phi[j]
+            for i in range(j):
+                f += P0[i, j] * phi[i]
+            q00 += P0[j, j] * f * f
+        fire = q0 < reset * q00
     for i in range(n1):
         if not (P[i, i] > 0.0 and P[i, i] < np.inf):
-            _copy2(P, P0)
-            return
+            fire = True
+    if fire:
+        _reset_ud(P, P0)
 
 
 @kernel
-def _copy2(dst, src):
-    """``dst[:, :] = src`` as a loop (a slice assignment needs numba's runtime for its overlap check)."""
-    for i in range(dst.shape[0]):
-        for j in range(dst.shape[1]):
-            dst[i, j] = src[i, j]
+def _reset_ud(P, P0):
+    """``P <- P(0)``: its UD factors (a loop: a slice assignment needs numba's runtime for its overlap check)."""
+    for i in range(P.shape[0]):
+        for j in range(P.shape[1]):
+            P[i, j] = P0[i, j]
 
 
 @kernel
 def _project_ball(theta, dth, Gam, tmax, gt):
-    """Remove from ``dth`` its part leaving ``||theta|| <= tmax`` (gradient projection)."""
+    """Remove from ``dth`` its part leaving ``||theta|| <= tmax`` (gradient projection in the metric ``Gam``)."""
     nt = theta.shape[0]
-    if np.sqrt(np.dot(theta, theta)) < tmax * (1.0 - 1e-12):
-        return
-    out = np.dot(theta, dth)          # theta^T Gamma tau (dth = h Gamma tau)
+    out = _outward(theta, dth, tmax)
     if out <= 0.0:
         return
     for i in range(nt):
@@ -871,6 +973,26 @@ def _project_ball(theta, dth, Gam, tmax, gt):
         for j in range(nt):
             acc += Gam[i, j] * theta[j]
         gt[i] = acc
-    tgt = np.dot(theta, gt)           # theta^T Gamma theta > 0
+    _remove_outward(theta, dth, gt, out)
+
+
+@kernel
+def _outward(theta, dth, tmax):
+    """``theta^T dth`` when ``theta`` is on the ball ``||theta|| = tmax`` and ``dth`` points out of it, else 0."""
+    if np.sqrt(np.dot(theta, theta)) < tmax * (1.0 - 1e-12):
+        return 0.0
+    out = np.dot(theta, dth)          # theta^T Gamma tau (dth = h Gamma tau)
+    return out if out > 0.0 else 0.0
+
+
+@kernel
+def _remove_outward(theta, dth, gt, out):
+    """``dth -= gt out / (theta^T gt)``, ``gt = G theta`` in the projection's metric ``G``."""
+    nt = theta.shape[0]
+    tgt = 0.0
+    for i in range(nt):
+        tgt += theta[i] * gt[i]       # theta^T G theta > 0
     for i in range(nt):
         dth[i] -= gt[i] * out / tgt
+
+

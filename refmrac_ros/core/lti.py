@@ -119,6 +119,20 @@ class TransferFunction:
         return complex(self.k_p * np.polyval(self.Z, s) / np.polyval(self.P, s))
 
 
+def transfer_function_of(num, den, name: str = "model") -> TransferFunction:
+    """``G(s) = num(s)/den(s)`` (coefficients, highest power first) as a strictly proper :class:`TransferFunction`."""
+    num = as_poly(num, f"{name}.num")
+    den = as_poly(den, f"{name}.den")
+    if not np.any(num):
+        raise ConfigError(f"{name}.num", "must not be zero (the model would have no input)")
+    if len(den) < 2:
+        raise DimensionError(f"{name}.den", "must have degree 1 or more")
+    if len(num) >= len(den):
+        raise DimensionError(f"{name}.num", f"must have a degree below the denominator's {len(den) - 1} "
+                                            f"(a strictly proper model), got {len(num) - 1}")
+    return TransferFunction(float(num[0] / den[0]), num / num[0], den / den[0])
+
+
 @dataclass(frozen=True)
 class StateSpace:
     """Single-input single-output LTI model ``(A, b, c)``.
@@ -207,6 +221,15 @@ class StateSpace:
     def is_observable(self) -> bool:
         """True when ``(A, c)`` is observable."""
         return _full_rank(self.observability())
+
+    def is_detectable(self) -> bool:
+        """True when every mode of ``A`` that ``c`` does not see is stable (the PBH test on the modes with
+        ``Re(lambda) >= 0``): a hidden stable mode leaves ``c (sI - A)^-1 b`` a model of lower order.
+        """
+        for lam in np.linalg.eigvals(self.A):
+            if lam.real >= 0 and not _full_rank(np.vstack([lam * np.eye(self.n) - self.A, self.c[None, :]])):
+                return False
+        return True
 
     def discretize(self, h: float) -> tuple[np.ndarray, np.ndarray]:
         """Exact zero-order-hold discretisation: ``x+ = Phi x + Gamma u``."""

@@ -20,6 +20,25 @@ def random_stable_roots(rng: np.random.Generator, k: int, lo: float = 0.3, hi: f
     return roots
 
 
+def damped_roots(rng: np.random.Generator, k: int, damping: tuple[float, float],
+                 frequency: tuple[float, float]) -> list:
+    """``k`` roots in complex pairs ``-zeta w_n +- j w_n sqrt(1 - zeta^2)`` (one real root ``-w_n`` when ``k`` is odd).
+
+    ``zeta`` uniform in ``damping`` (within ``[0, 1]``), ``w_n`` uniform in ``frequency`` (rad/s): lightly damped
+    pairs, as an aircraft's short-period and phugoid modes are.
+    """
+    roots: list = []
+    while len(roots) < k:
+        w = rng.uniform(*frequency)
+        if k - len(roots) >= 2:
+            z = rng.uniform(*damping)
+            im = w * np.sqrt(max(1.0 - z * z, 0.0))
+            roots += [complex(-z * w, im), complex(-z * w, -im)] if im > 0 else [-w, -w]
+        else:
+            roots.append(-w)
+    return roots
+
+
 def random_model(rng: np.random.Generator, n: int, rel_deg: int, stable_zeros: bool = True,
                  stable_poles: bool = True, gain: float | None = None) -> StateSpace:
     """A random model of order ``n`` and relative degree ``rel_deg``.

@@ -12,7 +12,7 @@ import numpy as np
 
 from refmrac_ros.core import kernels
 from refmrac_ros.core.disturbance import InputDisturbance, MeasurementNoise
-from refmrac_ros.core.lti import U_HOLDS, StateSpace, ramp
+from refmrac_ros.core.lti import U_HOLDS, StateSpace, ramp, zoh
 from refmrac_ros.core.reference import Reference
 from refmrac_ros.errors import DimensionError
 from refmrac_ros.validators import choice
@@ -214,3 +214,12 @@ def _sensors(C, n: int, name: str) -> np.ndarray:
     if C.ndim != 2 or C.shape[1] != n:
         raise DimensionError(name, f"must have n = {n} columns, got shape {C.shape}")
     return C
+
+
+def leader_peak(model: StateSpace, k_1m, reference: Reference, x0, h: float, steps: int) -> float:
+    """``max_k |y_m(t_k)|`` over ``steps`` samples of the leader with its loop, without noise (the run's samples)."""
+    Phi, Gam = zoh(model.A, model.b.reshape(-1, 1), h)
+    k = np.asarray(k_1m, dtype=float).reshape(-1)
+    v = np.asarray(reference(np.arange(steps) * h), dtype=float).reshape(-1)
+    return float(kernels.output_peak(np.ascontiguousarray(Phi + Gam @ k[None, :]), np.ascontiguousarray(Gam[:, 0]),
+                                     np.ascontiguousarray(model.c), np.array(x0, dtype=float), v, np.empty(model.n)))

@@ -30,6 +30,8 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import JointState
 
 from refmrac_ros.core import kernels
+from refmrac_ros.core.controller import DEFAULT_DESIGN
+from refmrac_ros.core.laws import DEFAULT_LAW
 from refmrac_ros.core.supervisor import SupervisedController
 from refmrac_ros.names import u_channels
 from refmrac_ros.params import build_controller, controller_node_settings, namespace_of
@@ -69,12 +71,18 @@ class ControllerNode(SampleNode):
         "theta0": (list, "theta(0), n_theta doubles"),
         "rho0": (float, "rho(0), with the sign of k_p"),
         "hold": ("foh", "hold of sampled signals in the filters: foh | zoh (continuous design)"),
-        "design": ("continuous", "continuous (the paper's design) | sampled (hold-compensated, docs/sampled_design.md)"),
+        "design": (DEFAULT_DESIGN, "sampled (hold-compensated, docs/sampled_design.md) | continuous (the paper's design)"),
         "u_hold": ("zoh", "hold on u: zoh | ramp (design: sampled; u_slope is published with u, and the follower "
                           "must have u_hold: ramp too)"),
-        "law": ("gradient", "adaptive law: gradient (the paper's) | least_squares (docs/adaptive_laws.md)"),
-        "P0_scale": (0.0, "least_squares: P(0) = P0_scale diag(theta0^2, rho0^2); 0 = use P0"),
-        "P0": ([0.0], "least_squares: P(0) = diag(P0), n_theta + 1 doubles (theta, then rho)"),
+        "law": (DEFAULT_LAW, "adaptive law: least_squares | gradient (the paper's) (docs/adaptive_laws.md)"),
+        "P0_scale": (0.0, "least_squares: P(0) of [rho theta; rho] = P0_scale diag((rho0 theta0)^2 of the follower's "
+                          "entries, rho0^2, (leader_factor r)^2 of the leader's); 0 = P0, or with P0 = [0.0] "
+                          "the default prior at this rate"),
+        "leader_factor": (0.0, "least_squares: prior of the leader's entries, in r = the RMS size of the follower's "
+                               "(rho0 theta0); 0 = each entry its own size"),
+        "P0": ([0.0], "least_squares: P(0) = diag(P0), n_theta + 1 doubles (rho theta, then rho)"),
+        "noise_offset": (0.0, "least_squares: c of the measurement variance (m^2 + c)/h: (noise / 3e-7)^2 for sensor "
+                              "noise of that standard deviation; 0 = clean data"),
         "reset": (0.0, "least_squares: reset P to P(0) when zeta^T P zeta < reset zeta^T P(0) zeta; 0 = never"),
         "forgetting": (0.0, "least_squares: forgetting rate (1/s) while trace P < P_max_factor trace P(0); 0 = off"),
         "P_max_factor": (1.0, "least_squares: bound on trace P relative to trace P(0), for the forgetting"),
@@ -89,7 +97,7 @@ class ControllerNode(SampleNode):
         "diff_tau": (0.0, "of_mrac only: time constant (s) of the differentiator P_m(s)/(tau s + 1)^n* of y_m"),
         # Robust modifications of the adaptive law (refmrac_ros.core.robust); 0 = off.
         "theta_max": (0.0, "projection: ||theta|| <= theta_max; 0 = off"),
-        "rho_min": (0.0, "projection: sign(k_p) rho >= rho_min > 0; 0 = off"),
+        "rho_min": (0.0, "projection: sign(k_p) rho >= rho_min > 0; 0 = |rho0| / 10"),
         "rho_max": (0.0, "projection: sign(k_p) rho <= rho_max; 0 = off"),
         "sigma0": (0.0, "switching sigma-modification: leakage rate (1/s); 0 = off"),
         "M0": (0.0, "switching sigma: threshold on ||theta||"),

@@ -19,7 +19,7 @@ import scipy.linalg
 
 from refmrac_ros.config import scenario_from_dict
 from refmrac_ros.core.lti import poly_from_roots
-from refmrac_ros.core.random_models import random_stable_roots
+from refmrac_ros.core.random_models import damped_roots, random_stable_roots
 from refmrac_ros.core.simulate import SimResult, simulate
 from refmrac_ros.errors import RefmracError
 from refmrac_ros.report.metrics import tracking_metrics
@@ -74,7 +74,8 @@ def _random_leader(rng: np.random.Generator, args: dict, raw: dict, base_lambda_
     values = {"v.leader.order": n, "v.leader.relative_degree": rd}
     p_lo, p_hi = args["poles"]
     z_lo, z_hi = args["zeros"]
-    poles = random_stable_roots(rng, n, lo=-p_hi, hi=-p_lo)
+    poles = random_stable_roots(rng, n, lo=-p_hi, hi=-p_lo) if "damping" not in args else \
+        damped_roots(rng, n, args["damping"], (-p_hi, -p_lo))
     zeros = random_stable_roots(rng, n - rd, lo=-z_hi, hi=-z_lo)
     g_lo, g_hi = args["gain"]
     gain = float(rng.choice([-1.0, 1.0]) * rng.uniform(g_lo, g_hi))
@@ -92,6 +93,8 @@ def _random_leader(rng: np.random.Generator, args: dict, raw: dict, base_lambda_
     A, (scale, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
     b, c = b / scale, c * scale
     values["v.leader.slowest_pole"] = float(max(np.real(poles)))
+    if "damping" in args:
+        values["v.leader.least_damping"] = float(min(-np.real(p) / abs(p) for p in poles))
     ld = raw["leader"]
     for key in ("model", "A", "b", "c", "x0"):
         ld.pop(key, None)
@@ -168,9 +171,12 @@ def _relative(spec: SweepSpec, raw: dict, v: Variation, rng: np.random.Generator
         return f
 
     current, _ = _get(raw, v.path)
-    if isinstance(current, dict):                       # theta0: {nominal_scale: s}: a scale per entry
-        s = float(current.get("nominal_scale", 1.0)) if not isinstance(current.get("nominal_scale"), list) else 1.0
-        set_path(raw, v.path, {"nominal_scale": [s * factor() for _ in range(spec.base.theta0.size)]})
+    if isinstance(current, dict):      # theta0: {nominal_scale: s} or {nominal_of: ..., scale: s}: a scale per entry
+        key = "scale" if "nominal_of" in current else "nominal_scale"
+        s = float(current.get(key, 1.0)) if not isinstance(current.get(key), list) else 1.0
+        scales = [s * factor() for _ in range(spec.base.theta0.size)]
+        set_path(raw, v.path, {"nominal_of": current["nominal_of"], "scale": scales} if key == "scale"
+                 else {"nominal_scale": scales})
     else:
         set_path(raw, v.path, _perturbed(current, factor))
     return magnitude if v.args[0] == "log_uniform" else worst[0]  # type: ignore[index]

@@ -203,7 +203,7 @@ def _variation(path: str, desc, base_raw: dict) -> Variation:
         if path != "leader":
             raise ConfigError(where, "random models are drawn for the leader only (vary: leader: {random: ...})")
         args = check_keys(arg, where, {"order": True, "relative_degree": False, "poles": False, "zeros": False,
-                                       "gain": False})
+                                       "gain": False, "damping": False})
         out = {"order": _int_pair(args["order"], f"{where}.order", 1, 12)}
         out["relative_degree"] = _int_pair(args.get("relative_degree", [1, 12]), f"{where}.relative_degree", 1, 12)
         for key, default in (("poles", [-3.0, -0.3]), ("zeros", [-3.0, -0.3])):
@@ -212,6 +212,11 @@ def _variation(path: str, desc, base_raw: dict) -> Variation:
                 raise ConfigError(f"{where}.{key}", f"must lie in the left half plane (high below 0), got {hi:g}")
             out[key] = (lo, hi)
         out["gain"] = _pair(args.get("gain", [0.2, 5.0]), f"{where}.gain", positive=True)
+        if "damping" in args:          # poles in complex pairs of this damping, natural frequencies in the poles' range
+            lo, hi = _pair(args["damping"], f"{where}.damping", positive=True)
+            if hi > 1.0:
+                raise ConfigError(f"{where}.damping", f"must lie in (0, 1] (a pair of complex poles), got {hi:g}")
+            out["damping"] = (lo, hi)
         return Variation(path, kind, out)
     if not exists and not _addable(base_raw, path):
         raise ConfigError(f"vary.{path}", "no such field in the base scenario")

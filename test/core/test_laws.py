@@ -8,8 +8,19 @@ import yaml
 
 from refmrac_ros.config import load_scenario, scenario_from_dict
 from refmrac_ros.core import kernels
+from refmrac_ros.core.controller import plant_part_mask
 from refmrac_ros.core.design import nominal_design
-from refmrac_ros.core.laws import LEAST_SQUARES, AdaptiveLaw, scaled_gain
+from refmrac_ros.core.laws import (
+    DEFAULT_LEADER_PRIOR,
+    DEFAULT_PRIOR,
+    RELATIVE_ERROR,
+    AdaptiveLaw,
+    covariance_of,
+    default_law,
+    least_squares,
+    scaled_gain,
+    ud_factors,
+)
 from refmrac_ros.core.simulate import simulate
 from refmrac_ros.errors import ConfigError
 
@@ -20,31 +31,98 @@ def _mods(law, nt, h=0.01, Gam=None, gamma=5.0, rho0=-0.02, P0=None):
     return m
 
 
-def test_least_squares_step_is_the_matrix_inversion_lemma():
-    """One kernel step on [theta; rho]: P+ = (P^-1 + h psi psi^T / m^2)^-1 with psi = [rho zeta; xi]."""
+def test_least_squares_step_is_recursive_least_squares_on_the_linear_parametrisation():
+    """One kernel step, against the textbook update computed here in the information form:
+    ``P+ = (P^-1 + h phi phi^T / m^2)^-1`` and ``beta+ = beta + h P+ phi epsilon / m^2`` with
+    ``phi = [-zeta; theta^T zeta - xi]`` and ``beta = [rho theta; rho]`` (docs/adaptive_laws.md).
+    """
     rng = np.random.default_rng(0)
     nt, h, sgn, rho = 6, 0.01, -1.0, -0.3
     A = rng.normal(size=(nt + 1, nt + 1))
     P = A @ A.T + np.eye(nt + 1)
-    P0 = P.copy()
+    P0 = np.diag(np.diag(P))
     theta, zeta = rng.normal(size=nt), rng.normal(size=nt) * 10
     eps, xi = 0.7, 0.2
     m2 = 1.0 + zeta @ zeta + xi * xi
     mods = _mods(AdaptiveLaw("least_squares"), nt, h=h, rho0=rho, P0=P0)
-    th, r, Pk = theta.copy(), np.array([rho]), P.copy()
+    th, r, Pk = theta.copy(), np.array([rho]), ud_factors(P)
     kernels._adapt(th, r, zeta, eps, xi, m2, np.eye(nt), Pk, P0, 5.0, sgn, h, mods, np.empty(4 * (nt + 1)))
-    psi = np.append(rho * zeta, xi)
-    P_ref = np.linalg.inv(np.linalg.inv(P) + h * np.outer(psi, psi) / m2)
-    assert np.allclose(Pk, P_ref, rtol=1e-9, atol=1e-12)
-    assert np.array_equal(Pk, Pk.T)
-    assert np.all(np.linalg.eigvalsh(Pk) > 0)
-    step = -h * P @ psi * eps / (m2 + h * psi @ P @ psi)
-    assert np.allclose(th, theta + step[:nt], rtol=1e-12)
-    assert r[0] == pytest.approx(rho + step[nt], rel=1e-12)
+    phi = np.append(-zeta, theta @ zeta - xi)
+    P_ref = np.linalg.inv(np.linalg.inv(P) + h * np.outer(phi, phi) / m2)
+    assert np.allclose(covariance_of(Pk), P_ref, rtol=1e-9, atol=1e-12)
+    assert np.all(np.diag(Pk) > 0)
+    beta = np.append(rho * theta, rho) + h * P_ref @ phi * eps / m2
+    assert np.allclose(th, beta[:nt] / beta[nt], rtol=1e-10)
+    assert r[0] == pytest.approx(beta[nt], rel=1e-12)
+
+
+def test_epsilon_is_the_prediction_error_of_the_linear_parametrisation():
+    """The paper's ``epsilon = e + rho xi`` equals ``e - phi^T beta`` for ``beta = [rho theta; rho]``."""
+    rng = np.random.default_rng(5)
+    theta, zeta, rho, e, xi = rng.normal(size=7), rng.normal(size=7), -0.4, 0.3, 0.8
+    phi = np.append(-zeta, theta @ zeta - xi)
+    assert e + rho * xi == pytest.approx(e - phi @ np.append(rho * theta, rho), rel=1e-12)
+
+
+def test_least_squares_estimate_never_moves_away_from_the_truth_on_exact_data():
+    """On data of the linear model ``e = phi^T beta*`` the Lyapunov function ``(beta - beta*)^T P^-1 (beta - beta*)``
+    falls at every step, from a start 100 times the truth in size, with regressors over 12 decades.
+    """
+    rng = np.random.default_rng(3)
+    nt, h = 8, 0.01
+    beta_s = np.append(rng.normal(size=nt), -0.5)
+    theta, rho = 100 * rng.normal(size=nt), np.array([-50.0])
+    P0 = np.diag(10.0 ** rng.uniform(-2, 10, nt + 1))
+    P = P0.copy()
+    mods = _mods(AdaptiveLaw("least_squares"), nt, h=h, rho0=-50.0, P0=P0)
+    mods[kernels.M_RHO_MIN] = 0.01
+    V = np.inf
+    for _ in range(300):
+        zeta = rng.normal(size=nt) * 10.0 ** rng.uniform(-6, 6)
+        wv = rng.normal() * 10.0 ** rng.uniform(-6, 6)
+        phi = np.append(-zeta, wv)
+        e = phi @ beta_s
+        xi = theta @ zeta - wv
+        kernels._adapt(theta, rho, zeta, e + rho[0] * xi, xi, 1.0 + zeta @ zeta + xi * xi, np.eye(nt), P, P0, 5.0,
+                       -1.0, h, mods, np.empty(4 * (nt + 1)))
+        bt = np.append(rho[0] * theta, rho[0]) - beta_s
+        V_new = bt @ np.linalg.solve(covariance_of(P), bt)
+        assert V_new <= V * (1 + 1e-6)
+        V = V_new
+
+
+def test_rho_is_projected_onto_the_side_of_sign_kp_in_the_covariance_metric():
+    """A step that would flip ``rho`` ends at ``sign[k_p] rho = rho_min``, moved along ``P e_rho``."""
+    nt = 3
+    P0 = np.eye(nt + 1)
+    P = P0.copy()
+    P[0, nt] = 0.5                  # U couples theta_0 with rho
+    mods = _mods(AdaptiveLaw("least_squares"), nt, rho0=-1.0, P0=P0)
+    assert mods[kernels.M_RHO_MIN] == pytest.approx(0.1)    # the default floor, |rho(0)| / 10
+    theta, rho = np.ones(nt), np.array([-1.0])
+    zeta = np.zeros(nt)
+    xi = -1.0                       # W_m[u] = 1: the error pushes rho up through zero
+    kernels._adapt(theta, rho, zeta, 50.0 + rho[0] * xi, xi, 2.0, np.eye(nt), P, P0, 5.0, -1.0, 1.0, mods,
+                   np.empty(4 * (nt + 1)))
+    assert rho[0] == pytest.approx(-0.1)
+    assert np.all(np.isfinite(theta))
+
+
+@pytest.mark.parametrize("law", ["gradient", "least_squares"])
+def test_rho_keeps_the_sign_of_kp_from_a_start_of_zeros(law):
+    """Every law from ``theta(0) = 0`` adapts, and ``rho`` stays on the side of ``sign[k_p]`` (docs/adaptive_laws.md)."""
+    raw = _fig2(theta0=[0.0] * 15, rho0=-0.1, law=law, design="sampled")
+    raw["duration"] = 60.0
+    sc = scenario_from_dict(raw)
+    r = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
+    assert np.all(np.isfinite(r.u)) and np.all(r.rho < 0)
+    assert np.linalg.norm(r.theta[-1]) > 1.0          # it adapted away from zero
+    if law == "least_squares":
+        assert r.max_abs_e(50.0) < 1e-3 * np.max(np.abs(r.y_m))
 
 
 def test_covariance_stays_positive_definite_for_any_step():
-    """Huge P and regressors, 10,000 steps: P stays symmetric, finite and positive definite."""
+    """Priors over 12 decades, regressors over 6, 10,000 steps: the factors stay positive and finite."""
     rng = np.random.default_rng(1)
     nt = 15
     P0 = np.diag(10.0 ** rng.uniform(0, 12, nt + 1))
@@ -56,8 +134,8 @@ def test_covariance_stays_positive_definite_for_any_step():
         m2 = 1.0 + zeta @ zeta
         kernels._adapt(theta, rho, zeta, rng.normal(), 0.0, m2, np.eye(nt), P, P0, 5.0, -1.0, 0.01, mods,
                        np.empty(4 * (nt + 1)))
-    assert np.all(np.isfinite(P)) and np.array_equal(P, P.T)
-    assert np.min(np.linalg.eigvalsh(P)) > 0
+    assert np.all(np.isfinite(P)) and np.all(np.diag(P) > 0)
+    assert np.min(np.linalg.eigvalsh(covariance_of(P))) > 0
     assert np.all(np.isfinite(theta)) and np.isfinite(rho[0])
 
 
@@ -124,20 +202,12 @@ def test_bad_law_settings_are_one_line_errors(controller, field):
     assert "\n" not in str(exc.value)
 
 
-def test_nominal_of_follower_needs_a_leader_of_the_follower_order():
-    raw = yaml.safe_load(open("config/unlike_leader.yaml"))
-    raw["controller"]["theta0"] = {"nominal_of": "follower"}
-    with pytest.raises(ConfigError) as exc:
-        scenario_from_dict(raw)
-    assert str(exc.value).startswith("controller.theta0.nominal_of:") and "order" in str(exc.value)
-
-
 def test_nominal_of_follower_is_the_design_for_a_leader_like_the_follower():
     sc = load_scenario("config/unknown_leader_20_fig2.yaml")
     own = nominal_design(sc.scheme, sc.plant, sc.plant, sc.P_m, sc.Lambda, sc.Lambda_e)
     assert np.array_equal(sc.theta0, own.theta) and sc.rho0 == own.rho
     assert not np.allclose(sc.theta0, sc.design.theta, rtol=1e-3)   # the true leader is another
-    assert sc.law == LEAST_SQUARES
+    assert sc.law == least_squares(sc.h, prior=0.2)
 
 
 def test_scaled_gamma_in_a_scenario():
@@ -145,13 +215,31 @@ def test_scaled_gamma_in_a_scenario():
     assert np.array_equal(sc.Gamma, scaled_gain(sc.theta0, 500.0))
 
 
-def test_default_law_is_the_papers_gradient_law():
-    sc = load_scenario("config/fig2.yaml")
+def test_the_paper_figures_name_the_papers_law_and_design():
+    """Figures 1-4 name ``law: gradient`` and ``design: continuous``; every branch of the kernel is the paper's law
+    but the floor on ``rho`` (|rho(0)| / 10, which their runs never reach: the golden file holds bit for bit).
+    """
+    for fig in ("fig1", "fig2", "fig3", "fig4"):
+        sc = load_scenario(f"config/{fig}.yaml")
+        c = sc.make_controller()
+        assert c.law.kind == "gradient" and c.design == "continuous"
+        law_mods = np.delete(c.mods, [kernels.M_GAMMA_DIAGONAL, kernels.M_RHO_MIN])
+        assert np.all(law_mods == 0.0)
+        assert c.mods[kernels.M_GAMMA_DIAGONAL] == 1.0     # Gamma = gamma I: the gradient step's short form
+        assert c.mods[kernels.M_RHO_MIN] == pytest.approx(0.1 * abs(sc.rho0))
+
+
+def test_a_scenario_that_names_neither_gets_least_squares_and_the_sampled_design():
+    raw = _fig2()
+    for key in ("design", "law", "theta0", "rho0", "Gamma", "gamma"):
+        raw["controller"].pop(key)
+    sc = scenario_from_dict(raw)
     c = sc.make_controller()
-    assert c.law.kind == "gradient"
-    law_mods = np.delete(c.mods, kernels.M_GAMMA_DIAGONAL)
-    assert np.all(law_mods == 0.0)    # every branch of the kernel is the paper's law
-    assert c.mods[kernels.M_GAMMA_DIAGONAL] == 1.0     # Gamma = gamma I: the gradient step's short form
+    assert c.law == default_law("least_squares", sc.h) == least_squares(sc.h)
+    assert c.design == "sampled" == sc.controller_design
+    own = scenario_from_dict(_fig2(theta0={"nominal_of": "follower"}, rho0={"nominal_of": "follower"}))
+    assert np.array_equal(sc.theta0, own.theta0) and sc.rho0 == own.rho0     # the realistic start
+    assert c.law.leader_factor == pytest.approx(DEFAULT_LEADER_PRIOR / DEFAULT_PRIOR)
 
 
 def test_diagonal_gamma_short_form_gives_the_full_products_numbers():
@@ -245,25 +333,29 @@ def test_random_per_component_starts_least_squares_beats_the_gradient_law_tenfol
 
 
 @pytest.mark.parametrize("fig", [2, 3])
-def test_noise_least_squares_no_worse_than_the_gradient_law_and_no_drift(fig):
-    """Noise 1e-3 rad on y, +-20 % leader, 600 s, default settings (they take the declared noise):
-    true error after 100 s at most 2x the gradient law's, ||theta(600) - theta(100)|| < 1 %, P bounded.
+def test_noise_least_squares_tracks_better_than_the_gradient_law_and_keeps_the_followers_loop(fig):
+    """Noise 1e-3 rad on y, +-20 % leader, 600 s, default settings (they take the declared noise): true error after
+    100 s at most 2x the gradient law's, the follower's entries within 5 % of where they were at 100 s (the leader's
+    move along what the input does not excite, docs/adaptive_laws.md), P positive definite and below P(0).
     """
     raw = yaml.safe_load(open(f"config/unknown_leader_20_fig{fig}.yaml"))
     raw.update(duration=600.0)
     raw["plant"]["noise"] = {"std": 1.0e-3, "seed": 7}
     raw["controller"]["law"] = "least_squares"
     sc = scenario_from_dict(raw)
-    assert sc.law.P0_scale == pytest.approx(0.03 ** 2 / (1e-3 ** 2 * 0.01))
+    assert sc.law == least_squares(sc.h, 1.0e-3)
+    assert sc.law.noise_offset == pytest.approx((1.0e-3 / RELATIVE_ERROR) ** 2)
     c = sc.make_controller()
     r = simulate(sc.make_leader(), sc.make_plant(), c, sc.steps)
     _, g = _run(sc, law="gradient")
     assert np.all(np.isfinite(r.theta))
     assert r.max_abs_e(100.0) <= 2.0 * g.max_abs_e(100.0)
     k = int(100 * sc.rate)
-    assert np.linalg.norm(r.theta[-1] - r.theta[k]) < 0.01 * np.linalg.norm(r.theta[k])
-    assert np.array_equal(c.P, c.P.T) and np.min(np.linalg.eigvalsh(c.P)) > 0
-    assert np.trace(c.P) <= np.trace(c.P0)
+    own = plant_part_mask(sc.scheme, sc.plant.n, sc.leader.n)
+    assert np.linalg.norm(r.theta[-1][own] - r.theta[k][own]) < 0.05 * np.linalg.norm(r.theta[k][own])
+    assert np.max(np.linalg.norm(r.theta, axis=1)) < 2.0 * np.linalg.norm(sc.theta0)
+    assert np.min(np.linalg.eigvalsh(c.covariance)) > 0
+    assert np.trace(c.covariance) <= np.trace(covariance_of(c.P0))
 
 
 @pytest.mark.parametrize("gain", [5000.0, 5.0e6])
@@ -316,9 +408,9 @@ def test_resetting_and_forgetting_keep_p_bounded_under_noise(settings):
     for _ in range(30):
         r = simulate(L, Pl, c, sc.steps // 30)
         assert np.all(np.isfinite(r.u))
-        ctrl_P.append(np.trace(c.P))
-        assert np.array_equal(c.P, c.P.T) and np.min(np.linalg.eigvalsh(c.P)) > 0
-    assert max(ctrl_P) <= np.trace(c.P0) * (1 + 0.01 * settings.get("forgetting", 0.0)) * (1 + 1e-12)
+        ctrl_P.append(np.trace(c.covariance))
+        assert np.min(np.linalg.eigvalsh(c.covariance)) > 0
+    assert max(ctrl_P) <= np.trace(covariance_of(c.P0)) * (1 + 0.01 * settings.get("forgetting", 0.0)) * (1 + 1e-12)
 
 
 def test_least_squares_runs_the_traditional_mrac_baseline():

@@ -19,7 +19,7 @@ from refmrac_ros.bench.sampled import SINE, TWO_SINES, UNLIKE, controller, held_
 from refmrac_ros.config import formation_from_dict, scenario_from_dict
 from refmrac_ros.core.aircraft import aircraft
 from refmrac_ros.core.controller import check_sampled_loop, sampled_loop_radius
-from refmrac_ros.core.laws import DEFAULT_NOISE, DEFAULT_PRIOR, AdaptiveLaw, prior_scale
+from refmrac_ros.core.laws import default_law
 from refmrac_ros.core.lti import StateSpace, ramp
 from refmrac_ros.core.simulate import simulate
 from refmrac_ros.core.systems import Leader, Plant
@@ -65,7 +65,7 @@ def test_the_adaptive_ramp_is_the_dense_reference():
     amplifies rounding, hence the looser tolerance).
     """
     plant, leader = random_case(5)
-    law = AdaptiveLaw("least_squares", P0_scale=prior_scale(DEFAULT_PRIOR, DEFAULT_NOISE, 1.0 / 100))
+    law = default_law("least_squares", 1.0 / 100)
     ours = ramp_run(plant, leader, 100, T=12.0, adaptive=True, scale=1.1, law=law, t_from=6.0)
     theirs = ramp_reference.ramp_run(plant, leader, 100, T=12.0, p=3, adaptive=True, scale=1.1, law=law, t_from=6.0,
                                      **_kinks_of(plant, leader, 100))

@@ -75,9 +75,15 @@ def test_modifications_that_never_bind_change_nothing():
 
 
 def test_projection_keeps_rho_on_its_side_where_the_paper_law_crosses_zero():
-    # Gamma = gamma = 500 with noise 1e-2 rad on y drives rho through zero to the wrong sign.
+    # Gamma = gamma = 500 with noise 1e-2 rad on y drives rho towards zero and through it without the floor
+    # (a kernel vector with the floor taken out), the default floor |rho(0)| / 10 stops it there.
+    sc = noisy(1e-2, 500.0, 600.0, None)
+    c = sc.make_controller()
+    c.mods[kernels.M_RHO_MIN] = 0.0
+    bare = simulate(sc.make_leader(), sc.make_plant(), c, sc.steps)
+    assert np.min(-bare.rho) < 0, "the law without a floor should cross zero here"
     off = simulate_noisy(None)
-    assert np.min(-off.rho) < 0, "the unmodified law should cross zero here"
+    assert np.min(-off.rho) == pytest.approx(0.1 * abs(sc.rho0)) and np.all(np.isfinite(off.u))
     on = simulate_noisy({"projection": PROJECTION})
     assert np.min(-on.rho) >= PROJECTION["rho_min"] - 1e-15
     assert np.max(-on.rho) <= PROJECTION["rho_max"] + 1e-15
@@ -92,9 +98,9 @@ def simulate_noisy(robust):
 
 
 def test_theta_projection_holds_the_ball_when_it_binds():
-    # ||theta|| = 12270.1 moves by a few 1e-6 here: put the boundary just above the start.
+    # ||theta|| = 12270.1 moves by about 1e-6 here: put the boundary just above the start.
     sc0 = noisy(1e-2, 500.0, 100.0, None)
-    tmax = float(np.linalg.norm(sc0.theta0)) + 2e-6
+    tmax = float(np.linalg.norm(sc0.theta0)) + 1e-6
     sc = noisy(1e-2, 500.0, 100.0, {"projection": {"theta_max": tmax}})
     r = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
     norms = np.linalg.norm(r.theta, axis=1)

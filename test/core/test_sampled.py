@@ -20,7 +20,7 @@ from refmrac_ros.config import load_scenario, scenario_from_dict
 from refmrac_ros.core.aircraft import aircraft
 from refmrac_ros.core.controller import AdaptiveController, build_filter_bank, sampled_loop_radius
 from refmrac_ros.core.design import nominal_design
-from refmrac_ros.core.laws import GRADIENT, LEAST_SQUARES
+from refmrac_ros.core.laws import GRADIENT, default_law
 from refmrac_ros.core.lti import StateSpace, poly_from_roots
 from refmrac_ros.core.random_models import random_leader_follower
 from refmrac_ros.core.reference import Reference
@@ -190,11 +190,11 @@ def test_least_squares_reaches_the_adaptive_floor_on_random_leaders(nominal_floo
     """
     for seed in SEEDS:
         plant, leader, floors = nominal_floors[seed]
-        r = closed_loop(plant, leader, "sampled", 100, T=600.0, adaptive=True, scale=1.1, law=LEAST_SQUARES)
+        r = closed_loop(plant, leader, "sampled", 100, T=600.0, adaptive=True, scale=1.1, law=default_law("least_squares", 0.01))
         a, n = floor(r, 540.0), floors[("sampled", 100)]
-        # + 5e-8: below it the adaptation transient still decays at 600 s (seed 9: 2.1e-8, 1.3e-8 at 1,200 s,
-        # nominal 1.1e-8), 200 times below the issue's 1e-5.
-        assert a < 1.5 * n + 5e-8, (seed, a, n)
+        # + 1e-7: below it the adaptation transient still decays at 600 s (seed 9 halves its error from 600 to
+        # 1,200 s, its nominal floor 1e-8), 100 times below the issue's 1e-5.
+        assert a < 1.5 * n + 1e-7, (seed, a, n)
         if n < 5e-6:
             assert a < 1e-5, (seed, a, n)
 

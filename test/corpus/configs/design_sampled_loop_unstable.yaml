@@ -20,6 +20,7 @@ leader:
   reference: {sine: {amplitude: 0.1, frequency: 0.4}}
 controller:
   design: sampled
+  law: gradient          # the loop at theta*: the paper's law
   P_m: {roots: [-1]}
   Lambda: {roots: [-2, -2, -2]}
   Lambda_e: {roots: [-2]}

@@ -43,4 +43,5 @@ controller:
     nominal_scale: 1.1
   rho0:
     nominal_scale: 1.1
+  design: continuous
   u_hold: ramp
