@@ -1,16 +1,17 @@
-# (e, continued) What helps against per-component errors of theta(0): the same 50 random +-3 %
-# starts (paired) under the paper's gradient law, the gradient law with per-parameter gain
-# scaling (Gamma: {scaled: 5000}), and normalised least squares (docs/adaptive_laws.md; it does
-# not use Gamma, so its two rows are the same runs). Figure 2, 100 s.
+# (e, continued) The laws from the realistic start: the same 50 random +-3 % errors of the start
+# {nominal_of: follower} (paired) for the third-order leader of ../unknown_leader.yaml under the
+# paper's gradient law, the gradient law with per-parameter gain scaling (Gamma: {scaled: 5000}),
+# and least squares (it does not use Gamma, so its two rows are the same runs). The sampled design
+# (the default), 100 s. initial_estimates_remedies_paper_start.yaml starts around the paper's theta*.
 name: initial_estimates_remedies
-description: "Gradient, scaled gradient and least squares from the same random +-3 % starts"
-base: ../fig2.yaml
+description: "Gradient, scaled gradient and least squares from the same random +-3 % errors of the realistic start"
+base: ../unknown_leader.yaml
 seed: 11
 runs: 50
 paired: true
-set: {duration: 100.0}
+set: {duration: 100.0, controller.theta0: {nominal_of: follower}}
 vary:
   controller.law: {grid: [gradient, least_squares]}
   controller.Gamma: {grid: [5.0, {scaled: 5000.0}]}
   controller.theta0: {relative: 0.03}
-success: max_abs_e_last_window <= 1e-3
+success: e_last_relative <= 1e-3

@@ -66,7 +66,8 @@ def _median_time(v: list) -> str:
 def comparison(T: float, seeds: int, figs) -> list[str]:
     out = ["### Laws x start x input: time to 1e-3 and 1e-4 rad (s; - = not within the run) and max |e| "
            f"over the last 10 s of {T:g} s (rad)", "",
-           "Random starts: median over the seeds (the worst in brackets); unbounded runs counted.", "",
+           "Random starts: median over the seeds (the worst in brackets); runs whose |e| exceeded 1 rad counted "
+           "(\"beyond 1 rad\").", "",
            "| input | start | " + " | ".join(LAWS) + " |", "|---|---|" + "---|" * len(LAWS)]
     for fig in figs:
         base = scenario(fig, T)
@@ -75,9 +76,10 @@ def comparison(T: float, seeds: int, figs) -> list[str]:
             for name, ctrl in LAWS.items():
                 sc = scenario(fig, T, **dict(ctrl, theta0=th0.tolist(), rho0=float(rho0)))
                 r = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
-                ok = bool(np.all(np.isfinite(r.e)) and np.max(np.abs(r.e)) < 1.0)
+                finite = bool(np.all(np.isfinite(r.e)))
+                ok = finite and np.max(np.abs(r.e)) < 1.0
                 groups.setdefault(label, {}).setdefault(name, []).append(
-                    (time_to(r, 1e-3), time_to(r, 1e-4), r.max_abs_e(T - 10.0) if ok else np.inf, ok))
+                    (time_to(r, 1e-3), time_to(r, 1e-4), r.max_abs_e(T - 10.0) if finite else np.inf, ok))
         for label, by_law in groups.items():
             cells = []
             for name in LAWS:
@@ -87,10 +89,10 @@ def comparison(T: float, seeds: int, figs) -> list[str]:
                 t4 = [x[1] for x in runs]
                 bad = sum(not x[3] for x in runs)
                 if len(runs) == 1:
-                    cells.append(f"{_t(t3[0])} / {_t(t4[0])} / {last[0]:.1e}" + (" unbounded" if bad else ""))
+                    cells.append(f"{_t(t3[0])} / {_t(t4[0])} / {last[0]:.1e}" + (" beyond 1 rad" if bad else ""))
                 else:
                     cells.append(f"{_median_time(t3)} / {_median_time(t4)} / {np.median(last):.1e} ({np.max(last):.1e})"
-                                 + (f", {bad} unbounded" if bad else ""))
+                                 + (f", {bad} beyond 1 rad" if bad else ""))
             out.append(f"| Fig. {fig} | {label} | " + " | ".join(cells) + " |")
     return out
 
@@ -108,11 +110,12 @@ def noise_table(T: float, figs) -> list[str]:
                 sc = scenario(fig, T, noise, **ctrl)
                 r = simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), sc.steps)
                 k = int(round(100.0 * sc.rate))
-                if not np.all(np.isfinite(r.theta)) or np.max(np.abs(r.e)) > 1.0:
-                    cells.append("unbounded")
+                if not (np.all(np.isfinite(r.theta)) and np.all(np.isfinite(r.e))):
+                    cells.append("non-finite")
                     continue
                 drift = np.linalg.norm(r.theta[-1] - r.theta[k]) / np.linalg.norm(r.theta[k])
-                cells.append(f"{r.max_abs_e(100.0):.1e}, drift {drift:.1e}")
+                peak = float(np.max(np.abs(r.e)))
+                cells.append(f"{r.max_abs_e(100.0):.1e}, drift {drift:.1e}" + (f", peak {peak:.2g} rad" if peak > 1.0 else ""))
             out.append(f"| Fig. {fig} | {noise:g} | " + " | ".join(cells) + " |")
     return out
 

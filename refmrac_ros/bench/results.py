@@ -125,6 +125,18 @@ def sweep_results() -> list[str]:
             + speed() + [""] + memory() + [""] + studies())
 
 
+def random_leaders() -> list[str]:
+    from refmrac_ros.bench.leaders import tables
+
+    return (["## Random leaders from the realistic start", "",
+             "What a user with a truly unknown leader meets (`./scripts/bench leaders`, "
+             "[adaptive_laws.md](adaptive_laws.md#defaults)): the defaults from the start a user can compute, on "
+             "1,000 random leaders of each pole family, with noise, at 10 to 1000 Hz, and every law under every "
+             "design. Targets: no start refused, none diverged, at least 99 % below 1e-3 of max |y_m| over the "
+             "last 10 s with a median at or below 1e-6 (100 Hz), and at least 99 % below 2e-3 under noise.", ""]
+            + tables())
+
+
 def scheme_families() -> list[str]:
     from refmrac_ros.bench.families import table
 
@@ -146,7 +158,7 @@ def main(argv=None) -> int:
               "speeds move between runs. Other studies: [sampled_design.md](sampled_design.md) "
               "(`./scripts/bench sampled`), [adaptive_laws.md](adaptive_laws.md) (`./scripts/bench laws`), "
               "[conditions.md](conditions.md) (`./scripts/bench conditions`)."],
-             paper_study(), discretisation(), simulator_speed(), scheme_families()]
+             paper_study(), random_leaders(), discretisation(), simulator_speed(), scheme_families()]
     if not args.no_nodes:
         parts.append(node_speed())
         parts.append(formation_speed())

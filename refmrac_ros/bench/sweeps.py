@@ -10,7 +10,8 @@ Prints Markdown (quoted in docs/results.md by ``scripts/bench results``); never 
   the parallel efficiency ``T_1 / (2 T_2)``.
 * memory: 100,000 short runs (0.5 s) with 2 workers: the peak of the
   proportional memory (PSS) of the sweep's processes, sampled from ``/proc``.
-* studies: the five sweeps of ``config/sweeps/``, each summarised.
+* studies: the sweeps of ``config/sweeps/`` (``unknown_leaders*`` and ``never_diverge*``: ``scripts/bench leaders``),
+  each summarised.
 """
 
 from __future__ import annotations
@@ -137,9 +138,12 @@ def _p(v: list, q: float) -> float:
 def studies() -> list[str]:
     out = ["### Studies (`config/sweeps/`)", ""]
     with tempfile.TemporaryDirectory() as d:
-        s, t = _study(ROOT / "config/sweeps/unknown_leaders.yaml", d)
-        out += ["**(a) Unknown leaders** (`unknown_leaders.yaml`): 1,000 random leaders of orders 1-6, each under "
-                "both designs, `of_ym`, Figure 2's input, 100 s; the final error relative to max |y_m| "
+        s, t = _study(ROOT / "config/sweeps/unknown_leaders_paper_start.yaml", d)
+        out += ["**(a) Unknown leaders** from the realistic start with the defaults: [Random leaders from the "
+                "realistic start](#random-leaders-from-the-realistic-start) (`unknown_leaders*.yaml`, "
+                "`./scripts/bench leaders`). From the paper's start (`unknown_leaders_paper_start.yaml`): 1,000 "
+                "random leaders of orders 1-6, each under both designs, `of_ym`, the paper's law, `1.1 theta*` of "
+                "each pair, Figure 2's input, 100 s; the final error relative to max |y_m| "
                 f"(`e_last_relative`). Runs: {s['counts']}.", "",
                 "| design | ok runs | success (e_last_relative <= 1e-2) | median | p90 | max |", "|---|---|---|---|---|---|"]
         for design, v in sorted(_by(t, "v.controller.design", "e_last_relative").items()):
@@ -178,31 +182,40 @@ def studies() -> list[str]:
             cells[(r, des)] = f"{v:.2e}" if st == "ok" and v is not None else st
         for r in sorted({r for r, _ in cells}):
             out.append(f"| {r:g} | {cells.get((r, 'continuous'), '-')} | {cells.get((r, 'sampled'), '-')} |")
-        s, t = _study(ROOT / "config/sweeps/initial_estimates.yaml", d)
-        out += ["", "**(e) Initial estimates** (`initial_estimates.yaml`): `theta(0)` with its own error in every "
-                "component, magnitude 0.1-10 % per run (log-uniform), Figure 2, 100 s; max |e| of the last 10 s by "
-                f"magnitude. Runs: {s['counts']}.", "",
-                "| magnitude | runs | ok | median (rad) | worst (rad) |", "|---|---|---|---|---|"]
-        bands = [(0.001, 0.003), (0.003, 0.01), (0.01, 0.03), (0.03, 0.1)]
-        for lo, hi in bands:
-            sel = [(m, st) for r, m, st in zip(t["v.controller.theta0"], t["max_abs_e_last_window"], t["status"],
-                                               strict=True) if lo <= r < hi]
-            ok = [m for m, st in sel if st == "ok" and m is not None]
-            out.append(f"| {100 * lo:g}-{100 * hi:g} % | {len(sel)} | {len(ok)} | "
-                       f"{statistics.median(ok) if ok else float('nan'):.2e} | {max(ok) if ok else float('nan'):.2e} |")
+        for name, what in (("initial_estimates", "the realistic start `{nominal_of: follower}` with the defaults, "
+                                                 "the third-order leader of `config/unknown_leader.yaml`"),
+                           ("initial_estimates_paper_start", "`theta*` with the paper's law, Figure 2")):
+            s, t = _study(ROOT / f"config/sweeps/{name}.yaml", d)
+            out += ["", f"**(e) Initial estimates** (`{name}.yaml`): `theta(0)` = {what}, with its own error in "
+                        "every component, magnitude 0.1-10 % per run (log-uniform), 100 s; max |e| of the last 10 s "
+                        f"relative to max |y_m| by magnitude. Runs: {s['counts']}.", "",
+                    "| magnitude | runs | ok | median | worst |", "|---|---|---|---|---|"]
+            for lo, hi in [(0.001, 0.003), (0.003, 0.01), (0.01, 0.03), (0.03, 0.1)]:
+                sel = [(m, st) for r, m, st in zip(t["v.controller.theta0"], t["e_last_relative"], t["status"],
+                                                   strict=True) if lo <= r < hi]
+                ok = [m for m, st in sel if st == "ok" and m is not None]
+                out.append(f"| {100 * lo:g}-{100 * hi:g} % | {len(sel)} | {len(ok)} | "
+                           f"{statistics.median(ok) if ok else float('nan'):.2e} | "
+                           f"{max(ok) if ok else float('nan'):.2e} |")
         out += ["", directions(d), ""]
-        s, t = _study(ROOT / "config/sweeps/initial_estimates_remedies.yaml", d)
-        out += ["What helps (`initial_estimates_remedies.yaml`): the same 50 random +-3 % starts under each law; "
-                "max |e| of the last 10 s.", "", "| law | Gamma | ok | success (<= 1e-3 rad) | median (rad) | "
-                "worst (rad) |", "|---|---|---|---|---|---|"]
-        groups: dict = {}
-        for law, G, m, st in zip(t["v.controller.law"], t["v.controller.Gamma"], t["max_abs_e_last_window"],
-                                 t["status"], strict=True):
-            groups.setdefault((law, G), []).append(m if st == "ok" else None)
-        for (law, G), v in groups.items():
-            ok = [x for x in v if x is not None]
-            out.append(f"| {law} | {G} | {len(ok)} | {100 * sum(x <= 1e-3 for x in ok) / max(len(ok), 1):.0f} % | "
-                       f"{statistics.median(ok) if ok else float('nan'):.2e} | {max(ok) if ok else float('nan'):.2e} |")
+        for name, what in (("initial_estimates_remedies", "errors of the realistic start, the unknown third-order "
+                                                          "leader, the sampled design"),
+                           ("initial_estimates_remedies_paper_start", "starts around `theta*`, Figure 2, the "
+                                                                      "continuous design")):
+            s, t = _study(ROOT / f"config/sweeps/{name}.yaml", d)
+            out += [f"What helps (`{name}.yaml`): the same 50 random +-3 % {what}, under each law; max |e| of the "
+                    "last 10 s relative to max |y_m|.", "", "| law | Gamma | ok | success (<= 1e-3) | median | "
+                    "worst |", "|---|---|---|---|---|---|"]
+            groups: dict = {}
+            for law, G, m, st in zip(t["v.controller.law"], t["v.controller.Gamma"], t["e_last_relative"],
+                                     t["status"], strict=True):
+                groups.setdefault((law, str(G)), []).append(m if st == "ok" else None)
+            for (law, G), v in groups.items():
+                ok = [x for x in v if x is not None]
+                out.append(f"| {law} | {G} | {len(ok)} | {100 * sum(x <= 1e-3 for x in ok) / max(len(ok), 1):.0f} % "
+                           f"| {statistics.median(ok) if ok else float('nan'):.2e} | "
+                           f"{max(ok) if ok else float('nan'):.2e} |")
+            out.append("")
     return out
 
 

@@ -179,3 +179,22 @@ def test_least_squares_through_the_nodes_equals_the_simulator_bit_for_bit(tmp_pa
     """config/unknown_leader_20_fig2.yaml (least squares from the follower's own model), 8 s in sim mode."""
     sc = _nodes_equal_simulator("config/unknown_leader_20_fig2.yaml", "ls-nodes", tmp_path)
     assert sc.law.kind == "least_squares"
+
+
+def test_the_defaults_on_a_drawn_leader_of_another_order_through_the_nodes_equal_the_simulator(tmp_path):
+    """A leader drawn by config/sweeps/unknown_leaders.yaml of an order other than the follower's, the scenario
+    naming neither design, law nor start (the defaults from {nominal_of: follower}), 8 s in sim mode.
+    """
+    from refmrac_ros.sweep.runner import case
+    from refmrac_ros.sweep.spec import load_sweep
+
+    spec = load_sweep("config/sweeps/unknown_leaders.yaml")
+    n = spec.runs_per_point
+    draws = (case(spec, 2 * n + i) for i in range(n))        # the grid's third point: 100 Hz
+    raw = next(c.raw for c in draws if len(c.raw["leader"]["A"]) != 4)
+    assert raw["rate"] == 100.0
+    assert not {"design", "law", "theta0", "rho0"} & set(raw["controller"])
+    cfg = tmp_path / "drawn.yaml"
+    cfg.write_text(yaml.safe_dump(raw))
+    sc = _nodes_equal_simulator(cfg, "drawn-nodes", tmp_path)
+    assert (sc.law.kind, sc.controller_design) == ("least_squares", "sampled") and sc.leader.n != sc.plant.n

@@ -1,0 +1,65 @@
+"""Regression tests on leaders the package draws itself (issue #39): the random family of the shipped studies,
+from the start a user can compute, never diverges under any law, design or rate, and the defaults track it.
+
+The seeds are the tests' own, not the shipped sweeps', so that these are draws the studies never saw.
+"""
+
+import statistics
+
+import numpy as np
+import pytest
+import yaml
+
+from refmrac_ros.sweep.runner import run_case
+from refmrac_ros.sweep.spec import sweep_from_dict
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
+
+
+def _spec(name: str, seed: int, runs: int, **set_):
+    raw = yaml.safe_load((ROOT / "config/sweeps" / f"{name}.yaml").read_text())
+    raw.update(seed=seed, runs=runs)
+    raw["set"] = dict(raw["set"], **set_)
+    return sweep_from_dict(raw, folder=ROOT / "config/sweeps")
+
+
+def _rows(spec) -> list[dict]:
+    return [run_case(spec, i)[0] for i in range(spec.total)]
+
+
+@pytest.mark.parametrize("family", ["never_diverge", "never_diverge_complex"])
+def test_drawn_leaders_never_diverge_under_either_law_or_design_at_10_to_1000_hz(family):
+    """Both laws x both designs x 10, 20, 100, 1000 Hz on two fresh leaders of the family, 20 s: every run is
+    valid (not refused: the start exists for every order), finite and bounded (|e| below 10 max |y_m|), and
+    least squares with the sampled design is already below 1e-3 of max |y_m| over the last 10 s.
+    """
+    rows = _rows(_spec(family, seed=390 + len(family), runs=2, duration=20.0))
+    assert len(rows) == 2 * 16
+    for r in rows:
+        what = (r["v.rate"], r["v.controller.law"], r["v.controller.design"], r["reason"])
+        assert r["status"] == "ok", what
+        assert np.isfinite(r["max_abs_e"]) and r["max_abs_e"] < 10.0 * r["y_m_peak"], what
+        if (r["v.controller.law"], r["v.controller.design"]) == ("least_squares", "sampled"):
+            assert r["e_last_relative"] <= 1e-3, what
+
+
+@pytest.mark.parametrize("family", ["unknown_leaders", "unknown_leaders_complex"])
+def test_the_defaults_track_drawn_leaders_of_every_order_to_the_issues_figures(family):
+    """The defaults from {nominal_of: follower} at 100 Hz, 100 s, on 12 fresh leaders of orders 2-6: none refused
+    or diverged, all below 1e-3 of max |y_m| over the last 10 s, the median at or below 1e-6.
+    """
+    raw = yaml.safe_load((ROOT / "config/sweeps" / f"{family}.yaml").read_text())
+    raw["vary"]["rate"] = {"grid": [100.0]}
+    raw.update(seed=3939, runs=12)
+    rows = _rows(sweep_from_dict(raw, folder=ROOT / "config/sweeps"))
+    assert [r["status"] for r in rows] == ["ok"] * 12, [r["reason"] for r in rows]
+    e = [r["e_last_relative"] for r in rows]
+    assert max(e) <= 1e-3 and statistics.median(e) <= 1e-6, e
+
+
+@pytest.mark.parametrize("family", ["unknown_leaders_noise", "unknown_leaders_complex_noise"])
+def test_under_noise_of_1e_4_of_the_leaders_peak_the_defaults_stay_below_2e_3(family):
+    """Noise of 1e-4 of max |y_m| on y and y_m, 6 fresh leaders, 100 s: none diverged, all below 2e-3."""
+    rows = _rows(_spec(family, seed=4040, runs=6))
+    assert [r["status"] for r in rows] == ["ok"] * 6, [r["reason"] for r in rows]
+    assert max(r["e_last_relative"] for r in rows) <= 2e-3
