@@ -115,6 +115,8 @@ class SweepSpec:
         for v in self.variations:
             if v.kind == "random":
                 cols |= {"v.leader.order": "int", "v.leader.relative_degree": "int", "v.leader.slowest_pole": "float"}
+                if "damping" in v.args:  # type: ignore[operator]
+                    cols["v.leader.least_damping"] = "float"
             elif v.kind == "seed":
                 cols[f"v.{v.path}"] = "int"
             elif v.kind == "grid":

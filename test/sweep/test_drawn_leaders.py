@@ -63,3 +63,23 @@ def test_under_noise_of_1e_4_of_the_leaders_peak_the_defaults_stay_below_2e_3(fa
     rows = _rows(_spec(family, seed=4040, runs=6))
     assert [r["status"] for r in rows] == ["ok"] * 6, [r["reason"] for r in rows]
     assert max(r["e_last_relative"] for r in rows) <= 2e-3
+
+
+def test_the_damping_option_draws_complex_pairs_of_that_damping_and_records_the_least():
+    """``damping: [0.1, 1]``: the drawn leader's poles (eigenvalues of its A) come in pairs whose damping lies in the
+    range, natural frequencies within the poles' range, and the table has the least damping of each draw.
+    """
+    from refmrac_ros.sweep.runner import case
+
+    spec = _spec("unknown_leaders_complex", seed=77, runs=40)
+    assert "v.leader.least_damping" in spec.columns()
+    odd_or_complex = 0
+    for i in range(40):
+        c = case(spec, i)
+        poles = np.linalg.eigvals(np.array(c.raw["leader"]["A"]))
+        zeta = -poles.real / np.abs(poles)
+        assert np.all(zeta >= 0.1 - 1e-6) and np.all(zeta <= 1.0 + 1e-9), zeta
+        assert np.all((np.abs(poles) >= 0.3 - 1e-6) & (np.abs(poles) <= 3.0 + 1e-6)), poles
+        assert c.values["v.leader.least_damping"] == pytest.approx(float(np.min(zeta)), rel=1e-5, abs=1e-6)
+        odd_or_complex += bool(np.any(np.abs(poles.imag) > 1e-9))
+    assert odd_or_complex >= 30           # nearly every draw has a complex pair (damping 1 gives a double root)
