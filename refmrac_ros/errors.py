@@ -91,3 +91,10 @@ class AssumptionError(RefmracError, ValueError):
 
 class OutputError(RefmracError, OSError):
     """An output file or folder that cannot be written as asked; ``field`` is its path, or the option naming it."""
+
+
+class SweepError(RefmracError, RuntimeError):
+    """A sweep cannot go on (its workers keep dying, its Dask scheduler is lost); the finished rows are kept."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)

@@ -55,10 +55,12 @@ def _groups(t: dict, keys: tuple[str, ...]) -> dict[tuple, list[int]]:
 
 
 def _cells(t: dict, rows: list[int], threshold: float) -> tuple[int, int, int, str, str, str]:
-    """Counts refused, diverged and (of the valid draws) the success share, median and worst ``e_last_relative``."""
+    """Counts refused, diverged (``diverged`` or ``unstable``: not tracking at the end) and (of the valid draws) the
+    success share, median and worst ``e_last_relative``.
+    """
     st = [t["status"][i] for i in rows]
-    refused, diverged = st.count("refused"), st.count("diverged")
-    e = [t["e_last_relative"][i] for i in rows if t["status"][i] == "ok"]
+    refused, diverged = st.count("refused"), st.count("diverged") + st.count("unstable")
+    e = [t["e_last_relative"][i] for i in rows if t["status"][i] in ("ok", "unstable")]
     valid = len(rows) - refused
     wins = sum(x <= threshold for x in e)
     share = f"{100 * wins / valid:.1f} %" if valid else "-"
@@ -72,7 +74,8 @@ def families(d: str, runs: int | None) -> list[str]:
            "squares) from `{nominal_of: follower}`; random leaders of orders 2-6, relative degree 2 up to the order, "
            "poles and zeros in [-3, -0.3], gain 0.2-5 either sign (`config/sweeps/unknown_leaders*.yaml`). Success: "
            "max |e| over the last 10 s at most 1e-3 of max |y_m|; the share is of the valid draws (those not "
-           "refused).", "",
+           "refused). Diverged: non-finite, beyond 1e6 max |y_m|, or `unstable` (the last 10 s above max |y_m|, "
+           "[sweeps.md](sweeps.md)).", "",
            "| leader poles | rate (Hz) | runs | refused | diverged | success (<= 1e-3) | median | worst |",
            "|---|---|---|---|---|---|---|---|"]
     for label, name in FAMILIES.items():
@@ -108,7 +111,7 @@ def diverge(d: str, runs: int | None) -> list[str]:
         keys = ("v.rate", "v.controller.law", "v.controller.design")
         for (rate, law, design), rows in sorted(_groups(t, keys).items()):
             n, _, div, share, med, _ = _cells(t, rows, thr)
-            peak = [t["max_abs_e"][i] / t["y_m_peak"][i] for i in rows if t["status"][i] == "ok"]
+            peak = [t["max_abs_e"][i] / t["y_m_peak"][i] for i in rows if t["status"][i] in ("ok", "unstable")]
             out.append(f"| {label} | {rate:g} | {law} | {design} | {n} | {div} | {share} | {med} | "
                        f"{max(peak) if peak else float('nan'):.2g} |")
     return out

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from refmrac_ros.cli import run_cli
 from refmrac_ros.errors import ConfigError
-from refmrac_ros.files import output_folder
+from refmrac_ros.files import ResultFolder, auto_folder, output_folder
 from refmrac_ros.report import compare as _lib
 from refmrac_ros.report.compare import compare, load_runs
 
@@ -18,7 +18,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("runs", nargs="+", help="run.mcap, a refmrac-run folder or a refmrac-sim folder (2 or more; a formation's "
                          "followers are one row each, <label>:<name>)")
     ap.add_argument("--label", action="append", default=[], help="label of a run (in order; repeat)")
-    ap.add_argument("--out", type=Path, default=Path("runs/compare"), help="output folder (default runs/compare)")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="output folder (default: a new runs/compare-<date>-<time>); a folder that holds earlier "
+                         "results is refused unless --overwrite")
+    ap.add_argument("--overwrite", action="store_true", help="replace what --out holds")
     ap.add_argument("--after", type=float, default=None,
                     help="start (s) of the settled stretch for the table (default: half the shortest run)")
     ap.add_argument("--window", type=float, default=10.0, help="length (s) of the last window (default 10)")
@@ -29,12 +32,14 @@ def main(argv: list[str] | None = None) -> int:
         raise ConfigError("--label", f"{len(args.label)} labels for {len(args.runs)} runs")
     if not (args.window > 0):
         raise ConfigError("--window", "must be positive")
-    output_folder(args.out, create=False)        # before loading the runs
+    out = args.out or auto_folder("compare")
+    output_folder(out, create=False)        # before loading the runs
     labels = args.label + [None] * (len(args.runs) - len(args.label))
     runs = [tr for p, lab in zip(args.runs, labels, strict=False) for tr in load_runs(p, lab)]
-    _, text = compare(runs, args.out, args.after, args.window, args.title, not args.no_plots)
+    with ResultFolder(out, args.overwrite):
+        _, text = compare(runs, out, args.after, args.window, args.title, not args.no_plots)
     print(text)
-    print(f"wrote {args.out}/compare.txt, compare.json" + ("" if args.no_plots else ", compare_e.png, compare_theta.png"))
+    print(f"wrote {out}/compare.txt, compare.json" + ("" if args.no_plots else ", compare_e.png, compare_theta.png"))
     return 0
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from refmrac_ros.cli import run_cli
 from refmrac_ros.config import Formation, load_config
-from refmrac_ros.files import output_file, write_output
+from refmrac_ros.files import claim_file, output_file, write_atomic
 from refmrac_ros.layout import layout_of
 from refmrac_ros.params import dump_params, params_for
 from refmrac_ros.validators import MAX_STEPS, integer
@@ -48,7 +48,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="refmrac-params", description=__doc__.splitlines()[0])
     ap.add_argument("config", help="scenario or formation YAML")
     ap.add_argument("--clock", choices=("sim", "wall"), default="wall")
-    ap.add_argument("-o", "--output", type=Path, default=None, help="file to write (default: standard output)")
+    ap.add_argument("-o", "--output", type=Path, default=None,
+                    help="file to write (default: standard output); an existing file is refused unless --overwrite")
+    ap.add_argument("--overwrite", action="store_true", help="replace the --output file")
     ap.add_argument("--steps", type=int, default=None, metavar="N",
                     help="samples each node runs before it exits (default: the scenario's duration; 0: until Ctrl-C)")
     ap.add_argument("--wait-for-start", action="store_true",
@@ -60,7 +62,10 @@ def main(argv: list[str] | None = None) -> int:
         output_file(args.output)
     text = render(args.config, args.clock, args.steps, args.wait_for_start)
     if args.output:
-        write_output(args.output, text, replace=True)
+        same = args.output.is_file() and not args.output.is_symlink() and args.output.read_text(errors="replace") == text
+        if not same:                       # the same text again is no replacement
+            claim_file(args.output, args.overwrite)
+            write_atomic(args.output, text)
     else:
         sys.stdout.write(text)
     return 0

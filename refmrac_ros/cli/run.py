@@ -26,6 +26,7 @@ from refmrac_ros.cli import run_cli
 from refmrac_ros.config import Formation, Scenario, load_config, scenario_of
 from refmrac_ros.errors import ConfigError, RefmracError
 from refmrac_ros.files import write_output
+from refmrac_ros.jsontext import json_text
 from refmrac_ros.layout import RunLayout, layout_of
 from refmrac_ros.names import START_TOPIC
 from refmrac_ros.orchestration.budget import check_log_fits
@@ -674,7 +675,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _write_summary(out: Path, summary: RunSummary, replace: bool = False) -> None:
-    write_output(out / "summary.json", json.dumps(summary.__dict__, indent=2, default=str) + "\n", replace=replace)
+    write_output(out / "summary.json", json_text(summary.__dict__), replace=replace)
 
 
 def _report_into(orch: Orchestrator, summary: RunSummary, out: Path, plots: bool):

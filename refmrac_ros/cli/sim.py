@@ -9,7 +9,6 @@ their ``tracks`` links; its summary has a ``followers`` map.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -20,7 +19,8 @@ from refmrac_ros.config import Formation, load_config
 from refmrac_ros.core.formation import FormationResult, simulate_formation
 from refmrac_ros.core.simulate import SimResult, simulate
 from refmrac_ros.errors import ConfigError
-from refmrac_ros.files import open_output, output_folder, write_output
+from refmrac_ros.files import ResultFolder, auto_folder, open_output, output_folder, write_output
+from refmrac_ros.jsontext import json_text
 from refmrac_ros.orchestration.budget import check_sim_fits
 from refmrac_ros.report.metrics import formation_metrics, settling_text, tracking_metrics
 from refmrac_ros.report.plots import plot_estimates, plot_formation, plot_tracking
@@ -92,7 +92,7 @@ def summary_text(s: dict) -> str:
 def write_outputs(out: Path, sc, r: SimResult) -> dict:
     output_folder(out)
     s = summarize(sc, r)
-    write_output(out / "summary.json", json.dumps(s, indent=2) + "\n", replace=True)
+    write_output(out / "summary.json", json_text(s), replace=True)
     write_output(out / "summary.txt", summary_text(s) + "\n", replace=True)
     with open_output(out / "trajectories.npz", "wb", replace=True) as fh:
         np.savez_compressed(fh, t=r.t, y=r.y, y_m=r.y_m, u=r.u, u_m=r.u_m, e=r.e,
@@ -127,16 +127,15 @@ def formation_text(s: dict) -> str:
     return "\n".join(lines)
 
 
-def _run_formation(fm: Formation, out_arg: Path | None) -> int:
+def _run_formation(fm: Formation, out: Path) -> int:
     followers = fm.make_followers()
     check_sim_fits(fm.steps, sum(12 + f.controller.n_theta for f in followers), 0)
-    out = output_folder(out_arg or Path("runs") / f"{fm.name}-sim", create=False)
     r = simulate_formation(fm.make_leader(), followers, fm.steps)
     if not all(np.all(np.isfinite(u)) for u in r.u.values()):
         raise ConfigError("controller", "the simulated formation diverged (non-finite u); check gains and sign_kp")
     output_folder(out)
     s = summarize_formation(fm, r)
-    write_output(out / "summary.json", json.dumps(s, indent=2) + "\n", replace=True)
+    write_output(out / "summary.json", json_text(s), replace=True)
     write_output(out / "summary.txt", formation_text(s) + "\n", replace=True)
     arrays = {"t": r.t, "y_m": r.y_m, "u_m": r.u_m}
     for n in r.order:
@@ -153,7 +152,10 @@ def _run_formation(fm: Formation, out_arg: Path | None) -> int:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="refmrac-sim", description=__doc__.splitlines()[0])
     ap.add_argument("config", help="scenario YAML (see config/fig1.yaml)")
-    ap.add_argument("--out", type=Path, default=None, help="output folder (default runs/<name>-sim)")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="output folder (default: a new runs/<name>-sim-<date>-<time>); a folder that holds "
+                         "earlier results is refused unless --overwrite")
+    ap.add_argument("--overwrite", action="store_true", help="replace what --out holds")
     ap.add_argument("--duration", type=float, default=None, help="override the duration (s)")
     ap.add_argument("--rate", type=float, default=None, help="override the sample rate (Hz)")
     ap.add_argument("--scheme", default=None, help="override the scheme")
@@ -165,11 +167,17 @@ def main(argv: list[str] | None = None) -> int:
     sc = load_config(args.config)
     if args.duration is not None or args.rate is not None or args.scheme is not None:
         sc = sc.with_overrides(rate=args.rate, duration=args.duration, scheme=args.scheme)
-    if isinstance(sc, Formation):
-        return _run_formation(sc, args.out)
+    out = args.out or auto_folder(f"{sc.name}-sim")
+    output_folder(out, create=False)
+    with ResultFolder(out, args.overwrite):        # refused, locked and checked before the work
+        if isinstance(sc, Formation):
+            return _run_formation(sc, out)
+        return _run(sc, args, out)
+
+
+def _run(sc, args, out: Path) -> int:
     ctrl = sc.make_controller()
     check_sim_fits(sc.steps, 12 + ctrl.n_theta, args.between)
-    out = output_folder(args.out or Path("runs") / f"{sc.name}-sim", create=False)    # before the work
     # Load (or compile) the kernels on throw-away objects first: the reported speed is the loop's alone.
     simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), 2, between=args.between)
     r = simulate(sc.make_leader(), sc.make_plant(), ctrl, sc.steps, between=args.between)

@@ -29,6 +29,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from refmrac_ros.errors import ConfigError, OutputError
+from refmrac_ros.jsontext import json_text
 from refmrac_ros.record.mcapio import (
     COMPRESSIONS,
     RECORDING_METADATA,
@@ -103,7 +104,7 @@ class RecorderNode(Node):
         self.wall_spans: dict[str, list[int]] = {}    # topic -> [first, last] wall receive time, ns
         meta.setdefault("recorder_start_time_ns", str(time.time_ns()))
         meta["time_base"] = st.time_base
-        self.writer.add_metadata(RUN_METADATA, {k: v if isinstance(v, str) else json.dumps(v) for k, v in meta.items()})
+        self.writer.add_metadata(RUN_METADATA, {k: v if isinstance(v, str) else json_text(v, indent=None) for k, v in meta.items()})
         self.header_types: dict[str, bool] = {}
         self.skipped: set[str] = set()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -228,7 +229,7 @@ class RecorderNode(Node):
         st.message = self.failure or f"recording {len(self.writer.channels)} topics to {self.writer.path}"
         st.values = [KeyValue(key="run_id", value=self.run_id), KeyValue(key="ready", value="True"),
                      KeyValue(key="output", value=str(self.writer.path)),
-                     KeyValue(key="counts", value=json.dumps(self.writer.counts)),
+                     KeyValue(key="counts", value=json_text(self.writer.counts, indent=None)),
                      KeyValue(key="failure", value=self.failure)]
         arr = DiagnosticArray()
         if self.sim:      # every stamp of a sim-mode log is sim time, so that it replays by its stamps

@@ -18,6 +18,7 @@ import numpy as np
 
 from refmrac_ros.errors import ConfigError
 from refmrac_ros.files import output_folder, write_output
+from refmrac_ros.jsontext import json_text
 from refmrac_ros.report.metrics import settling_time, window_max
 
 #: Largest number of shared estimates drawn one panel each.
@@ -226,8 +227,8 @@ def compare(runs: list[Trajectory], out: Path | None, t_after: float | None = No
     if out is not None:
         out = output_folder(out)
         write_output(out / "compare.txt", text + "\n", replace=True)
-        write_output(out / "compare.json", json.dumps({"t_after_s": t_after, "window_s": window, "runs": rows},
-                                                      indent=2) + "\n", replace=True)
+        write_output(out / "compare.json", json_text({"t_after_s": t_after, "window_s": window, "runs": rows}),
+                     replace=True)
         if plots:
             plot_compare(out, runs, title)
     return rows, text

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from refmrac_ros.files import output_folder, write_output
+from refmrac_ros.jsontext import json_text
 from refmrac_ros.names import sample_topics
 from refmrac_ros.record.mcapio import LogError
 from refmrac_ros.report.metrics import formation_metrics
@@ -38,8 +39,28 @@ def formation_of(meta: dict) -> dict[str, dict] | None:
     return followers
 
 
-def _by_stamp(series, channel: str) -> dict[int, float]:
-    return dict(zip(series.stamps.tolist(), series.channel(channel).tolist(), strict=False))
+def _by_stamp(series, channel: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(stamps, values)`` of ``channel``, sorted by stamp."""
+    order = np.argsort(series.stamps, kind="stable")
+    return series.stamps[order], series.channel(channel)[order]
+
+
+def _held(source: tuple[np.ndarray, np.ndarray], grid: np.ndarray, period_ns: float) -> np.ndarray:
+    """The value of ``source`` at each stamp of ``grid``: its latest sample at or before the stamp, as a
+    controller holds the latest sample it received, if that is less than one period old (NaN otherwise). In sim
+    mode every member's samples share their stamps, so this is the sample of the same stamp.
+    """
+    stamps, values = source
+    if stamps.size == 0:
+        return np.full(grid.size, np.nan)
+    i = np.searchsorted(stamps, grid, side="right") - 1
+    ok = (i >= 0)
+    out = np.full(grid.size, np.nan)
+    j = i[ok]
+    fresh = (grid[ok] - stamps[j]) < period_ns
+    vals = np.where(fresh, values[j], np.nan)
+    out[ok] = vals
+    return out
 
 
 def formation_report(log, meta: dict, followers: dict[str, dict], out: Path | None, plots: bool = True):
@@ -52,7 +73,8 @@ def formation_report(log, meta: dict, followers: dict[str, dict], out: Path | No
         topics.update({f"{name}:signals": t["follower"], f"{name}:truth": t["truth"],
                        f"{name}:diagnostics": t["diagnostics"]})
     msgs = log.read(list(topics.values()))                      # one pass over the file
-    got = {k: read_series(log, topic, required=not k.endswith("truth"), messages=msgs[topic])
+    run_id = meta.get("run_id") or None              # the run's own samples only
+    got = {k: read_series(log, topic, required=not k.endswith("truth"), messages=msgs[topic], run_id=run_id)
            for k, topic in topics.items()}
     # Each member's true output by stamp: the leader's y_m, each follower's y.
     truth_used = any(got[k] is not None for k in got if k.endswith("truth"))
@@ -64,6 +86,7 @@ def formation_report(log, meta: dict, followers: dict[str, dict], out: Path | No
     diags = {name: got[f"{name}:diagnostics"] for name in followers}
     grid = np.array(sorted(set().union(*(d.stamps.tolist() for d in diags.values()))), dtype=np.int64)
     rate = float(meta["rate_hz"]) if "rate_hz" in meta else 1e9 / float(np.median(np.diff(grid)))
+    period_ns = 1e9 / rate
     t0 = int(grid[0])
     t = (grid - t0) / 1e9
     nan = float("nan")
@@ -73,8 +96,8 @@ def formation_report(log, meta: dict, followers: dict[str, dict], out: Path | No
         pos = {s: i for i, s in enumerate(d.stamps.tolist())}
         rows = np.array([pos.get(s, -1) for s in grid.tolist()])
         have = rows >= 0
-        y_i = np.array([outputs[name].get(s, nan) if h else nan for s, h in zip(grid.tolist(), have, strict=True)])
-        y_ref = np.array([outputs[f["tracks"]].get(s, nan) for s in grid.tolist()])
+        y_i = np.where(have, _held(outputs[name], grid, period_ns), nan)
+        y_ref = _held(outputs[f["tracks"]], grid, period_ns)
         e[name], y[name] = y_i - y_ref, y_i
         names = d.names[d.names.index("frozen") + 1:]
         th = np.full((grid.size, len(names)), nan)
@@ -87,6 +110,7 @@ def formation_report(log, meta: dict, followers: dict[str, dict], out: Path | No
         bad = next(n for n, v in e.items() if not np.any(np.isfinite(v)))
         raise LogError(f"follower {bad}: no sample with both its output and its reference's", field=str(log.path))
     tracks = {name: f["tracks"] for name, f in followers.items()}
+    samples = max(int(d.stamps.size) for d in diags.values())     # wall mode: members stamp apart
     per = formation_metrics(t, e, tracks)
     walls = [log.wall_span(topics[f"{name}:diagnostics"]) for name in followers]
     sim_span = float(t[-1] - t[0])
@@ -98,19 +122,20 @@ def formation_report(log, meta: dict, followers: dict[str, dict], out: Path | No
                       "rho_final": float(d.channel("rho")[-1]),
                       "counters": {k: int(d.channel(k)[-1]) for k in ("missed", "lost", "stale", "rejected", "frozen")}}
     metrics = {"log": str(log.path), "scenario": meta.get("scenario"), "scheme": "formation",
-               "clock": meta.get("clock"), "git_revision": meta.get("git_revision"), "samples": int(grid.size),
-               "rate_hz": rate, "duration_s": grid.size / rate,
+               "clock": meta.get("clock"), "git_revision": meta.get("git_revision"), "samples": samples,
+               "rate_hz": rate, "duration_s": samples / rate,
                "error_source": "true y_i - y_ref (truth topics)" if truth_used else "y_i - y_ref as published",
-               "followers": per, "message_counts": dict(log.counts),
+               "followers": per, "message_counts": dict(log.counts), "run_id": run_id,
+               "foreign_samples": {topics[k]: x.foreign for k, x in got.items() if x is not None and x.foreign},
                "real_time_factor": sim_span / max(walls) if max(walls) > 0 else float("nan")}
     series = {name: {"t": t, "e": e[name], "y": y[name], "theta": theta[name], "rho": rho[name]} for name in followers}
     rep = FormationReport(metrics, series)
     if out is not None:
         out = output_folder(out)
-        write_output(out / "report.json", json.dumps(metrics, indent=2, default=float) + "\n", replace=True)
+        write_output(out / "report.json", json_text(metrics), replace=True)
         write_output(out / "report.txt", rep.text() + "\n", replace=True)
         if plots:
-            y_m = np.array([outputs["leader"][s] for s in grid.tolist()])
+            y_m = _held(outputs["leader"], grid, period_ns)
             title = f"{meta.get('scenario', Path(log.path).stem)}: {len(followers)} followers ({meta.get('clock', '')} clock)"
             plot_formation(out / "formation.png", t, y_m, y, e, theta, title)
     return rep

@@ -20,35 +20,47 @@ from pathlib import Path
 import numpy as np
 
 from refmrac_ros.files import output_folder, write_output
+from refmrac_ros.jsontext import json_text
 from refmrac_ros.names import sample_topics
 from refmrac_ros.record.mcapio import RUN_METADATA, LogError, open_log, require_run_log
 from refmrac_ros.report.formation import formation_of, formation_report
 from refmrac_ros.report.metrics import settling_text, tracking_metrics
 from refmrac_ros.report.plots import plot_estimates, plot_tracking
-from refmrac_ros.ros.cdr import CdrError, decode_joint_state
+from refmrac_ros.ros.cdr import CdrError, decode_joint_state_full
 
 
 @dataclass
 class Series:
-    """One JointState topic as arrays: stamps (ns), log times (ns), names, values (N, channels)."""
+    """One JointState topic as arrays: stamps (ns), log times (ns), names, values (N, channels); ``foreign``: how
+    many samples of another run (another ``frame_id``) the topic held and were left out.
+    """
 
     stamps: np.ndarray
     log_times: np.ndarray
     names: list
     values: np.ndarray
+    foreign: int = 0
 
     def channel(self, name: str) -> np.ndarray:
         return self.values[:, self.names.index(name)]
 
 
-def read_series(log, topic: str, required: bool = True, messages=None) -> Series | None:
-    """The ``JointState`` samples of ``topic``: from ``messages`` (``RunLog.read``'s list for it) or the log."""
+def read_series(log, topic: str, required: bool = True, messages=None, run_id: str | None = None) -> Series | None:
+    """The ``JointState`` samples of ``topic``: from ``messages`` (``RunLog.read``'s list for it) or the log.
+
+    With ``run_id`` only the samples stamped with it (``header.frame_id``) count; the others (a log replayed
+    into the run, another run on the domain) are counted in ``Series.foreign`` and left out.
+    """
     stamps, logs, rows, names = [], [], [], None
+    foreign = 0
     source = messages if messages is not None else ((lt, pt, d) for _, lt, pt, d in log.messages([topic]))
     for log_time, _, data in source:
         try:
-            st, nm, vals = decode_joint_state(data)
+            st, frame, nm, vals = decode_joint_state_full(data)
         except CdrError:
+            continue
+        if run_id is not None and frame != run_id:
+            foreign += 1
             continue
         if names is None:
             names = nm
@@ -60,9 +72,10 @@ def read_series(log, topic: str, required: bool = True, messages=None) -> Series
     if names is None:
         if not required:
             return None
-        raise LogError(f"no samples on {topic}", field=str(log.path))
+        raise LogError(f"no samples on {topic}" + (f" of run {run_id} ({foreign} of other runs)" if foreign else ""),
+                       field=str(log.path))
     return Series(np.array(stamps, dtype=np.int64), np.array(logs, dtype=np.int64), list(names),
-                  np.array(rows, dtype=float))
+                  np.array(rows, dtype=float), foreign)
 
 
 def true_error(diag: Series, foll: Series, lead: Series, foll_truth: Series | None,
@@ -102,7 +115,11 @@ class Report:
             f"{settling_text(t['settling_time_1e-4'])}",
             f"  rho final           {m['rho_final']:+.6f}",
             f"  real-time factor    {m['real_time_factor']:.1f}x",
-            "  messages            " + ", ".join(f"{k} {v}" for k, v in sorted(m["message_counts"].items())),
+            "  messages            " + ", ".join(f"{k} {v}" for k, v in sorted(m["message_counts"].items()))
+            + " (in the log)",
+            *([f"  foreign samples     {sum(m['foreign_samples'].values())} of other runs, left out ("
+               + ", ".join(f"{k} {v}" for k, v in sorted(m["foreign_samples"].items())) + ")"]
+              if m.get("foreign_samples") else []),
         ]
         return "\n".join(lines)
 
@@ -159,9 +176,11 @@ def report(path, out: Path | None = None, leader_ns="/leader", follower_ns="/fol
     t = sample_topics(leader_ns, follower_ns, controller_ns)
     keys = ("diagnostics", "leader", "follower", "u", "truth", "leader_truth")
     msgs = log.read([t[k] for k in keys])                       # one pass over the file for all six
-    diag, lead, foll, u, foll_truth, lead_truth = (
-        read_series(log, t[k], required="truth" not in k, messages=msgs[t[k]]) for k in keys)
     meta = log.metadata.get(RUN_METADATA, {})
+    run_id = meta.get("run_id") or None                         # the run's own samples only (a log of this version)
+    diag, lead, foll, u, foll_truth, lead_truth = (
+        read_series(log, t[k], required="truth" not in k, messages=msgs[t[k]], run_id=run_id) for k in keys)
+    series = (diag, lead, foll, u, foll_truth, lead_truth)
     steps = diag.stamps.size
     if "rate_hz" in meta:
         rate = float(meta["rate_hz"])
@@ -188,6 +207,8 @@ def report(path, out: Path | None = None, leader_ns="/leader", follower_ns="/fol
         "theta_names": theta_names, "theta_final": theta[-1].tolist(), "rho_final": float(diag.channel("rho")[-1]),
         "counters": {k: int(diag.channel(k)[-1]) for k in ("missed", "lost", "stale", "rejected", "frozen")},
         "message_counts": dict(log.counts),
+        "run_id": run_id,
+        "foreign_samples": {t[k]: x.foreign for k, x in zip(keys, series, strict=True) if x is not None and x.foreign},
         "real_time_factor": sim_span / wall if wall > 0 else float("nan"),
     }
     if e_true is not None:
@@ -195,7 +216,7 @@ def report(path, out: Path | None = None, leader_ns="/leader", follower_ns="/fol
     rep = Report(metrics, {"t": td, "e": e, "theta": theta, "rho": diag.channel("rho")})
     if out is not None:
         out = output_folder(out)
-        write_output(out / "report.json", json.dumps(metrics, indent=2, default=float) + "\n", replace=True)
+        write_output(out / "report.json", json_text(metrics), replace=True)
         write_output(out / "report.txt", rep.text() + "\n", replace=True)
         if plots:
             title = f"{meta.get('scenario', Path(path).stem)}: {meta.get('scheme', '')} ({meta.get('clock', '')} clock)"

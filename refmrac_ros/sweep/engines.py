@@ -18,8 +18,9 @@ import os
 import signal
 from collections.abc import Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 
-from refmrac_ros.errors import ConfigError
+from refmrac_ros.errors import ConfigError, SweepError
 from refmrac_ros.sweep.runner import run_case
 from refmrac_ros.sweep.spec import SweepSpec, sweep_from_dict
 
@@ -68,10 +69,26 @@ def _warm(spec: SweepSpec) -> None:
     simulate(sc.make_leader(), sc.make_plant(), sc.make_controller(), 2)
 
 
+#: How often a local pool whose worker died is started again (the lost chunks resubmitted) before the sweep stops.
+MAX_POOL_RESTARTS = 3
+
+
 def _ignore_sigint() -> None:
     # Ctrl-C goes to the whole process group: the parent stops the workers itself (with SIGTERM).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _die_with_parent()
+
+
+def _die_with_parent() -> None:
+    """Linux: SIGTERM to this worker when the sweep's process dies (a ``kill -9`` of it leaves no worker behind)."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGTERM)      # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
 
 
 class LocalEngine:
@@ -79,6 +96,7 @@ class LocalEngine:
 
     def __init__(self, workers: int) -> None:
         self.workers = workers
+        self.restarts = 0
         self.pool: ProcessPoolExecutor | None = None
         self.name = f"local, {workers} worker{'s' if workers > 1 else ''}"
 
@@ -92,12 +110,28 @@ class LocalEngine:
         # fork: the workers start at once with this process's imports and compiled kernels.
         _warm(spec)
         ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
-        self.pool = ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_ignore_sigint)
-        pending: set[Future] = {self.pool.submit(run_chunk, portable, c) for c in todo}
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for f in done:
-                yield f.result()
+        left = list(todo)
+        for restart in range(MAX_POOL_RESTARTS + 1):
+            self.pool = ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_ignore_sigint)
+            pending: dict[Future, list[int]] = {self.pool.submit(run_chunk, portable, c): c for c in left}
+            lost: list[list[int]] = []
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for f in done:
+                    chunk = pending.pop(f)
+                    try:
+                        rows = f.result()
+                    except BrokenProcessPool:       # a worker died (killed, out of memory): run its chunk again
+                        lost.append(chunk)
+                        continue
+                    yield rows
+            self.close()
+            if not lost:
+                return
+            left = lost
+            self.restarts = restart + 1
+        raise SweepError(f"a worker process died {MAX_POOL_RESTARTS + 1} times (killed, or out of memory); "
+                         f"{sum(len(c) for c in left)} runs not done")
 
     def close(self) -> None:
         """Stop the pool (chunks still running are dropped)."""
@@ -108,20 +142,48 @@ class LocalEngine:
             self.pool = None
 
 
+def _probe(address: str, timeout: float) -> None:
+    """Connect to ``address`` and ask it who it is, all within ``timeout`` s: a scheduler that accepts and never
+    answers, or answers something that is not a Dask scheduler, raises here instead of hanging the client.
+    """
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def ask() -> None:
+        comm = await asyncio.wait_for(connect(address, timeout=timeout), timeout)
+        try:
+            await asyncio.wait_for(comm.write({"op": "identity", "reply": True}), timeout)
+            reply = await asyncio.wait_for(comm.read(), timeout)
+        finally:
+            comm.abort()
+        if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+            raise ValueError("not a Dask scheduler")
+
+    asyncio.run(ask())
+
+
 class DaskEngine:
     """A Dask distributed scheduler at ``address`` (``tcp://host:port``) and its workers."""
 
     def __init__(self, address: str, timeout: float = 20.0) -> None:
         try:
+            import dask
             from distributed import Client
         except ImportError:
             raise ConfigError("--scheduler", "needs the dask and distributed packages") from None
+        # Every connection and handshake within ``timeout``: a scheduler that accepts and never answers, or
+        # answers junk, is one line, not a hang or a traceback.
+        self._config = dask.config.set({"distributed.comm.timeouts.connect": f"{timeout:g}s",
+                                        "distributed.comm.timeouts.tcp": f"{3 * timeout:g}s"})
+        self.address = address
         try:
+            _probe(address, timeout)
             self.client = Client(address, timeout=timeout)
-        except (OSError, TimeoutError, ValueError) as exc:
+            workers = self.client.scheduler_info().get("workers", {})
+        except Exception as exc:       # noqa: BLE001 - whatever the far end sent, one line
             raise ConfigError("--scheduler", f"cannot reach the Dask scheduler at {address} "
                                              f"({exc.__class__.__name__})") from None
-        workers = self.client.scheduler_info().get("workers", {})
         self.workers = max(1, sum(int(w.get("nthreads", 1)) for w in workers.values()))
         self.name = f"dask at {address}, {len(workers)} workers"
 
@@ -129,15 +191,29 @@ class DaskEngine:
         """Rows of each chunk of ``todo``, as each finishes on the cluster."""
         from distributed import as_completed
 
-        portable = self.client.scatter(spec.portable(), broadcast=True)
-        futures = [self.client.submit(run_chunk, portable, c, pure=False) for c in todo]
-        self._futures = futures
-        for f in as_completed(futures):
-            yield f.result()
+        try:
+            portable = self.client.scatter(spec.portable(), broadcast=True)
+            futures = [self.client.submit(run_chunk, portable, c, pure=False) for c in todo]
+            self._futures = futures
+            for f in as_completed(futures):
+                rows = f.result()
+                yield rows
+        except (KeyboardInterrupt, GeneratorExit):
+            raise
+        except Exception as exc:       # noqa: BLE001 - the scheduler or a worker lost
+            raise SweepError(f"lost the Dask scheduler at {self.address} ({exc.__class__.__name__})") from None
 
     def close(self) -> None:
         """Cancel what is still queued and disconnect (the cluster keeps running)."""
+        import contextlib
+
+        if getattr(self, "_closed", False):
+            return
+        self._closed = True
         futures = getattr(self, "_futures", [])
-        if futures:
-            self.client.cancel(futures)
-        self.client.close()
+        with contextlib.suppress(Exception):
+            if futures:
+                self.client.cancel(futures)
+        with contextlib.suppress(Exception):
+            self.client.close(timeout=5)
+        self._config.__exit__(None, None, None)

@@ -4,7 +4,9 @@ Run ``i``'s random numbers come from ``SeedSequence(seed, spawn_key=(i,))``
 only, never from the worker that runs it, so a run gives the same row in
 any process, engine or order. A case that breaks an assumption is a
 ``refused`` row with the reason (never drawn again); one whose signals
-leave every bound a ``diverged`` row; one that raises a ``failed`` row.
+leave every bound a ``diverged`` row; one that ends without tracking (its
+error over the last window above :data:`UNSTABLE_FACTOR` max |y_m|) an
+``unstable`` row; one that raises a ``failed`` row.
 """
 
 from __future__ import annotations
@@ -25,10 +27,13 @@ from refmrac_ros.errors import RefmracError
 from refmrac_ros.report.metrics import tracking_metrics
 from refmrac_ros.sweep.spec import METRICS, SweepSpec, Variation, _get, set_path
 
-#: A run whose |e| exceeds this many times max |y_m| has diverged.
+#: A run whose |e| exceeds this many times max |y_m| anywhere has diverged.
 DIVERGED_FACTOR = 1e6
+#: A run whose max |e| over the last window exceeds this many times max |y_m| is ``unstable``: at the end its
+#: error is larger than the leader's whole output, so the follower is not tracking (it may blow up later).
+UNSTABLE_FACTOR = 1.0
 #: Row statuses.
-STATUSES = ("ok", "refused", "diverged", "failed")
+STATUSES = ("ok", "refused", "diverged", "unstable", "failed")
 
 
 @dataclass
@@ -225,6 +230,9 @@ def run_case(spec: SweepSpec, run: int, trajectories: bool = False) -> tuple[dic
         row.update(status="diverged", reason=f"non-finite signals from t = {r.t[k]:g} s")
     elif m["max_abs_e"] > bound:
         row.update(status="diverged", reason=f"|e| reached {m['max_abs_e']:.3g}, beyond {DIVERGED_FACTOR:g} max |y_m|")
+    elif not m["max_abs_e_last_window"] <= UNSTABLE_FACTOR * m["y_m_peak"]:
+        row.update(status="unstable", reason=f"max |e| over the last window {m['max_abs_e_last_window']:.3g}, beyond "
+                                             f"{UNSTABLE_FACTOR:g} max |y_m| = {m['y_m_peak']:.3g}")
     else:
         row["success"] = bool(spec.success.holds(m[spec.success.metric]))
     return row, (r if trajectories else None)

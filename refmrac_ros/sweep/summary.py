@@ -48,7 +48,7 @@ def summarize(spec: SweepSpec, table: pa.Table, total: int, worst: int = 5) -> d
         v = v[np.isfinite(v)]
         pct[m] = {f"p{p}": float(np.percentile(v, p)) for p in PERCENTILES} if v.size else {}
     main = np.array(cols.get(spec.success.metric, []), dtype=float)
-    cand = np.flatnonzero(np.isin(np.array(status), ["ok", "diverged"])) if status else np.zeros(0, int)
+    cand = np.flatnonzero(np.isin(np.array(status), ["ok", "diverged", "unstable"])) if status else np.zeros(0, int)
     order = cand[_worst_first(spec, main[cand])] if cand.size else cand
     varied = [c for c in table.column_names if c.startswith("v.")]
     worst_rows = [{"run": int(cols["run"][i]), "status": status[i], spec.success.metric: float(main[i]),
@@ -70,7 +70,8 @@ def summary_text(s: dict) -> str:
     c = s["counts"]
     lo, hi = s["success_rate_ci95"]
     lines = [f"sweep {s['sweep']}: {s['done']} of {s['runs']} runs" + ("" if s["complete"] else " (incomplete)"),
-             f"  ok {c['ok']}, refused {c['refused']}, diverged {c['diverged']}, failed {c['failed']}",
+             f"  ok {c['ok']}, refused {c['refused']}, diverged {c['diverged']}, unstable {c['unstable']}, "
+             f"failed {c['failed']}",
              f"  success ({s['success']}): {s['successes']} of {s['valid_runs']} valid runs = "
              f"{100 * s['success_rate']:.1f} % (95 % CI {100 * lo:.1f}-{100 * hi:.1f} %)"]
     for m, p in s["percentiles"].items():

@@ -15,7 +15,7 @@ def test_a_previous_run_is_refused_unless_overwrite(tmp_path):
     out = tmp_path / "run"
     with RunFolder(out):
         write_output(out / "run.mcap", b"first run")
-    with pytest.raises(ConfigError, match="holds a previous run \\(run.mcap\\); use --overwrite"):
+    with pytest.raises(ConfigError, match="holds earlier results \\(run.mcap\\); use --overwrite"):
         RunFolder(out).open()
     assert (out / "run.mcap").read_bytes() == b"first run"
     with RunFolder(out, overwrite=True):

@@ -128,7 +128,7 @@ def test_ctrl_c_keeps_the_finished_rows_and_resume_completes_the_table(tmp_path)
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=60)
     assert p.returncode == 130, err
-    assert "interrupted" in err and "--resume completes it" in err and "Traceback" not in err
+    assert "interrupted" in err and f"--resume --out {tmp_path / 'cut'} completes it" in err and "Traceback" not in err
     cut = pq.read_table(tmp_path / "cut" / "results.parquet")
     assert 0 < cut.num_rows < 500
     assert _sweep([f, "--workers", "2", "--out", tmp_path / "cut", "--resume", "--no-plots"]) == 0
@@ -171,7 +171,7 @@ def test_refused_and_diverged_cases_are_rows_with_reasons(tmp_path):
     assert "beyond 1e+06 max |y_m|" in t["reason"][1] or "non-finite" in t["reason"][1]
     assert json.loads(t["v.controller.theta0"][1]) == {"nominal_scale": -3.0}
     s = json.loads((tmp_path / "d" / "summary.json").read_text())
-    assert s["counts"] == {"ok": 1, "refused": 0, "diverged": 1, "failed": 0} and s["success_rate"] == 0.5
+    assert s["counts"] == {"ok": 1, "refused": 0, "diverged": 1, "unstable": 0, "failed": 0} and s["success_rate"] == 0.5
     assert s["worst"][0]["run"] == 1
     assert (tmp_path / "d" / "ecdf.png").exists() and (tmp_path / "d" / "worst_e.png").exists()
 
@@ -182,7 +182,7 @@ def test_only_reproduces_one_runs_row_exactly(forty, tmp_path):
     assert _sweep([f, "--only", "27", "--out", tmp_path / "o"]) == 0
     row = json.loads((tmp_path / "o" / "run-27" / "row.json").read_text())
     for k, v in t[27].items():      # (the table holds a metric that does not exist, NaN, as null)
-        assert row[k] == v or (v is None and np.isnan(row[k])), k
+        assert row[k] == v, k
     sc = yaml.safe_load((tmp_path / "o" / "run-27" / "scenario.yaml").read_text())
     assert sc["controller"]["Gamma"] == 5.0
     z = np.load(tmp_path / "o" / "run-27" / "trajectories.npz")
@@ -192,7 +192,7 @@ def test_only_reproduces_one_runs_row_exactly(forty, tmp_path):
 def test_an_existing_table_is_kept_unless_resumed(forty, capsys):
     f, one = forty
     assert _sweep([f, "--out", one]) == 2
-    assert "holds the results of a sweep; give --resume" in capsys.readouterr().err
+    assert "holds this sweep's results (" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("path", CORPUS, ids=lambda p: p.stem)
