@@ -78,17 +78,8 @@ def offline_last_window(duration: float) -> float:
     return float(np.max(np.abs(np.asarray(r.e)[-1000:])))
 
 
-# Sim mode runs about 20 times faster than real time: 40 s leave the forger's new writer time to be discovered
-# (with 20 s a loaded machine once finished the run before it was, and nothing was sent).
-@pytest.mark.parametrize("clock, duration", [("sim", 40.0), ("wall", 12.0)])
-def test_one_future_stamped_sample_cannot_disable_the_controller(domain, tmp_path, clock, duration):
-    """Within 1.2x of a clean run's max |e| over the last 10 s (the offline run: sim mode is that, bit for bit).
-
-    In wall mode the nodes run with SCHED_FIFO priority (``--rt-priority``), as a real-time user
-    would run them: on a shared machine other tenants' load otherwise adds lost periods of its own
-    (a 12 s run on a loaded machine once read 1.6x the offline error with the forged sample
-    rejected and at most 3 steps frozen, as the counters showed).
-    """
+def _forged_run(domain, tmp_path, clock, duration) -> dict:
+    """A run of Figure 1 with one forged sample (the run's id, five years ahead) on /follower/signals: its summary."""
     forger = Forger(domain)
     rt = ["--rt-priority", "20"] if clock == "wall" else []
     try:
@@ -98,10 +89,32 @@ def test_one_future_stamped_sample_cannot_disable_the_controller(domain, tmp_pat
         forger.close()
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert forger.sent == 1
+    return s
+
+
+# Sim mode runs about 20 times faster than real time: 40 s leave the forger's new writer time to be discovered
+# (with 20 s a loaded machine once finished the run before it was, and nothing was sent).
+@pytest.mark.parametrize("clock, duration", [("sim", 40.0), ("wall", 12.0)])
+def test_one_future_stamped_sample_cannot_disable_the_controller(domain, tmp_path, clock, duration):
+    """The forged sample is rejected, at most 3 steps are frozen, every sample is stepped; in sim mode (the offline
+    run, bit for bit, on a clean run) within 1.2x of a clean run's max |e| over the last 10 s.
+
+    In wall mode the error depends on the periods a loaded machine loses as well, so its bound against the clean
+    run is the ``quiet`` test below (a 12 s run on a loaded machine once read 2x the offline error with the forged
+    sample rejected and at most 3 steps frozen, as the counters showed).
+    """
+    s = _forged_run(domain, tmp_path, clock, duration)
     assert s["counters"]["rejected"] >= 1 and s["counters"]["frozen"] <= 3, s["counters"]
-    clean = offline_last_window(duration)
-    assert s["max_abs_e_last_window"] <= 1.2 * clean, (s["max_abs_e_last_window"], clean)
     assert s["samples"] == s["steps"]
+    if clock == "sim":
+        assert s["max_abs_e_last_window"] <= 1.2 * offline_last_window(duration), s["max_abs_e_last_window"]
+
+
+@pytest.mark.quiet
+def test_one_future_stamped_sample_leaves_wall_mode_tracking_within_1_2x_of_a_clean_run(domain, tmp_path):
+    """Wall mode with SCHED_FIFO (``--rt-priority``) on a quiet machine: within 1.2x of the offline error."""
+    s = _forged_run(domain, tmp_path, "wall", 12.0)
+    assert s["max_abs_e_last_window"] <= 1.2 * offline_last_window(12.0), s["max_abs_e_last_window"]
 
 
 def test_a_second_publisher_on_a_sample_topic_is_named_and_refused(domain, tmp_path):
