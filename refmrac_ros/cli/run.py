@@ -34,6 +34,7 @@ from refmrac_ros.orchestration.children import Child, start_child, stop_children
 from refmrac_ros.orchestration.domains import (
     DISCOVERY_RANGES,
     RUN_ENV_VARS,
+    RefusedToStart,
     RunError,
     child_env,
     domain_from_env,
@@ -232,9 +233,14 @@ class Orchestrator:
             summary.error = str(exc)
             if self.peer is not None and monitor is not None:
                 with contextlib.suppress(Exception):
-                    self._tell_other_side(monitor, "abort", why=str(exc))
+                    # A refusal is this side's own: said as refuse, which no running side takes for its abort.
+                    self._tell_other_side(monitor, "refuse" if isinstance(exc, RefusedToStart) else "abort",
+                                          why=str(exc))
             raise
         finally:
+            if self.peer is not None:      # words of this run that were ignored: malformed, or a third side's
+                summary.link = dict(summary.link or {}, malformed_words=self.peer.malformed,
+                                    third_side_words=self.peer.strangers)
             summary.resources = {c.name: c.usage() for c in self.children if c.alive()}
             stop_children(self.children)
             for c in self.children:
@@ -338,7 +344,7 @@ class Orchestrator:
             return True
         why = self.peer.disagreement(self.every_role)
         if why:
-            raise RunError(f"refusing to start: {why}")
+            raise RefusedToStart(f"refusing to start: {why}")
         self._check_other_side(0, lost=False)    # not yet beating while it starts its nodes
         return self.peer.other is not None
 
@@ -351,7 +357,7 @@ class Orchestrator:
         if peer.other is None:
             return                              # never heard from: nobody to tell
         deadline = time.monotonic() + TELL_OTHER_SIDE_S
-        while (time.monotonic() < deadline and peer.kind() not in ("abort", "done") and not peer.lost()
+        while (time.monotonic() < deadline and peer.kind() not in ("abort", "done", "refuse") and not peer.lost()
                and self.interrupted is None):      # Ctrl-C: leave now
             peer.beat()
             mon.spin(0.05)
@@ -463,6 +469,8 @@ class Orchestrator:
         who = f"the other side ({', '.join(other.get('roles', []))} on {other.get('host', '?')})"
         if other.get("kind") == "abort":
             raise RunError(f"{who} stopped the run at sample {samples}: {other.get('why', '?')}")
+        if other.get("kind") == "refuse":
+            raise RunError(f"{who} refused to start: {other.get('why', '?')}")
         if lost and peer.lost():
             held = " (this side's controller held its output, adaptation frozen)" if self.starter else ""
             raise RunError(f"{who} was lost at sample {samples}: no word from it for "

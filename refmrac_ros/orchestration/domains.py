@@ -46,6 +46,12 @@ class RunError(RefmracError):
     """The run failed (a node died, stalled or discovery timed out)."""
 
 
+class RefusedToStart(RunError):
+    """A split run's side cannot run with the other side (another scenario, a role on both): said as ``refuse``,
+    never as the run's ``abort``.
+    """
+
+
 class DomainLease:
     """A ROS domain id held for this run through a lock file (released on close)."""
 

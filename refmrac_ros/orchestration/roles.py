@@ -74,3 +74,52 @@ def clock_estimate(samples: list[tuple[int, int, int, int]]) -> ClockEstimate:
     t1, t2, t3, t4 = best
     rtt = (t4 - t1) - (t3 - t2)
     return ClockEstimate(((t2 - t1) + (t3 - t4)) // 2, rtt // 2, rtt, len(samples))
+
+
+#: The words of /refmrac/peer and /refmrac/ping, each with its fields and their kinds (``int``, ``str``, ``roles``).
+PEER_KINDS = {"hello": {}, "go": {"start_ns": "int", "offset_ns": "int", "one_way_ns": "int"},
+              "done": {"samples": "int"}, "abort": {"why": "str"}, "refuse": {"why": "str"}}
+PING_KINDS = {"beat": {}, "ping": {"seq": "int", "t1": "int"},
+              "pong": {"to": "str", "seq": "int", "t1": "int", "t2": "int", "t3": "int"}}
+_COMMON = {"peer": {"run_id": "str", "side": "str", "nonce": "str", "roles": "roles", "hash": "str", "host": "str"},
+           "ping": {"run_id": "str", "side": "str", "nonce": "str"}}
+#: Bounds of a word's fields: text length, integer magnitude (ns: 300 years), bytes of a whole word.
+MAX_TEXT = 2000
+MAX_INT = 10**19
+MAX_WORD = 16_384
+
+
+def read_word(data, topic: str) -> tuple[dict | None, str]:
+    """``(word, "")`` for a well-formed ``/refmrac/peer`` (``topic="peer"``) or ``/refmrac/ping`` word, else
+    ``(None, why)``: every field present, of its kind and within its bounds, and no other.
+
+    Whoever knows the run id can still say well-formed words (docs/hosts.md): this only keeps a malformed
+    word from crashing a side or from being taken for what it is not.
+    """
+    if not isinstance(data, str) or len(data) > MAX_WORD:
+        return None, "not text of at most 16 kB"
+    try:
+        d = json.loads(data)
+    except ValueError:
+        return None, "not JSON"
+    if not isinstance(d, dict):
+        return None, "not a JSON object"
+    kinds = PEER_KINDS if topic == "peer" else PING_KINDS
+    kind = d.get("kind")
+    if kind not in kinds:
+        return None, f"unknown kind {str(kind)[:20]!r}"
+    fields = dict(_COMMON[topic], **kinds[kind])
+    extra = set(d) - set(fields) - {"kind"}
+    if extra:
+        return None, f"unknown field {sorted(extra)[0][:20]!r}"
+    for name, what in fields.items():
+        v = d.get(name)
+        if what == "int":
+            ok = isinstance(v, int) and not isinstance(v, bool) and abs(v) <= MAX_INT
+        elif what == "str":
+            ok = isinstance(v, str) and len(v) <= MAX_TEXT
+        else:
+            ok = isinstance(v, list) and len(v) <= len(ROLES) and all(r in ROLES for r in v)
+        if not ok:
+            return None, f"field {name!r} missing or not a valid {what}"
+    return d, ""

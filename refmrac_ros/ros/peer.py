@@ -15,13 +15,15 @@ Two topics between the orchestrators, both JSON in ``std_msgs/String``:
 from __future__ import annotations
 
 import json
+import secrets
 import socket
 import time
 
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-from refmrac_ros.orchestration.roles import ClockEstimate, clock_estimate
+from refmrac_ros.jsontext import json_text
+from refmrac_ros.orchestration.roles import MAX_WORD, ClockEstimate, clock_estimate, read_word
 from refmrac_ros.ros.topics import LATCHED_QOS
 
 PEER_TOPIC = "/refmrac/peer"
@@ -46,49 +48,67 @@ class Peer:
 
     def __init__(self, node, run_id: str, side: str, roles: tuple[str, ...], scenario_hash: str) -> None:
         self.node = node
-        self.me = {"run_id": run_id, "side": side, "roles": list(roles), "hash": scenario_hash,
-                   "host": socket.gethostname()}
-        self.other: dict | None = None        # the other side's newest /refmrac/peer message
-        self.heard: float | None = None       # monotonic time of the last word from the other side
+        # nonce: this process's own words are told apart by it, not by the side's name (two sides started with
+        # the same roles have the same name, and each then took the other's words for its own).
+        self.me = {"run_id": run_id, "side": side, "nonce": secrets.token_hex(8), "roles": list(roles),
+                   "hash": scenario_hash, "host": socket.gethostname()[:200]}
+        self.other: dict | None = None        # the partner's newest /refmrac/peer message
+        self.partner: str | None = None       # the partner's nonce: the first other side heard
+        self.heard: float | None = None       # monotonic time of the last word from the partner
         self.pongs: list[tuple[int, int, int, int]] = []
+        self.malformed = 0                    # words of this run that were not well formed: counted, ignored
+        self.strangers = 0                    # well-formed words of this run from a third side: ignored
+        self.stranger: dict | None = None     # the newest of them
         self._seq = 0
         self._pub = node.create_publisher(String, PEER_TOPIC, LATCHED_QOS)
         self._ping = node.create_publisher(String, PING_TOPIC, _PING_QOS)
-        node.create_subscription(String, PEER_TOPIC, self._on_peer, LATCHED_QOS)
-        node.create_subscription(String, PING_TOPIC, self._on_ping, _PING_QOS)
+        node.create_subscription(String, PEER_TOPIC, lambda m: self._on_word(m, "peer"), LATCHED_QOS)
+        node.create_subscription(String, PING_TOPIC, lambda m: self._on_word(m, "ping"), _PING_QOS)
         self._last_beat = 0.0
         self.say("hello")
 
     # -- words ------------------------------------------------------------------------
     def say(self, kind: str, **extra) -> None:
-        self._said = String(data=json.dumps(dict(self.me, kind=kind, **extra)))
+        self._said = String(data=json_text(dict(self.me, kind=kind, **extra), indent=None))
         self._said_at = time.monotonic()
         self._pub.publish(self._said)
 
-    def _ours(self, data: str) -> dict | None:
-        try:
-            d = json.loads(data)
-        except ValueError:
-            return None
-        if not isinstance(d, dict) or d.get("run_id") != self.me["run_id"] or d.get("side") == self.me["side"]:
-            return None                       # another run's, or this side's own
-        self.heard = time.monotonic()
-        return d
-
-    def _on_peer(self, msg) -> None:
-        d = self._ours(msg.data)
-        if d is not None:
-            self.other = d
-
-    def _on_ping(self, msg) -> None:
+    def _on_word(self, msg, topic: str) -> None:
         now = time.time_ns()
-        d = self._ours(msg.data)
+        d = self._ours(msg.data, topic)
         if d is None:
             return
-        if d.get("kind") == "ping":
+        if topic == "peer":
+            self.other = d
+        elif d["kind"] == "ping":
             self._send_ping("pong", to=d["side"], seq=d["seq"], t1=d["t1"], t2=now, t3=time.time_ns())
-        elif d.get("kind") == "pong" and d.get("to") == self.me["side"]:
-            self.pongs.append((int(d["t1"]), int(d["t2"]), int(d["t3"]), now))
+        elif d["kind"] == "pong" and d["to"] == self.me["side"]:
+            self.pongs.append((d["t1"], d["t2"], d["t3"], now))
+
+    def _ours(self, data, topic: str) -> dict | None:
+        """The partner's well-formed word, or None (another run's, this process's own, malformed: counted, or a
+        third side's: counted and kept in ``stranger``).
+        """
+        try:
+            run_id = json.loads(data).get("run_id") if isinstance(data, str) and len(data) <= MAX_WORD else None
+        except (ValueError, AttributeError):
+            run_id = None
+        if run_id != self.me["run_id"]:
+            return None                       # another run's (or not a word at all): not ours to count
+        d, _why = read_word(data, topic)
+        if d is None:
+            self.malformed += 1
+            return None
+        if d["nonce"] == self.me["nonce"]:
+            return None                       # this process's own
+        if self.partner is None:
+            self.partner = d["nonce"]
+        if d["nonce"] != self.partner:        # a third side: never the run's partner, its words never the run's
+            self.strangers += 1
+            self.stranger = d
+            return None
+        self.heard = time.monotonic()
+        return d
 
     # -- what the other side is -------------------------------------------------------------
     def kind(self) -> str:
@@ -117,8 +137,8 @@ class Peer:
 
     # -- heartbeat and clock -----------------------------------------------------------------
     def _send_ping(self, kind: str, **extra) -> None:
-        self._ping.publish(String(data=json.dumps({"run_id": self.me["run_id"], "side": self.me["side"],
-                                                   "kind": kind, **extra})))
+        self._ping.publish(String(data=json_text({"run_id": self.me["run_id"], "side": self.me["side"],
+                                                  "nonce": self.me["nonce"], "kind": kind, **extra}, indent=None)))
 
     def beat(self) -> None:
         now = time.monotonic()

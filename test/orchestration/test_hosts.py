@@ -51,7 +51,7 @@ class Split:
     """One run split over a host pair: ``a`` the leader's side, ``b`` the follower's."""
 
     def __init__(self, pair: HostPair, ws: Path, name: str, args_a: list[str], args_b: list[str] | None = None,
-                 env_a: dict | None = None, peers: bool = False) -> None:
+                 env_a: dict | None = None, peers: bool = False, roles_b: str = FOLLOWER_SIDE) -> None:
         self.pair, self.name, self.out = pair, name, ws / name
         common = ["--run-id", name, "--domain-id", str(DOMAIN), "--discovery-range", "SUBNET", "--quiet"]
         # --peers: each side also names the other's address (unicast discovery, ROS_STATIC_PEERS).
@@ -60,10 +60,11 @@ class Split:
         self.a = pair.popen(pair.a, [EXE, *args_a, "--roles", "leader", "--out", str(self.out / "leader"), *common,
                                      *peer_a], _env(env_a), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
-        self.b = pair.popen(pair.b, [EXE, *(args_b or args_a), "--roles", FOLLOWER_SIDE,
+        self.b = pair.popen(pair.b, [EXE, *(args_b or args_a), "--roles", roles_b,
                                      "--out", str(self.out / "follower"), *common, *peer_b],
                             _env(), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         self.result: dict = {}
+        self.t0 = time.monotonic()
 
     def wait(self, timeout: float = 240) -> dict:
         for side, p in (("b", self.b), ("a", self.a)):
@@ -74,6 +75,7 @@ class Split:
                 out, err = p.communicate()
             self.result[side] = (p.returncode, out, err)
         self.result["pids"] = (self.pair.pids(self.pair.a), self.pair.pids(self.pair.b))
+        self.took = time.monotonic() - self.t0
         return self.result
 
     def summary(self, side: str) -> dict:
@@ -120,6 +122,7 @@ def hosts(tmp_path_factory, figure_runs):
                             peers=True)
         runs["mismatch"] = Split(pair("m", 12), ws, "mismatch", ["config/fig1.yaml", "--duration", "5"],
                                  ["config/fig2.yaml", "--duration", "5"])
+        runs["twins"] = Split(pair("t", 17), ws, "twins", ["config/fig1.yaml", "--duration", "5"], roles_b="leader")
         wall = ["config/fig1.yaml", "--clock", "wall", "--duration", str(WALL_S)]
         runs["kill"] = Split(pair("k", 13), ws, "kill", wall)
         kill = runs["kill"]
@@ -130,7 +133,7 @@ def hosts(tmp_path_factory, figure_runs):
         time.sleep(3.0)                                   # the run has started, and has run for a while
         kill.killed_at = time.monotonic()
         os.kill(kill.a.pid, signal.SIGKILL)               # the leader's host side dies: its nodes with it
-        for name in ("sim", "mismatch", "kill"):
+        for name in ("sim", "mismatch", "twins", "kill"):
             runs[name].wait()
         # Batch 2: wall mode over a lossy link and with the leader's clock off, next to one host's run.
         lossy = pair("l", 14)
@@ -179,6 +182,19 @@ def test_sides_with_different_scenarios_refuse_to_start_with_one_line_each(hosts
         lines = [ln for ln in err.splitlines() if ln.strip()]
         assert code == 1 and len(lines) == 1, err
         assert "refusing to start: the other side" in lines[0] and "runs another scenario" in lines[0], lines
+
+
+def test_the_same_role_on_both_sides_is_refused_within_seconds(hosts):
+    """Both sides --roles leader: they have the same side name, and each took the other's words for its own
+    (131 s, then "nodes not discovered"). Each now tells the other apart and refuses at once.
+    """
+    m = hosts["twins"]
+    for side in ("a", "b"):
+        code, _, err = m.result[side]
+        lines = [ln for ln in err.splitlines() if ln.strip()]
+        assert code == 1 and len(lines) == 1, err
+        assert "refusing to start: both sides run leader" in lines[0], lines
+    assert m.took < 60, m.took
 
 
 def test_killing_the_leaders_host_side_leaves_the_follower_side_holding_then_a_named_error(hosts):

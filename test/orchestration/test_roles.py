@@ -4,6 +4,7 @@ between the two sides (issue #18; the runs themselves are test_hosts.py).
 
 from __future__ import annotations
 
+import json
 import types
 
 import pytest
@@ -121,3 +122,77 @@ def test_a_side_leaves_at_once_when_nobody_can_hear_it():
     stopped = _FakePeer(True, [])
     _tell(stopped, "done", interrupted=2)                  # Ctrl-C
     assert stopped.spins == 0
+
+
+_GOOD_PEER = {"run_id": "r", "side": "leader", "nonce": "a1", "roles": ["leader"], "hash": "h", "host": "x",
+              "kind": "hello"}
+
+
+@pytest.mark.parametrize("word, why", [
+    ('{"run_id": "r", "side": "leader", "nonce": "n", "kind": "ping", "t1": 5}', "field 'seq' missing"),
+    ('{"run_id": "r", "side": "leader", "nonce": "n", "kind": "pong", "to": "x", "seq": 1, "t1": 1, "t2": "soon", '
+     '"t3": 1}', "field 't2' missing or not a valid int"),
+    ('{"run_id": "r", "side": "leader", "nonce": "n", "kind": "ping", "seq": 1, "t1": 1e400}', "field 't1'"),
+    ('{"run_id": "r", "side": "leader", "nonce": "n", "kind": "ping", "seq": true, "t1": 1}', "field 'seq'"),
+    ('{"run_id": "r", "side": "leader", "nonce": "n", "kind": "reboot"}', "unknown kind"),
+    ('{"run_id": "r", "side": "leader", "nonce": "n", "kind": "beat", "extra": 1}', "unknown field 'extra'"),
+    ("[1, 2]", "not a JSON object"),
+    ("{", "not JSON"),
+    ("x" * 20000, "at most 16 kB"),
+])
+def test_malformed_ping_words_are_refused_with_a_reason(word, why):
+    from refmrac_ros.orchestration.roles import read_word
+
+    d, reason = read_word(word, "ping")
+    assert d is None and why in reason, reason
+
+
+@pytest.mark.parametrize("change, why", [
+    ({"roles": ["leader", "pilot"]}, "field 'roles'"), ({"roles": "leader"}, "field 'roles'"),
+    ({"hash": 5}, "field 'hash'"), ({"kind": "go", "start_ns": 1, "offset_ns": 0}, "field 'one_way_ns'"),
+    ({"kind": "done", "samples": "all"}, "field 'samples'"), ({"nonce": None}, "field 'nonce'"),
+])
+def test_malformed_peer_words_are_refused_and_well_formed_ones_read(change, why):
+    from refmrac_ros.orchestration.roles import read_word
+
+    assert read_word(json.dumps(_GOOD_PEER), "peer") == (_GOOD_PEER, "")
+    d, reason = read_word(json.dumps(dict(_GOOD_PEER, **change)), "peer")
+    assert d is None and why in reason, reason
+
+
+class _FakeNode:
+    def __init__(self):
+        self.sent = []
+
+    def create_publisher(self, *a, **k):
+        return types.SimpleNamespace(publish=lambda m: self.sent.append(m.data))
+
+    def create_subscription(self, *a, **k):
+        return None
+
+
+@pytest.mark.ros          # imports std_msgs and rclpy.qos, starts nothing
+def test_a_side_hears_only_its_partner_counts_malformed_words_and_knows_a_twin_of_its_roles():
+    """Words of this run: malformed ones counted and ignored (a ping without seq crashed both sides); the first
+    other side heard is the partner and a third side's words never count as its (a third side's refusal stopped
+    the pair); a side with the same roles is another process, not this one (it waited 131 s, unheard).
+    """
+    from std_msgs.msg import String
+
+    from refmrac_ros.ros.peer import Peer
+
+    node = _FakeNode()
+    me = Peer(node, "r", "leader", ("leader",), "h")
+    twin = dict(json.loads(node.sent[0]), nonce="b2")                      # the same roles, another process
+    me._on_word(String(data='{"run_id": "r", "side": "x", "nonce": "n", "kind": "ping", "t1": 5}'), "ping")
+    me._on_word(String(data='{"run_id": "r", "kind": "pong", "t2": "x"}'), "ping")
+    me._on_word(String(data=node.sent[0]), "peer")                         # its own word: not heard
+    assert me.malformed == 2 and me.other is None and me.heard is None
+    me._on_word(String(data=json.dumps(twin)), "peer")
+    assert me.other == twin and me.partner == "b2"
+    assert "both sides run leader" in me.disagreement(("leader", "follower", "controller"))
+    third = dict(twin, nonce="c3", kind="refuse", why="refusing to start: both sides run leader")
+    me._on_word(String(data=json.dumps(third)), "peer")
+    assert me.other == twin and me.strangers == 1 and me.kind() == "hello"
+    me._on_word(String(data='{"run_id": "other-run", "kind": "beat"}'), "ping")      # another run's: not counted
+    assert me.malformed == 2
