@@ -64,6 +64,7 @@ COMMON_DEFAULTS = {
     "start_topic": START_TOPIC,  # a run split across hosts: each side's start message, in its own clock
     "rt_priority": 0,         # wall mode: SCHED_FIFO priority 1-99 of the node; 0 = normal scheduling
     "run_id": "",             # the run's id: written into every sample's frame_id; others' samples are foreign
+    "scenario_hash": "",      # what the nodes run (refmrac-params): refmrac-start refuses nodes whose hashes differ
 }
 
 

@@ -17,6 +17,7 @@ from refmrac_ros.cli import run_cli
 from refmrac_ros.config import Formation, load_config
 from refmrac_ros.files import claim_file, output_file, write_atomic
 from refmrac_ros.layout import layout_of
+from refmrac_ros.orchestration.roles import scenario_hash
 from refmrac_ros.params import dump_params, params_for
 from refmrac_ros.validators import MAX_STEPS, integer
 
@@ -30,6 +31,9 @@ def render(config: str, clock: str, steps: int | None = None, wait_for_start: bo
     def tuned(params: dict) -> dict:
         for p in params.values():
             p["ros__parameters"].update(extra)
+        h = scenario_hash(params)          # what refmrac-start compares across the nodes
+        for p in params.values():
+            p["ros__parameters"]["scenario_hash"] = h
         return params
 
     if isinstance(cfg, Formation):

@@ -33,6 +33,7 @@ from pathlib import Path
 
 from refmrac_ros.cli import run_cli
 from refmrac_ros.errors import ConfigError
+from refmrac_ros.orchestration.domains import domain_from_env
 from refmrac_ros.record.mcapio import RunLog, open_log
 from refmrac_ros.record.qos import parse_offered
 from refmrac_ros.validators import integer, number
@@ -135,6 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.clock is not None:
         number(args.clock, "--clock", positive=True, hi=10_000.0)
     integer(args.wait_subscribers, "--wait-subscribers", 0, 100)
+    domain = integer(args.domain_id, "--domain-id", 0, 232) if args.domain_id is not None else domain_from_env()
     log = open_log(args.log)  # an incomplete log says how to recover it
     topics = [t for t in log.topics if (args.topics is None or t in args.topics) and t not in args.exclude_topics]
     if args.clock is not None and "/clock" in topics:
@@ -155,10 +157,12 @@ def main(argv: list[str] | None = None) -> int:
 
     from refmrac_ros.nodes.recorder import get_message
     from refmrac_ros.ros.messages import set_stamp
-    from refmrac_ros.ros.node import teardown
+    from refmrac_ros.ros.node import domain_line, teardown
 
     kw = {"domain_id": args.domain_id} if args.domain_id is not None else {}
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO, **kw)
+    if not args.quiet:
+        print(domain_line("refmrac-replay", 0 if domain is None else domain), file=sys.stderr, flush=True)
     old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     node = rclpy.create_node("refmrac_replay", start_parameter_services=False)
     try:

@@ -17,7 +17,6 @@ import sys
 import time
 
 from refmrac_ros.cli import run_cli
-from refmrac_ros.errors import ConfigError
 from refmrac_ros.validators import integer, number
 
 
@@ -36,11 +35,13 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     number(args.timeout, "--timeout", positive=True, hi=3600.0)
     number(args.delay, "--delay", lo=0.05, hi=60.0)
-    domain = args.domain_id if args.domain_id is not None else os.environ.get("ROS_DOMAIN_ID", "0")
-    try:
-        domain = integer(int(domain), "--domain-id", 0, 232)
-    except ValueError:
-        raise ConfigError("ROS_DOMAIN_ID", f"must be an integer, got {domain!r:.20}") from None
+    from refmrac_ros.orchestration.domains import domain_from_env
+
+    if args.domain_id is not None:
+        domain = integer(args.domain_id, "--domain-id", 0, 232)
+    else:
+        env = domain_from_env()
+        domain = 0 if env is None else env
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.pop("ROS_LOCALHOST_ONLY", None)
 
@@ -53,6 +54,14 @@ def main(argv: list[str] | None = None) -> int:
             raise RunError(f"not every node is ready within {args.timeout:g} s ({mon.missing(args.nodes)}); "
                            f"are they started with wait_for_start:=true and run_id "
                            f"{args.run_id or 'unset'}?")
+        hashes = {n: mon.status[n].get("scenario_hash", "") for n in args.nodes}
+        if len(set(hashes.values())) > 1:
+            raise RunError("the nodes run different scenarios (" + ", ".join(f"{n} {h or 'none'}" for n, h in
+                                                                                hashes.items())
+                           + "): start them from one params file (refmrac-params)")
+        if any(mon.status[n].get("started") == "True" for n in args.nodes):
+            raise RunError(f"{', '.join(n for n in args.nodes if mon.status[n].get('started') == 'True')} "
+                           "started already: nothing to start")
         sim = all(mon.status[n].get("clock") == "sim" for n in args.nodes)
         at_ns = time.time_ns() + int(args.delay * 1e9)
         mon.start(0 if sim else at_ns)       # sim mode: the stamp is sim time 0, as refmrac-run sends it

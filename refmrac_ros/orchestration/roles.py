@@ -15,7 +15,8 @@ from refmrac_ros.errors import ConfigError
 #: The nodes of a one-follower run, in the order --roles names them.
 ROLES = ("leader", "follower", "controller", "recorder")
 #: Keys of a node's parameters that differ between the sides of one run without changing what it runs.
-LOCAL_KEYS = ("output", "metadata", "start_topic", "rt_priority", "orchestrated", "wait_for_start", "run_id")
+LOCAL_KEYS = ("output", "metadata", "start_topic", "rt_priority", "orchestrated", "wait_for_start", "run_id",
+              "scenario_hash")
 
 
 def parse_roles(text: str | None, record: bool) -> tuple[str, ...]:

@@ -48,6 +48,8 @@ COMMON_DOCS = {
     "rt_priority": "wall mode: real-time (SCHED_FIFO) priority 1-99 for the node's process; 0 = normal",
     "run_id": "the run's id (refmrac-run sets a random one): in every sample's header.frame_id, every status "
               "and the start message; samples and start messages with another id are another run's, never used",
+    "scenario_hash": "a hash of what the nodes of one params file run (refmrac-params writes it): in the status; "
+                     "refmrac-start refuses to start nodes whose hashes differ",
 }
 
 #: Parameters of an LTI model (leader or follower).
@@ -89,6 +91,7 @@ class SampleNode(Node):
         self.rt_priority = rt_priority_of(self.p)
         self.topics = sample_topics(*(namespace_of(self.p, k) for k in ("leader_ns", "follower_ns", "controller_ns")))
         self.run_id = run_id_of(self.p)
+        self.scenario_hash = str(self.p.get("scenario_hash", ""))[:64]
         self.k = 0
         self.started = False
         self.done = False
@@ -261,7 +264,7 @@ class SampleNode(Node):
         st = DiagnosticStatus()
         st.name = f"refmrac/{self.status_key}"
         st.hardware_id = self.get_fully_qualified_name()
-        values = {"run_id": self.run_id, "samples": self.k, "steps": self.steps, "ready": self.ready,
+        values = {"run_id": self.run_id, "scenario_hash": self.scenario_hash, "samples": self.k, "steps": self.steps, "ready": self.ready,
                   "started": self.started,
                   "done": self.done,
                   "clock": self.clock_mode, "rate": self.rate}

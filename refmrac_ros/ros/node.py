@@ -7,6 +7,7 @@ that the recorder, which needs only this, starts fast.
 from __future__ import annotations
 
 import faulthandler
+import os
 import sys
 
 import rclpy
@@ -16,6 +17,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from refmrac_ros.errors import ConfigError, RefmracError
+from refmrac_ros.orchestration.domains import domain_from_env
 from refmrac_ros.ros.executor import SampleExecutor
 
 
@@ -69,6 +71,16 @@ def _wants_help(args) -> bool:
 TEARDOWN_TIMEOUT_S = 10.0
 
 
+def domain_line(prog: str, domain: int) -> str:
+    """What a hand-started process says of its ROS domain (and a warning on the shared default 0)."""
+    rng = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    line = f"{prog}: ROS domain {domain}, discovery {rng}"
+    if domain == 0:
+        line += (" (warning: 0 is the shared default; every ROS program on domain 0 sees these topics and its "
+                 "samples reach this run: export ROS_DOMAIN_ID=1..232 for one of its own)")
+    return line
+
+
 def run_node(prog: str, make, args=None) -> int:
     """``rclpy.init``, build the node, spin, and shut down cleanly.
 
@@ -79,6 +91,15 @@ def run_node(prog: str, make, args=None) -> int:
     if _wants_help(args) and hasattr(make, "parameter_table"):
         print(help_text(prog, make))
         return 0
+    # Started by hand as under refmrac-run: discovery on this machine unless the user says otherwise, and a
+    # domain id that is one (rcl would take "abc" for 0).
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.pop("ROS_LOCALHOST_ONLY", None)
+    try:
+        domain_from_env()
+    except RefmracError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
     try:
         rclpy.init(args=args)
     except Exception as exc:  # rcl rejects the command line (e.g. a -p value it cannot parse)
@@ -90,6 +111,8 @@ def run_node(prog: str, make, args=None) -> int:
     try:
         for maker in make if isinstance(make, list) else [make]:
             nodes.append(maker())
+        if all(getattr(n, "standalone", False) for n in nodes):
+            print(domain_line(prog, nodes[0].context.get_domain_id()), file=sys.stderr, flush=True)
         ex = SampleExecutor(nodes)
         # A hand-started node with ``steps`` set leaves by itself once done (SampleNode.should_exit); an
         # orchestrated one adds no check to the executor's loop.

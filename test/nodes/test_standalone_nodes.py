@@ -135,3 +135,76 @@ def test_a_follower_whose_hold_is_not_the_controllers_refuses_the_run(domain, tm
     assert ("refmrac-follower: error: parameter u_hold: is zoh but /controller/u carries a slope (the controller's "
             "u_hold: ramp); start this follower with -p u_hold:=ramp") in err, err[-2000:]
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("exe, args", [
+    ("refmrac-leader", ["--ros-args", "--params-file", "config/fig1.params.yaml"]),
+    ("refmrac-controller", ["--ros-args", "--params-file", "config/fig1.params.yaml"]),
+    ("refmrac-replay", ["config/fig1.yaml"]),
+    ("refmrac-start", []),
+])
+def test_a_malformed_domain_id_is_one_line_for_every_hand_started_process(exe, args):
+    """``ROS_DOMAIN_ID=abc`` (rcl takes it for 0) and, for replay and start, ``--domain-id -1`` and ``999``."""
+    import shutil
+
+    cases = [({"ROS_DOMAIN_ID": "abc"}, [], "ROS_DOMAIN_ID: must be an integer from 0 to 232")]
+    if exe in ("refmrac-replay", "refmrac-start"):
+        cases += [({}, ["--domain-id", "-1"], "--domain-id"), ({}, ["--domain-id", "999"], "--domain-id")]
+    for env, extra, words in cases:
+        p = subprocess.run([shutil.which(exe), *args, *extra], capture_output=True, text=True, timeout=60,
+                           env=dict(os.environ, **env), cwd=ROOT)
+        lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+        assert p.returncode == 2 and len(lines) == 1 and "Traceback" not in p.stderr, (env, extra, p.stderr)
+        assert words in lines[0], lines
+
+
+def test_a_hand_started_node_says_its_domain_and_warns_on_the_shared_default():
+    from refmrac_ros.ros.node import domain_line
+
+    assert domain_line("refmrac-leader", 7).endswith("ROS domain 7, discovery " +
+                                                     os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"))
+    assert "warning: 0 is the shared default" in domain_line("refmrac-leader", 0)
+
+
+class _Monitor:
+    """refmrac-start's view of the nodes: every one ready, with the statuses given."""
+
+    def __init__(self, statuses):
+        self.status, self.started = statuses, []
+
+    def __call__(self, domain, graph, run_id):
+        return self
+
+    def spin_until(self, cond, timeout):
+        return cond()
+
+    def discovered(self, nodes):
+        return True
+
+    def start(self, at, *a):
+        self.started.append(at)
+
+    def close(self):
+        pass
+
+
+@pytest.mark.parametrize("statuses, words", [
+    ({"leader": {"scenario_hash": "aaa"}, "follower": {"scenario_hash": "bbb"}, "controller": {"scenario_hash": "aaa"}},
+     "the nodes run different scenarios (leader aaa, follower bbb, controller aaa)"),
+    ({n: {"scenario_hash": "aaa", "started": "True"} for n in ("leader", "follower", "controller")},
+     "leader, follower, controller started already"),
+])
+def test_refmrac_start_refuses_nodes_of_different_scenarios_and_a_second_start(monkeypatch, capsys, statuses, words):
+    """Hand-started nodes of 100 Hz and 50 Hz scenarios started together without a word; a second refmrac-start said
+    "started" again. Each is one line now, and no start message is sent.
+    """
+    from refmrac_ros.cli import run_cli
+    from refmrac_ros.cli.start import main
+    from refmrac_ros.ros import monitor
+
+    mon = _Monitor(statuses)
+    monkeypatch.setattr(monitor, "Monitor", mon)
+    assert run_cli("refmrac-start", main, ["--domain-id", "5"]) == 2
+    err = capsys.readouterr().err
+    assert words in err and err.count("\n") == 1, err
+    assert mon.started == []
