@@ -730,7 +730,13 @@ def _run_and_report(orch: Orchestrator, folder: RunFolder, plots: bool = True) -
         print(f"refmrac-run: error: the log {orch.log_path} is missing samples: {lost} (the recorder did not "
               f"take them within {orch.record_timeout:g} s; see {out / 'logs' / 'recorder.log'})", file=sys.stderr)
         return 1
-    rep = _report_into(orch, summary, out, plots) if orch.record_here else None
+    try:
+        rep = _report_into(orch, summary, out, plots) if orch.record_here else None
+    except RefmracError as exc:
+        if not orch.lost:
+            raise
+        rep = None                 # --keep-going: the lost members below are the run's error, not the report
+        print(f"refmrac-run: no report ({exc})", file=sys.stderr)
     print(summary.text())
     if rep is not None:
         print(rep.text())

@@ -74,16 +74,22 @@ def formation_report(log, meta: dict, followers: dict[str, dict], out: Path | No
                        f"{name}:diagnostics": t["diagnostics"]})
     msgs = log.read(list(topics.values()))                      # one pass over the file
     run_id = meta.get("run_id") or None              # the run's own samples only
-    got = {k: read_series(log, topic, required=not k.endswith("truth"), messages=msgs[topic], run_id=run_id)
+    # Only the leader's samples are required: a member lost before its first sample (--keep-going) has none.
+    got = {k: read_series(log, topic, required=k == "leader", messages=msgs[topic], run_id=run_id)
            for k, topic in topics.items()}
+    silent = [n for n in followers if got[f"{n}:diagnostics"] is None or got[f"{n}:signals"] is None]
+    if len(silent) == len(followers):
+        raise LogError(f"no samples of any follower ({', '.join(silent)})", field=str(log.path))
+    empty = np.zeros(0, dtype=np.int64)
     # Each member's true output by stamp: the leader's y_m, each follower's y.
     truth_used = any(got[k] is not None for k in got if k.endswith("truth"))
     lead = got["leader_truth"] or got["leader"]
     outputs = {"leader": _by_stamp(lead, "y_m")}
     for name in followers:
-        outputs[name] = _by_stamp(got[f"{name}:truth"] or got[f"{name}:signals"], "y")
+        src = got[f"{name}:truth"] or got[f"{name}:signals"]
+        outputs[name] = _by_stamp(src, "y") if src is not None else (empty, np.zeros(0))
     # Every sample a controller stepped (a member lost mid-run, --keep-going, has NaN after its last).
-    diags = {name: got[f"{name}:diagnostics"] for name in followers}
+    diags = {name: got[f"{name}:diagnostics"] for name in followers if name not in silent}
     grid = np.array(sorted(set().union(*(d.stamps.tolist() for d in diags.values()))), dtype=np.int64)
     rate = float(meta["rate_hz"]) if "rate_hz" in meta else 1e9 / float(np.median(np.diff(grid)))
     period_ns = 1e9 / rate
@@ -92,6 +98,10 @@ def formation_report(log, meta: dict, followers: dict[str, dict], out: Path | No
     nan = float("nan")
     e, y, theta, rho = {}, {}, {}, {}
     for name, f in followers.items():
+        if name in silent:                 # lost before its first sample: nothing to pair
+            e[name] = y[name] = rho[name] = np.full(grid.size, nan)
+            theta[name] = np.full((grid.size, 0), nan)
+            continue
         d = diags[name]
         pos = {s: i for i, s in enumerate(d.stamps.tolist())}
         rows = np.array([pos.get(s, -1) for s in grid.tolist()])
@@ -106,15 +116,19 @@ def formation_report(log, meta: dict, followers: dict[str, dict], out: Path | No
         r = np.full(grid.size, nan)
         r[have] = d.channel("rho")[rows[have]]
         rho[name] = r
-    if not all(np.any(np.isfinite(v)) for v in e.values()):
+    if not any(np.any(np.isfinite(v)) for v in e.values()):
         bad = next(n for n, v in e.items() if not np.any(np.isfinite(v)))
         raise LogError(f"follower {bad}: no sample with both its output and its reference's", field=str(log.path))
     tracks = {name: f["tracks"] for name, f in followers.items()}
     samples = max(int(d.stamps.size) for d in diags.values())     # wall mode: members stamp apart
     per = formation_metrics(t, e, tracks)
-    walls = [log.wall_span(topics[f"{name}:diagnostics"]) for name in followers]
+    walls = [log.wall_span(topics[f"{name}:diagnostics"]) for name in diags]
     sim_span = float(t[-1] - t[0])
     for name, f in followers.items():
+        if name in silent:
+            per[name] |= {"scheme": f.get("scheme", "?"), "samples": 0, "theta_names": [], "theta_final": [],
+                          "rho_final": nan, "counters": {}, "status": "no samples (lost before its first)"}
+            continue
         d = diags[name]
         per[name] |= {"scheme": f.get("scheme", "?"), "samples": int(d.stamps.size),
                       "theta_names": d.names[d.names.index("frozen") + 1:],

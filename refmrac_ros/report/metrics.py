@@ -34,6 +34,10 @@ def tracking_metrics(t: np.ndarray, e: np.ndarray, window: float = 10.0) -> dict
     """
     t = np.asarray(t, float)
     e = np.asarray(e, float)
+    if t.size == 0:                 # no sample (a formation member lost before its first): every metric undefined
+        nan = float("nan")
+        return {"max_abs_e": nan, "max_abs_e_first_window": nan, "max_abs_e_last_window": nan, "window_s": window,
+                "max_abs_e_windows": [], "rms_e": nan, "settling_time_1e-3": nan, "settling_time_1e-4": nan}
     T0, T1 = float(t[0]), float(t[-1])
     edges = np.arange(T0, T1, window)
     return {

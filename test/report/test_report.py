@@ -130,7 +130,7 @@ def test_every_json_the_package_writes_is_standard_json(tmp_path):
     assert got["tracking"]["settling_time_1e-3"] is None          # never settles: NaN before, null now
 
 
-def _formation_log(path, jitter_ns: int):
+def _formation_log(path, jitter_ns: int, silent: tuple[str, ...] = ()):
     """A star of two followers (f1, f2 track the leader): y_i = y_m exactly at each sample index; each member stamps
     its samples ``jitter_ns`` apart from the others, as wall mode does (0: sim mode's shared stamps).
     """
@@ -155,6 +155,8 @@ def _formation_log(path, jitter_ns: int):
     for i in range(1000):
         y_m = float(np.sin(0.01 * i))
         for k, (topic, names, off) in topics.items():
+            if k.split(":")[0] in silent:
+                continue
             st = 10_000_000 * i + int(off)
             vals = [y_m, 0.0] if k == "leader" else [y_m] if k.endswith(":y") else [0.0] * (len(names) - 1) + [1.0]
             w.add(topic, st, codecs[k].encode(st, vals), st)
@@ -175,3 +177,16 @@ def test_a_wall_mode_formation_is_reported_pairing_each_sample_with_the_latest_o
         assert sim["followers"][name]["max_abs_e"] == 0.0
         assert wall["followers"][name]["max_abs_e"] == pytest.approx(0.0, abs=1e-12)
     assert wall["samples"] == sim["samples"] == 1000        # each controller's 1000, though on stamps of their own
+
+
+def test_a_formation_member_lost_before_its_first_sample_is_named_not_a_failed_report(tmp_path):
+    """--keep-going with f2 killed before its first sample: the report said "no samples on /f2/signals" and the run
+    exited 2; now f2 is reported as without samples and the others' numbers stand (the run then exits 1 naming it).
+    """
+    from refmrac_ros.report.report import report
+
+    rep = report(_formation_log(tmp_path / "run.mcap", 0, silent=("f2",)), tmp_path / "rep", plots=True)
+    m = rep.metrics["followers"]
+    assert m["f1"]["max_abs_e"] == 0.0 and m["f1"]["samples"] == 1000
+    assert m["f2"]["samples"] == 0 and m["f2"]["status"].startswith("no samples")
+    assert "f2" in rep.text() and (tmp_path / "rep" / "formation.png").stat().st_size > 0
