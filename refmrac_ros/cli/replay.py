@@ -34,7 +34,7 @@ from pathlib import Path
 from refmrac_ros.cli import run_cli
 from refmrac_ros.errors import ConfigError
 from refmrac_ros.orchestration.domains import domain_from_env
-from refmrac_ros.record.mcapio import RunLog, open_log
+from refmrac_ros.record.mcapio import RunLog, open_log, require_run_log
 from refmrac_ros.record.qos import parse_offered
 from refmrac_ros.validators import integer, number
 
@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
         number(args.clock, "--clock", positive=True, hi=10_000.0)
     integer(args.wait_subscribers, "--wait-subscribers", 0, 100)
     domain = integer(args.domain_id, "--domain-id", 0, 232) if args.domain_id is not None else domain_from_env()
-    log = open_log(args.log)  # an incomplete log says how to recover it
+    log = require_run_log(open_log(args.log))  # an incomplete log says how to recover it; another tool's is refused
     topics = [t for t in log.topics if (args.topics is None or t in args.topics) and t not in args.exclude_topics]
     if args.clock is not None and "/clock" in topics:
         topics.remove("/clock")

@@ -55,7 +55,10 @@ def get_message(datatype: str):
     """The Python class of ``pkg/msg/Type``."""
     import importlib
 
-    pkg, kind, name = datatype.split("/")
+    parts = datatype.split("/") if isinstance(datatype, str) else []
+    if len(parts) != 3 or not all(p.isidentifier() for p in parts):
+        raise ValueError(f"{str(datatype)[:80]!r} is not a ROS message type (pkg/msg/Type)")
+    pkg, kind, name = parts
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 

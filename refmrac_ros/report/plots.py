@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -42,14 +43,22 @@ def fit_titles(fig) -> None:
             text.set_text(textwrap.fill(words, max(12, int(longest * room / width) - 1)))
 
 
+#: Most entries in one column of a legend.
+LEGEND_ROWS = 12
+
+
 def save_figure(plt, fig, axes, path: Path, xlabel: str | None = "t (s)") -> Path:
     """Grid, the x label (None: keep the axes' own), legends, titles fitted, and the figure written to ``path``."""
     for ax in axes:
         ax.grid(True, alpha=0.3)
     if xlabel is not None:
         axes[-1].set_xlabel(xlabel)
-    if axes[-1].get_legend_handles_labels()[0]:     # (a scatter of one cloud has nothing to name)
-        axes[-1].legend(loc="best")
+    handles = axes[-1].get_legend_handles_labels()[0]
+    if handles:     # (a scatter of one cloud has nothing to name)
+        # Many lines (a formation of 64): columns of at most LEGEND_ROWS entries in small type, so the legend stays
+        # inside the figure.
+        cols = math.ceil(len(handles) / LEGEND_ROWS)
+        axes[-1].legend(loc="best", ncol=cols, fontsize="medium" if cols == 1 else "xx-small" if cols > 3 else "small")
     fig.tight_layout()
     fit_titles(fig)
     fig.tight_layout()

@@ -262,6 +262,15 @@ def _variation(path: str, desc, base_raw: dict) -> Variation:
 _ADDABLE = ("seed", "std", "bandwidth")
 
 
+def _parses(raw: dict) -> bool:
+    """The scenario mapping ``raw`` is valid."""
+    try:
+        scenario_from_dict(copy.deepcopy(raw))
+    except RefmracError:
+        return False
+    return True
+
+
 def _addable(base_raw: dict, path: str) -> bool:
     """A field the base leaves at its default but the scenario format has (``controller.design``,
     ``plant.noise.seed``): a variation may set it. Anything else must exist, so that a typo is an
@@ -325,15 +334,29 @@ def sweep_from_dict(raw, text: str = "", folder: Path | str = ".") -> SweepSpec:
     sets = raw.get("set", {})
     if not isinstance(sets, dict):
         raise ConfigError("set", f"must be a mapping of dotted paths to values, got {show(sets)}")
+    unset = base_raw
     base_raw = copy.deepcopy(base_raw)
-    for path, value in sets.items():
-        if not isinstance(path, str) or path.split(".")[0] in _FIXED:
+    for path in sets:
+        if not isinstance(path, str) or not path or any(not p.strip() for p in path.split(".")):
+            raise ConfigError(f"set.{path}", "must be a dotted path of field names (e.g. controller.Gamma)")
+        if path.split(".")[0] in _FIXED:
             raise ConfigError(f"set.{path}", "cannot be set")
+        parent, has_parent = _get(base_raw, path.rsplit(".", 1)[0]) if "." in path else (base_raw, True)
+        if not (_get(base_raw, path)[1] or _addable(base_raw, path) or (has_parent and isinstance(parent, dict))):
+            raise ConfigError(f"set.{path}", "is not a field of the base scenario, nor one it leaves at its default")
+    for path, value in sets.items():
         set_path(base_raw, path, copy.deepcopy(value))
     try:
         sc = scenario_from_dict(base_raw)
     except RefmracError as exc:
-        raise exc.at(f"{where}.{exc.field}" if exc.field else where) from None
+        # A field that a set path made or is under is the set's fault, not the base file's.
+        mine = [p for p in sets if exc.field and (exc.field == p or exc.field.startswith(p + ".")
+                                                   or p.startswith(exc.field + "."))]
+        if not mine and sets and _parses(unset):
+            mine = [""]                        # the base alone is valid: the set made it wrong
+        raise exc.at((f"set.{mine[0]}: {exc.field}" if mine[0] and mine[0] != exc.field else f"set.{mine[0]}"
+                      if mine[0] else f"set: {exc.field}") if mine else
+                     f"{where}.{exc.field}" if exc.field else where) from None
     base_raw = _explicit_models(base_raw, sc)
     initial = raw.get("initial", "per_run")
     if initial not in ("per_run", "base"):

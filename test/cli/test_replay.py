@@ -119,3 +119,23 @@ def test_a_sim_mode_log_replays_in_sim_time_from_an_offset(domain, figure_runs):
         assert len(stamps) == 2000 and [g[1] for g in got[t]] == stamps, t     # t = 10 s to the end, in order
     assert len(ticks) > 100 and ticks == sorted(ticks), ticks[:5]
     assert 10e9 <= ticks[0] < 11e9 and ticks[-1] <= end + 0.2e9, (ticks[0], ticks[-1], end)
+
+
+def test_replay_of_another_tools_mcap_is_one_line(tmp_path):
+    """It crashed with "not enough values to unpack" on a channel whose type is not pkg/msg/Type."""
+    import shutil
+    import subprocess
+
+    from mcap.writer import Writer
+
+    path = tmp_path / "foreign.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema("s", "jsonschema", b"{}")
+        cid = w.register_channel("/x", "json", sid)
+        w.add_message(cid, log_time=1, data=b"{}", publish_time=1)
+        w.finish()
+    p = subprocess.run([shutil.which("refmrac-replay"), str(path)], capture_output=True, text=True, timeout=60)
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert p.returncode == 2 and len(lines) == 1 and "not a refmrac log" in lines[0], p.stderr

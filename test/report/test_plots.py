@@ -7,6 +7,8 @@ the figure, and no axis may use an offset (``1e-5+1.227e4``).
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 import yaml
@@ -118,3 +120,17 @@ def test_sweep_plots_fit(tmp_path, checked):
     assert run_cli("refmrac-sweep", sweep_main, [str(spec), "--workers", "1", "--out", str(tmp_path / "w"),
                                                  "--quiet"]) == 0
     assert len(checked) >= 3 and _ok(checked), checked
+
+
+def test_a_formation_of_64_followers_keeps_its_legend_inside_the_figure(tmp_path, checked):
+    """The finding: a 64-follower formation.png whose legend ran off the figure."""
+    from refmrac_ros.cli.sim import main as sim_main
+
+    raw = yaml.safe_load(open(ROOT / "config/formation_star.yaml"))
+    one = raw["followers"][0]
+    raw["followers"] = [dict(copy.deepcopy(one), name=f"f{i}") for i in range(64)]
+    raw["duration"] = 2.0
+    cfg = tmp_path / "f64.yaml"
+    cfg.write_text(yaml.safe_dump(raw))
+    assert run_cli("refmrac-sim", sim_main, [str(cfg), "--out", str(tmp_path / "f")]) == 0
+    assert len(checked) == 1 and _ok(checked), checked
