@@ -653,7 +653,9 @@ def scenario_from_dict(raw, *, leader_loop: bool = True) -> Scenario:
     # gains, initial estimates and robust bounds, checked by the core
     sc._unused_controller = _guard("controller", sc.make_controller)
     if ctrl_design == "sampled":     # the loop of the follower at theta*, at this rate, and after each change
-        _guard("rate", check_sampled_loop, sc._unused_controller, plant, C_0)
+        # at theta* (the design), not at the start: a start a few per cent off theta* is the law's to correct
+        _guard("rate", check_sampled_loop, sc._unused_controller, plant, C_0, "this follower's loop",
+               sc.design.theta)
         for i, ch in enumerate(changes):
             after = _guard(f"plant.changes[{i}]", nominal_design, scheme, ch.model, leader, P_m, Lambda, Lambda_e,
                            C_0, C_m0)

@@ -54,17 +54,17 @@ def _groups(t: dict, keys: tuple[str, ...]) -> dict[tuple, list[int]]:
     return out
 
 
-def _cells(t: dict, rows: list[int], threshold: float) -> tuple[int, int, int, str, str, str]:
-    """Counts refused, diverged (``diverged`` or ``unstable``: not tracking at the end) and (of the valid draws) the
-    success share, median and worst ``e_last_relative``.
+def _cells(t: dict, rows: list[int], threshold: float) -> tuple[int, int, int, int, str, str, str]:
+    """Counts refused, diverged (non-finite or beyond 1e6 max |y_m|), unstable (bounded, but the last 10 s above max
+    |y_m|: not tracking at the end) and, of the valid draws, the success share, median and worst ``e_last_relative``.
     """
     st = [t["status"][i] for i in rows]
-    refused, diverged = st.count("refused"), st.count("diverged") + st.count("unstable")
+    refused, diverged, unstable = st.count("refused"), st.count("diverged"), st.count("unstable")
     e = [t["e_last_relative"][i] for i in rows if t["status"][i] in ("ok", "unstable")]
     valid = len(rows) - refused
     wins = sum(x <= threshold for x in e)
     share = f"{100 * wins / valid:.1f} %" if valid else "-"
-    return (len(rows), refused, diverged, share, f"{statistics.median(e):.1e}" if e else "-",
+    return (len(rows), refused, diverged, unstable, share, f"{statistics.median(e):.1e}" if e else "-",
             f"{max(e):.1e}" if e else "-")
 
 
@@ -74,15 +74,15 @@ def families(d: str, runs: int | None) -> list[str]:
            "squares) from `{nominal_of: follower}`; random leaders of orders 2-6, relative degree 2 up to the order, "
            "poles and zeros in [-3, -0.3], gain 0.2-5 either sign (`config/sweeps/unknown_leaders*.yaml`). Success: "
            "max |e| over the last 10 s at most 1e-3 of max |y_m|; the share is of the valid draws (those not "
-           "refused). Diverged: non-finite, beyond 1e6 max |y_m|, or `unstable` (the last 10 s above max |y_m|, "
-           "[sweeps.md](sweeps.md)).", "",
-           "| leader poles | rate (Hz) | runs | refused | diverged | success (<= 1e-3) | median | worst |",
-           "|---|---|---|---|---|---|---|---|"]
+           "refused). Diverged: non-finite or beyond 1e6 max |y_m|; unstable: bounded, but the last 10 s above max "
+           "|y_m| (not tracking at the end; [sweeps.md](sweeps.md)).", "",
+           "| leader poles | rate (Hz) | runs | refused | diverged | unstable | success (<= 1e-3) | median | worst |",
+           "|---|---|---|---|---|---|---|---|---|"]
     for label, name in FAMILIES.items():
         _, t, thr = _sweep(name, d, runs)
         for (rate,), rows in sorted(_groups(t, ("v.rate",)).items()):
-            n, ref, div, share, med, worst = _cells(t, rows, thr)
-            out.append(f"| {label} | {rate:g} | {n} | {ref} | {div} | {share} | {med} | {worst} |")
+            n, ref, div, uns, share, med, worst = _cells(t, rows, thr)
+            out.append(f"| {label} | {rate:g} | {n} | {ref} | {div} | {uns} | {share} | {med} | {worst} |")
     return out
 
 
@@ -90,12 +90,12 @@ def noise(d: str, runs: int | None) -> list[str]:
     out = ["### With measurement noise", "",
            "As above at 100 Hz, with white noise of 1e-4 of each leader's max |y_m| on `y` and on `y_m` "
            "(`unknown_leaders*_noise.yaml`). Success: at most 2e-3 of max |y_m| over the last 10 s.", "",
-           "| leader poles | runs | refused | diverged | success (<= 2e-3) | median | worst |",
-           "|---|---|---|---|---|---|---|"]
+           "| leader poles | runs | refused | diverged | unstable | success (<= 2e-3) | median | worst |",
+           "|---|---|---|---|---|---|---|---|"]
     for label, name in NOISE.items():
         _, t, thr = _sweep(name, d, runs)
-        n, ref, div, share, med, worst = _cells(t, list(range(len(t["status"]))), thr)
-        out.append(f"| {label} | {n} | {ref} | {div} | {share} | {med} | {worst} |")
+        n, ref, div, uns, share, med, worst = _cells(t, list(range(len(t["status"]))), thr)
+        out.append(f"| {label} | {n} | {ref} | {div} | {uns} | {share} | {med} | {worst} |")
     return out
 
 
@@ -103,16 +103,18 @@ def diverge(d: str, runs: int | None) -> list[str]:
     out = ["### Never diverge: rates x laws x designs", "",
            "The same 100 random leaders of each family under both laws (the paper's gradient law with `Gamma = 5`, "
            "least squares) and both designs at 10 to 1000 Hz, from `{nominal_of: follower}`, 100 s "
-           "(`never_diverge*.yaml`). Bounded: the largest \\|e\\| over the whole run relative to max |y_m|.", "",
-           "| leader poles | rate (Hz) | law | design | runs | diverged | success (<= 1e-3) | median | "
-           "largest \\|e\\| / max \\|y_m\\| |", "|---|---|---|---|---|---|---|---|---|"]
+           "(`never_diverge*.yaml`). Bounded: the largest \\|e\\| over the whole run relative to max |y_m|. The paper's "
+           "gradient law with `Gamma = 5` is slow from this start: on a few leaders its error after 100 s is still "
+           "above max |y_m| (unstable), bounded.", "",
+           "| leader poles | rate (Hz) | law | design | runs | diverged | unstable | success (<= 1e-3) | median | "
+           "largest \\|e\\| / max \\|y_m\\| |", "|---|---|---|---|---|---|---|---|---|---|"]
     for label, name in DIVERGE.items():
         _, t, thr = _sweep(name, d, runs)
         keys = ("v.rate", "v.controller.law", "v.controller.design")
         for (rate, law, design), rows in sorted(_groups(t, keys).items()):
-            n, _, div, share, med, _ = _cells(t, rows, thr)
+            n, _, div, uns, share, med, _ = _cells(t, rows, thr)
             peak = [t["max_abs_e"][i] / t["y_m_peak"][i] for i in rows if t["status"][i] in ("ok", "unstable")]
-            out.append(f"| {label} | {rate:g} | {law} | {design} | {n} | {div} | {share} | {med} | "
+            out.append(f"| {label} | {rate:g} | {law} | {design} | {n} | {div} | {uns} | {share} | {med} | "
                        f"{max(peak) if peak else float('nan'):.2g} |")
     return out
 
