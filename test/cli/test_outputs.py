@@ -90,7 +90,7 @@ def test_planted_symlinks_in_an_output_folder_are_never_written_through(tmp_path
     rc = run_cli("refmrac-sim", main, ["config/fig1.yaml", "--duration", "1", "--between", "0", "--out", str(out)])
     err = capsys.readouterr().err
     assert rc == 2 and f"{out} holds earlier results (summary.json); use --overwrite" in err, err
-    rc = run_cli("refmrac-sim", main, ["config/fig1.yaml", "--duration", "1", "--between", "0", "--out", str(out),
+    rc = run_cli("refmrac-sim", main, ["config/fig1.yaml", "--duration", "0.2", "--between", "0", "--out", str(out),
                                        "--overwrite"])
     assert rc == 0, capsys.readouterr().err
     assert victim.read_text() == "keep me\n" and not (out / "summary.json").is_symlink()

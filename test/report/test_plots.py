@@ -7,8 +7,6 @@ the figure, and no axis may use an offset (``1e-5+1.227e4``).
 
 from __future__ import annotations
 
-import copy
-
 import numpy as np
 import pytest
 import yaml
@@ -123,14 +121,13 @@ def test_sweep_plots_fit(tmp_path, checked):
 
 
 def test_a_formation_of_64_followers_keeps_its_legend_inside_the_figure(tmp_path, checked):
-    """The finding: a 64-follower formation.png whose legend ran off the figure."""
-    from refmrac_ros.cli.sim import main as sim_main
-
-    raw = yaml.safe_load(open(ROOT / "config/formation_star.yaml"))
-    one = raw["followers"][0]
-    raw["followers"] = [dict(copy.deepcopy(one), name=f"f{i}") for i in range(64)]
-    raw["duration"] = 2.0
-    cfg = tmp_path / "f64.yaml"
-    cfg.write_text(yaml.safe_dump(raw))
-    assert run_cli("refmrac-sim", sim_main, [str(cfg), "--out", str(tmp_path / "f")]) == 0
+    """The finding: a 64-follower formation.png whose legend ran off the figure (its curves drawn from made-up
+    trajectories; the figure is what is checked).
+    """
+    t = np.linspace(0.0, 20.0, 201)
+    names = [f"f{i}" for i in range(64)]
+    e = {n: 1e-2 * np.exp(-(1 + i / 64) * t) for i, n in enumerate(names)}
+    y = {n: np.sin(0.3 * t) + e[n] for n in names}
+    theta = {n: np.tile([1.0, 2.0], (t.size, 1)) + 1e-3 * t[:, None] for n in names}
+    plots.plot_formation(tmp_path / "formation.png", t, np.sin(0.3 * t), y, e, theta, "formation of 64 followers")
     assert len(checked) == 1 and _ok(checked), checked

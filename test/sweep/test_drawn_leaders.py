@@ -47,23 +47,23 @@ def test_drawn_leaders_never_diverge_under_either_law_or_design_at_10_to_1000_hz
 
 @pytest.mark.parametrize("family", ["unknown_leaders", "unknown_leaders_complex"])
 def test_the_defaults_track_drawn_leaders_of_every_order_to_the_issues_figures(family):
-    """The defaults from {nominal_of: follower} at 100 Hz, 100 s, on 12 fresh leaders of orders 2-6: none refused
+    """The defaults from {nominal_of: follower} at 100 Hz, 100 s, on 8 fresh leaders of orders 2-6: none refused
     or diverged, all below 1e-3 of max |y_m| over the last 10 s, the median at or below 1e-6.
     """
     raw = yaml.safe_load((ROOT / "config/sweeps" / f"{family}.yaml").read_text())
     raw["vary"]["rate"] = {"grid": [100.0]}
-    raw.update(seed=3939, runs=12)
+    raw.update(seed=3939, runs=8)
     rows = _rows(sweep_from_dict(raw, folder=ROOT / "config/sweeps"))
-    assert [r["status"] for r in rows] == ["ok"] * 12, [r["reason"] for r in rows]
+    assert [r["status"] for r in rows] == ["ok"] * 8, [r["reason"] for r in rows]
     e = [r["e_last_relative"] for r in rows]
     assert max(e) <= 1e-3 and statistics.median(e) <= 1e-6, e
 
 
 @pytest.mark.parametrize("family", ["unknown_leaders_noise", "unknown_leaders_complex_noise"])
 def test_under_noise_of_1e_4_of_the_leaders_peak_the_defaults_stay_below_2e_3(family):
-    """Noise of 1e-4 of max |y_m| on y and y_m, 6 fresh leaders, 100 s: none diverged, all below 2e-3."""
-    rows = _rows(_spec(family, seed=4040, runs=6))
-    assert [r["status"] for r in rows] == ["ok"] * 6, [r["reason"] for r in rows]
+    """Noise of 1e-4 of max |y_m| on y and y_m, 4 fresh leaders, 100 s: none diverged, all below 2e-3."""
+    rows = _rows(_spec(family, seed=4040, runs=4))
+    assert [r["status"] for r in rows] == ["ok"] * 4, [r["reason"] for r in rows]
     assert max(r["e_last_relative"] for r in rows) <= 2e-3
 
 

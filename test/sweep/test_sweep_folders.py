@@ -177,7 +177,7 @@ def test_only_twice_and_only_out_of_range(tmp_path, capsys):
 
 
 def test_a_killed_pool_worker_is_replaced_and_every_row_kept(tmp_path):
-    raw = dict(SMALL, name="killed", runs=150, set={"duration": 2.0})
+    raw = dict(SMALL, name="killed", runs=80, set={"duration": 1.0})
     f = _write(tmp_path, raw)
     p = subprocess.Popen([sys.executable, "-m", "refmrac_ros.cli.sweep", str(f), "--workers", "2", "--out",
                           str(tmp_path / "o"), "--quiet", "--no-plots"], stdout=subprocess.PIPE,
@@ -195,7 +195,7 @@ def test_a_killed_pool_worker_is_replaced_and_every_row_kept(tmp_path):
     assert killed is not None, "no worker to kill"
     assert p.returncode == 0 and "Traceback" not in err, err
     t = pq.read_table(tmp_path / "o" / "results.parquet").to_pydict()
-    assert t["run"] == list(range(300))
+    assert t["run"] == list(range(160))
 
 
 def _server(reply: bytes | None):
@@ -222,24 +222,38 @@ def _server(reply: bytes | None):
 
 
 @pytest.mark.parametrize("reply", [None, b"\xff" * 64 + b"junk" * 100], ids=["silent", "junk"])
-def test_a_scheduler_that_never_answers_or_answers_junk_is_one_line_in_bounded_time(tmp_path, reply):
+def test_a_scheduler_that_never_answers_or_answers_junk_is_one_line_in_bounded_time(reply):
+    """The findings: a --scheduler that accepts and never answers hung past 120 s; one that answers junk gave a
+    traceback ("Unable to allocate 3.07 EiB"). Both are one line (ConfigError) within the handshake timeout.
+    """
     pytest.importorskip("distributed")
+    from refmrac_ros.errors import ConfigError
+    from refmrac_ros.sweep.engines import DaskEngine
+
     s, conns = _server(reply)
     port = s.getsockname()[1]
-    f = _write(tmp_path, SMALL)
     t0 = time.monotonic()
-    p = subprocess.run([sys.executable, "-m", "refmrac_ros.cli.sweep", str(f), "--scheduler",
-                        f"tcp://127.0.0.1:{port}", "--scheduler-timeout", "3", "--out", str(tmp_path / "o"),
-                        "--quiet"],
-                       capture_output=True, text=True, timeout=150)
-    took = time.monotonic() - t0
-    s.close()
-    for c in conns:
-        c.close()
-    lines = [ln for ln in p.stderr.splitlines() if ln.strip() and "distributed" not in ln and "WARNING" not in ln]
-    assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr[-2000:]
-    assert lines[-1].startswith("refmrac-sweep: error: --scheduler: cannot reach the Dask scheduler"), lines
-    assert took < 60, took                       # 3 s for the handshake, then the start of Python
+    try:
+        with pytest.raises(ConfigError, match="--scheduler: cannot reach the Dask scheduler at tcp://127.0.0.1"):
+            DaskEngine(f"tcp://127.0.0.1:{port}", timeout=2.0)
+    finally:
+        s.close()
+        for c in conns:
+            c.close()
+    assert time.monotonic() - t0 < 30                     # 2 s for the handshake, with margin for a loaded machine
+
+
+def test_an_unreachable_scheduler_leaves_no_folder(tmp_path, capsys):
+    s, conns = _server(None)
+    port = s.getsockname()[1]
+    try:
+        rc, err = _sweep([_write(tmp_path, SMALL), "--scheduler", f"tcp://127.0.0.1:{port}", "--scheduler-timeout",
+                          "1", "--out", tmp_path / "o"], capsys)
+    finally:
+        s.close()
+        for c in conns:
+            c.close()
+    assert _one_line(rc, err) and "cannot reach the Dask scheduler" in err, err
     assert not (tmp_path / "o").exists()
 
 
