@@ -68,6 +68,11 @@ def _cells(t: dict, rows: list[int], threshold: float) -> tuple[int, int, int, i
             f"{max(e):.1e}" if e else "-")
 
 
+def _head(*cols: str) -> list[str]:
+    """A Markdown table's header and rule."""
+    return ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+
+
 def families(d: str, runs: int | None) -> list[str]:
     out = ["### By pole family and rate", "",
            "The aircraft follower with `of_ym`, Figure 2's input, 100 s, the defaults (sampled-data design, least "
@@ -76,8 +81,8 @@ def families(d: str, runs: int | None) -> list[str]:
            "max |e| over the last 10 s at most 1e-3 of max |y_m|; the share is of the valid draws (those not "
            "refused). Diverged: non-finite or beyond 1e6 max |y_m|; unstable: bounded, but the last 10 s above max "
            "|y_m| (not tracking at the end; [sweeps.md](sweeps.md)).", "",
-           "| leader poles | rate (Hz) | runs | refused | diverged | unstable | success (<= 1e-3) | median | worst |",
-           "|---|---|---|---|---|---|---|---|---|"]
+           *_head("leader poles", "rate (Hz)", "runs", "refused", "diverged", "unstable", "success (<= 1e-3)",
+                  "median", "worst")]
     for label, name in FAMILIES.items():
         _, t, thr = _sweep(name, d, runs)
         for (rate,), rows in sorted(_groups(t, ("v.rate",)).items()):
@@ -90,8 +95,7 @@ def noise(d: str, runs: int | None) -> list[str]:
     out = ["### With measurement noise", "",
            "As above at 100 Hz, with white noise of 1e-4 of each leader's max |y_m| on `y` and on `y_m` "
            "(`unknown_leaders*_noise.yaml`). Success: at most 2e-3 of max |y_m| over the last 10 s.", "",
-           "| leader poles | runs | refused | diverged | unstable | success (<= 2e-3) | median | worst |",
-           "|---|---|---|---|---|---|---|---|"]
+           *_head("leader poles", "runs", "refused", "diverged", "unstable", "success (<= 2e-3)", "median", "worst")]
     for label, name in NOISE.items():
         _, t, thr = _sweep(name, d, runs)
         n, ref, div, uns, share, med, worst = _cells(t, list(range(len(t["status"]))), thr)
@@ -106,8 +110,8 @@ def diverge(d: str, runs: int | None) -> list[str]:
            "(`never_diverge*.yaml`). Bounded: the largest \\|e\\| over the whole run relative to max |y_m|. The paper's "
            "gradient law with `Gamma = 5` is slow from this start: on a few leaders its error after 100 s is still "
            "above max |y_m| (unstable), bounded.", "",
-           "| leader poles | rate (Hz) | law | design | runs | diverged | unstable | success (<= 1e-3) | median | "
-           "largest \\|e\\| / max \\|y_m\\| |", "|---|---|---|---|---|---|---|---|---|---|"]
+           *_head("leader poles", "rate (Hz)", "law", "design", "runs", "diverged", "unstable", "success (<= 1e-3)",
+                  "median", "largest \\|e\\| / max \\|y_m\\|")]
     for label, name in DIVERGE.items():
         _, t, thr = _sweep(name, d, runs)
         keys = ("v.rate", "v.controller.law", "v.controller.design")

@@ -92,10 +92,7 @@ MAX_WORD = 16_384
 
 def read_word(data, topic: str) -> tuple[dict | None, str]:
     """``(word, "")`` for a well-formed ``/refmrac/peer`` (``topic="peer"``) or ``/refmrac/ping`` word, else
-    ``(None, why)``: every field present, of its kind and within its bounds, and no other.
-
-    Whoever knows the run id can still say well-formed words (docs/hosts.md): this only keeps a malformed
-    word from crashing a side or from being taken for what it is not.
+    ``(None, why)``: JSON text of at most 16 kB, then :func:`check_word`.
     """
     if not isinstance(data, str) or len(data) > MAX_WORD:
         return None, "not text of at most 16 kB"
@@ -103,16 +100,27 @@ def read_word(data, topic: str) -> tuple[dict | None, str]:
         d = json.loads(data)
     except ValueError:
         return None, "not JSON"
+    why = check_word(d, topic)
+    return (None, why) if why else (d, "")
+
+
+def check_word(d, topic: str) -> str:
+    """Why the parsed word ``d`` is not well formed ("" if it is): every field present, of its kind and within
+    its bounds, and no other.
+
+    Whoever knows the run id can still say well-formed words (docs/hosts.md): this only keeps a malformed
+    word from crashing a side or from being taken for what it is not.
+    """
     if not isinstance(d, dict):
-        return None, "not a JSON object"
+        return "not a JSON object"
     kinds = PEER_KINDS if topic == "peer" else PING_KINDS
     kind = d.get("kind")
     if kind not in kinds:
-        return None, f"unknown kind {str(kind)[:20]!r}"
+        return f"unknown kind {str(kind)[:20]!r}"
     fields = dict(_COMMON[topic], **kinds[kind])
     extra = set(d) - set(fields) - {"kind"}
     if extra:
-        return None, f"unknown field {sorted(extra)[0][:20]!r}"
+        return f"unknown field {sorted(extra)[0][:20]!r}"
     for name, what in fields.items():
         v = d.get(name)
         if what == "int":
@@ -122,5 +130,5 @@ def read_word(data, topic: str) -> tuple[dict | None, str]:
         else:
             ok = isinstance(v, list) and len(v) <= len(ROLES) and all(r in ROLES for r in v)
         if not ok:
-            return None, f"field {name!r} missing or not a valid {what}"
-    return d, ""
+            return f"field {name!r} missing or not a valid {what}"
+    return ""

@@ -23,7 +23,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
 from refmrac_ros.jsontext import json_text
-from refmrac_ros.orchestration.roles import MAX_WORD, ClockEstimate, clock_estimate, read_word
+from refmrac_ros.orchestration.roles import MAX_WORD, ClockEstimate, check_word, clock_estimate
 from refmrac_ros.ros.topics import LATCHED_QOS
 
 PEER_TOPIC = "/refmrac/peer"
@@ -90,13 +90,12 @@ class Peer:
         third side's: counted and kept in ``stranger``).
         """
         try:
-            run_id = json.loads(data).get("run_id") if isinstance(data, str) and len(data) <= MAX_WORD else None
-        except (ValueError, AttributeError):
-            run_id = None
-        if run_id != self.me["run_id"]:
+            d = json.loads(data) if isinstance(data, str) and len(data) <= MAX_WORD else None
+        except ValueError:
+            d = None
+        if not isinstance(d, dict) or d.get("run_id") != self.me["run_id"]:
             return None                       # another run's (or not a word at all): not ours to count
-        d, _why = read_word(data, topic)
-        if d is None:
+        if check_word(d, topic):
             self.malformed += 1
             return None
         if d["nonce"] == self.me["nonce"]:
